@@ -1,0 +1,150 @@
+"""The vocabulary every layer speaks: RobotState in, Command from the user, JointCommand out.
+
+JointCommand has exactly the shape of a robot SDK's LowCmd (per joint q, dq, tau, kp, kd), and
+`JointCommand.torque` is the one implementation of the joint law that the simulator, the bridge
+and every test apply:
+
+    tau = tau_ff + kp (q_des - q) + kd (dq_des - dq), clipped to the effort limit.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class JointCommand:
+    """Per-joint targets and gains, in the robot spec's joint order (SI units)."""
+
+    q_des: np.ndarray
+    dq_des: np.ndarray
+    tau_ff: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = len(self.q_des)
+        for name in ("q_des", "dq_des", "tau_ff", "kp", "kd"):
+            value = np.asarray(getattr(self, name), dtype=float).reshape(-1)
+            if value.shape != (n,):
+                raise ValueError(f"JointCommand.{name} has {value.size} entries, expected {n}")
+            setattr(self, name, value)
+
+    @property
+    def n(self) -> int:
+        return len(self.q_des)
+
+    @classmethod
+    def zeros(cls, n: int) -> "JointCommand":
+        z = np.zeros(n)
+        return cls(z.copy(), z.copy(), z.copy(), z.copy(), z.copy())
+
+    @classmethod
+    def hold(cls, q_des, kp, kd, tau_ff=None) -> "JointCommand":
+        """PD hold of a posture (zero target velocity)."""
+        q_des = np.asarray(q_des, dtype=float)
+        n = len(q_des)
+        tau = np.zeros(n) if tau_ff is None else tau_ff
+        return cls(q_des, np.zeros(n), tau, np.broadcast_to(kp, (n,)), np.broadcast_to(kd, (n,)))
+
+    @classmethod
+    def damping(cls, n: int, kd) -> "JointCommand":
+        """Pure joint damping: what a robot's Damping mode does."""
+        return cls(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.broadcast_to(kd, (n,)))
+
+    def torque(self, q: np.ndarray, dq: np.ndarray, effort_limit: np.ndarray) -> np.ndarray:
+        """The joint law, clipped to +-effort_limit."""
+        tau = self.tau_ff + self.kp * (self.q_des - q) + self.kd * (self.dq_des - dq)
+        return np.clip(tau, -effort_limit, effort_limit)
+
+    def is_finite(self) -> bool:
+        return all(np.all(np.isfinite(getattr(self, k))) for k in ("q_des", "dq_des", "tau_ff", "kp", "kd"))
+
+
+@dataclass
+class Command:
+    """What the user asks the robot to do: a planar velocity in the heading frame and a gait."""
+
+    vx: float = 0.0
+    vy: float = 0.0
+    yaw_rate: float = 0.0
+    gait: str | None = None
+    body_height: float | None = None
+
+
+def quat_to_rotmat(quat_wxyz: np.ndarray) -> np.ndarray:
+    w, x, y, z = quat_wxyz
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def rotmat_to_rpy(R: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (Z-Y-X intrinsic, as IMUs and the Booster SDK report them)."""
+    pitch = -np.arcsin(np.clip(R[2, 0], -1.0, 1.0))
+    roll = np.arctan2(R[2, 1], R[2, 2])
+    yaw = np.arctan2(R[1, 0], R[0, 0])
+    return np.array([roll, pitch, yaw])
+
+
+@dataclass
+class RobotState:
+    """A snapshot of the robot, in the frames the simulator and an SDK report.
+
+    base_quat is w, x, y, z; base_lin_vel is in the world frame; base_ang_vel (the gyro's
+    quantity) is in the body frame. q and dq are in the spec's joint order.
+    """
+
+    t: float
+    base_pos: np.ndarray
+    base_quat: np.ndarray
+    base_lin_vel: np.ndarray
+    base_ang_vel: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    imu_gyro: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    imu_acc: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    foot_contact: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    foot_force: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    tau: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def rotation(self) -> np.ndarray:
+        return quat_to_rotmat(self.base_quat)
+
+    @property
+    def rpy(self) -> np.ndarray:
+        return rotmat_to_rpy(self.rotation)
+
+    @property
+    def yaw(self) -> float:
+        return float(self.rpy[2])
+
+    @property
+    def tilt(self) -> float:
+        """Angle between the body z axis and the world z axis (rad)."""
+        return float(np.arccos(np.clip(self.rotation[2, 2], -1.0, 1.0)))
+
+    @property
+    def gravity_body(self) -> np.ndarray:
+        """Unit gravity direction in the body frame (what an IMU-based observation uses)."""
+        return self.rotation.T @ np.array([0.0, 0.0, -1.0])
+
+    def heading_velocity(self) -> np.ndarray:
+        """(vx, vy, yaw_rate) in the heading frame: yaw-only rotation of the world velocity."""
+        c, s = np.cos(self.yaw), np.sin(self.yaw)
+        vx = c * self.base_lin_vel[0] + s * self.base_lin_vel[1]
+        vy = -s * self.base_lin_vel[0] + c * self.base_lin_vel[1]
+        yaw_rate = float((self.rotation @ self.base_ang_vel)[2])
+        return np.array([vx, vy, yaw_rate])
+
+    def is_finite(self) -> bool:
+        return all(
+            np.all(np.isfinite(v))
+            for v in (self.base_pos, self.base_quat, self.base_lin_vel, self.base_ang_vel, self.q, self.dq)
+        )

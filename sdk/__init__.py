@@ -1,0 +1,1 @@
+"""The deploy interface: LowCmd / LowState messages, channels, bridge and deploy runner (issue 6)."""

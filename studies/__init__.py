@@ -1,0 +1,1 @@
+"""Scenarios, metrics, the study runner, tables, plots and reports."""

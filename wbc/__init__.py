@@ -1,0 +1,1 @@
+"""The QP whole-body controller on Pinocchio dynamics (issue 3)."""
