@@ -1,0 +1,34 @@
+"""What every benchmark JSON records about the machine it ran on (METRICS.md, "Speed figures")."""
+from __future__ import annotations
+
+import os
+import platform
+from datetime import datetime, timezone
+from importlib import metadata
+
+
+def cpu_model() -> str:
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def machine_info() -> dict:
+    versions = {}
+    for pkg in ("numpy", "mujoco", "pin", "proxsuite", "qpsolvers", "osqp", "torch", "gymnasium"):
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            versions[pkg] = None
+    return {
+        "cpu": cpu_model(),
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "packages": versions,
+        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    }

@@ -1,0 +1,223 @@
+"""The MuJoCo simulator every controller runs in: it applies a JointCommand with the joint law.
+
+    sim = Simulator(load_robot("littledog"), terrain="flat")
+    state = sim.reset()
+    sim.step(command)            # one physics step (or n=...)
+    state = sim.state()
+
+The motors in the MJCF are plain torque actuators; each physics step the simulator computes
+tau = tau_ff + kp (q* - q) + kd (dq* - dq) from the newest command it has (after the optional
+command delay), clips it to the effort limits, and writes it to the motors: what a motor driver
+does with an SDK's LowCmd. Fall detection follows ../shared/METRICS.md ("fell").
+"""
+from __future__ import annotations
+
+from collections import deque
+
+import mujoco
+import numpy as np
+
+from stridelab.models import JointCommand, Robot, RobotState, UserError
+from stridelab.models.types import quat_to_rotmat
+
+from .terrain import Terrain
+
+BODY_CONTACT_FALL_S = 0.2   # a non-foot body on the ground this long counts as a fall
+TILT_FALL_RAD = 1.0
+
+
+class Simulator:
+    def __init__(self, robot: Robot, terrain: "str | Terrain" = "flat", dt: float | None = None,
+                 command_delay: float = 0.0, seed: int | None = None):
+        self.robot = robot
+        self.terrain = Terrain.parse(terrain, seed=seed or 0)
+        spec = mujoco.MjSpec.from_file(str(robot.spec.mjcf_path))
+        if dt is not None:
+            if not (0.0001 <= dt <= 0.01):
+                raise UserError(f"physics dt {dt} s is outside [0.0001, 0.01]; use 0.001-0.002")
+            spec.option.timestep = dt
+        _add_scenery(spec, robot.spec.nominal_base_height)
+        ground_names = self.terrain.add_to(spec)
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self.dt = float(self.model.opt.timestep)
+        if command_delay < 0:
+            raise UserError("command delay must be >= 0 s")
+        self.delay_steps = int(round(command_delay / self.dt))
+
+        m = self.model
+        self._qadr = robot.mj_qpos_adr
+        self._dadr = robot.mj_dof_adr
+        self._effort = robot.spec.effort
+        self._base = m.body(robot.spec.base_body).id
+        self._ground = np.array([m.geom(n).id for n in ground_names])
+        self._foot_geoms = np.array([m.geom(f.geom).id for f in robot.spec.feet])
+        allowed = [m.geom(n).id for n in robot.spec.allowed_contact_geoms]
+        self._allowed = np.array(allowed + list(self._foot_geoms), dtype=int)
+        self._is_ground = np.zeros(m.ngeom, dtype=bool)
+        self._is_ground[self._ground] = True
+        self._is_allowed = np.zeros(m.ngeom, dtype=bool)
+        self._is_allowed[self._allowed] = True
+        self._cos_tilt_fall = float(np.cos(TILT_FALL_RAD))
+        self._gyro_adr = m.sensor_adr[m.sensor("imu_gyro").id]
+        self._acc_adr = m.sensor_adr[m.sensor("imu_acc").id]
+        self._force6 = np.zeros(6)
+        self.rng = np.random.default_rng(seed)
+        self.reset()
+
+    # --- lifecycle ---------------------------------------------------------------------------
+    def reset(self, qpos: np.ndarray | None = None, perturb: float = 0.0, seed: int | None = None) -> RobotState:
+        """Back to the home keyframe (or `qpos`), joints perturbed uniformly by +-perturb rad."""
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        d = self.data
+        mujoco.mj_resetData(self.model, d)
+        d.qpos[:] = self.robot.home_qpos() if qpos is None else qpos
+        if perturb > 0:
+            d.qpos[self._qadr] += self.rng.uniform(-perturb, perturb, len(self._qadr))
+        d.qpos[2] += self.terrain.height(d.qpos[0], d.qpos[1])
+        mujoco.mj_forward(self.model, d)
+        self._pending: deque[JointCommand] = deque()
+        self._command = JointCommand.damping(len(self._qadr), self.robot.spec.kd)
+        self._body_contact_s = 0.0
+        self._fall_reason: str | None = None
+        self._impulse_until = -1.0
+        self.last_tau = np.zeros(len(self._qadr))
+        return self.state()
+
+    @property
+    def t(self) -> float:
+        return float(self.data.time)
+
+    # --- stepping ----------------------------------------------------------------------------
+    def step(self, command: JointCommand, n: int = 1) -> None:
+        """Hold `command` for n physics steps (the law is re-evaluated every step)."""
+        if command.n != len(self._qadr):
+            raise ValueError(f"command has {command.n} joints, robot has {len(self._qadr)}")
+        d, m = self.data, self.model
+        for _ in range(n):
+            if self.delay_steps:
+                self._pending.append(command)
+                if len(self._pending) > self.delay_steps:
+                    self._command = self._pending.popleft()
+            else:
+                self._command = command
+            tau = self._command.torque(d.qpos[self._qadr], d.qvel[self._dadr], self._effort)
+            if not np.all(np.isfinite(tau)):
+                raise FloatingPointError(f"t={self.t:.3f}s: the joint command is not finite")
+            d.ctrl[:] = tau
+            self.last_tau = tau
+            if self._impulse_until >= 0 and d.time >= self._impulse_until:
+                d.xfrc_applied[self._base, :3] = 0.0
+                self._impulse_until = -1.0
+            mujoco.mj_step(m, d)
+            self._update_fall()
+
+    def push(self, velocity: tuple[float, float] | None = None, impulse: tuple[float, float, float] | None = None,
+             duration: float = 0.1) -> None:
+        """A velocity kick (m/s added to the base's world linear velocity in one step) or an
+        impulse (N s on the base, applied as a constant force over `duration`): METRICS.md."""
+        if velocity is not None:
+            v = np.zeros(3)
+            v[: len(velocity)] = velocity
+            self.data.qvel[0:3] += v
+        if impulse is not None:
+            self.data.xfrc_applied[self._base, :3] = np.asarray(impulse, dtype=float) / duration
+            self._impulse_until = self.t + duration
+
+    # --- reading -----------------------------------------------------------------------------
+    def state(self) -> RobotState:
+        d = self.data
+        contact, force = self.foot_contacts()
+        return RobotState(
+            t=self.t,
+            base_pos=d.qpos[0:3].copy(), base_quat=d.qpos[3:7].copy(),
+            base_lin_vel=d.qvel[0:3].copy(), base_ang_vel=d.qvel[3:6].copy(),
+            q=d.qpos[self._qadr].copy(), dq=d.qvel[self._dadr].copy(),
+            imu_gyro=d.sensordata[self._gyro_adr:self._gyro_adr + 3].copy(),
+            imu_acc=d.sensordata[self._acc_adr:self._acc_adr + 3].copy(),
+            foot_contact=contact, foot_force=force, tau=self.last_tau.copy(),
+        )
+
+    def foot_contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per foot: touching the ground, and the total normal force (N)."""
+        d = self.data
+        nf = len(self._foot_geoms)
+        contact = np.zeros(nf, dtype=bool)
+        force = np.zeros(nf)
+        if d.ncon == 0:
+            return contact, force
+        geoms = d.contact.geom[: d.ncon]
+        for i in range(d.ncon):
+            g1, g2 = geoms[i]
+            other = g2 if g1 in self._ground else g1 if g2 in self._ground else -1
+            hits = np.nonzero(self._foot_geoms == other)[0]
+            if hits.size:
+                mujoco.mj_contactForce(self.model, d, i, self._force6)
+                contact[hits[0]] = True
+                force[hits[0]] += self._force6[0]
+        return contact, force
+
+    def base_height(self) -> float:
+        """Base height above the terrain directly under it."""
+        x, y, z = self.data.qpos[0:3]
+        return float(z - self.terrain.height(x, y))
+
+    def fell(self) -> str | None:
+        """None while upright, else the reason the run counts as a fall (METRICS.md)."""
+        return self._fall_reason
+
+    def _update_fall(self) -> None:
+        if self._fall_reason is not None:
+            return
+        d = self.data
+        height = self.base_height()
+        if height < self.robot.spec.fall_height:
+            self._fall_reason = f"base height {height:.3f} m below fall height {self.robot.spec.fall_height} m"
+            return
+        _, qx, qy, _ = d.qpos[3:7]
+        cos_tilt = 1.0 - 2.0 * (qx * qx + qy * qy)   # R[2, 2] of the base rotation
+        if cos_tilt < self._cos_tilt_fall:
+            self._fall_reason = f"base tilt {np.degrees(np.arccos(np.clip(cos_tilt, -1, 1))):.0f} deg above 57 deg"
+            return
+        touching = False
+        if d.ncon:
+            geoms = d.contact.geom[: d.ncon]
+            g1, g2 = geoms[:, 0], geoms[:, 1]
+            ground1, ground2 = self._is_ground[g1], self._is_ground[g2]
+            bad = (ground1 & ~self._is_allowed[g2]) | (ground2 & ~self._is_allowed[g1])
+            touching = bool(bad.any())
+        self._body_contact_s = self._body_contact_s + self.dt if touching else 0.0
+        if self._body_contact_s > BODY_CONTACT_FALL_S:
+            self._fall_reason = f"a non-foot body touched the ground for more than {BODY_CONTACT_FALL_S} s"
+
+    def ground_contacts(self) -> list[str]:
+        """Names of the robot geoms touching the ground now (for checks and debugging)."""
+        d, m = self.data, self.model
+        names = []
+        for i in range(d.ncon):
+            g1, g2 = d.contact.geom[i]
+            if g1 in self._ground:
+                names.append(m.geom(g2).name)
+            elif g2 in self._ground:
+                names.append(m.geom(g1).name)
+        return names
+
+
+def _add_scenery(spec: mujoco.MjSpec, scale: float) -> None:
+    """Floor material, sky and light: only what rendering needs."""
+    spec.add_texture(name="stridelab_grid", type=mujoco.mjtTexture.mjTEXTURE_2D,
+                     builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, width=256, height=256,
+                     rgb1=[0.32, 0.36, 0.40], rgb2=[0.26, 0.29, 0.33], mark=mujoco.mjtMark.mjMARK_EDGE,
+                     markrgb=[0.45, 0.5, 0.55])
+    mat = spec.add_material(name="stridelab_floor", texrepeat=[1.0 / max(scale, 0.05), 1.0 / max(scale, 0.05)],
+                            reflectance=0.1)
+    mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "stridelab_grid"
+    spec.add_texture(name="stridelab_sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+                     builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, width=64, height=64,
+                     rgb1=[0.55, 0.68, 0.82], rgb2=[0.95, 0.96, 0.98])
+    spec.worldbody.add_light(name="stridelab_sun", pos=[0, 0, 10 * scale + 2], dir=[0.2, 0.3, -1.0],
+                             type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, diffuse=[0.8, 0.8, 0.8], castshadow=1)
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 960

@@ -1,0 +1,184 @@
+"""The `stridelab` command line.
+
+Every mistake a user can make ends in one line on stderr that says how to fix it, and exit code 2
+(argparse does the same for malformed flags). Long runs show a progress bar on stderr.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from stridelab.models import UserError
+
+EXIT_USER_ERROR = 2
+
+
+# --- argument types: bad values are refused by argparse with exit code 2 -------------------------
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not value > 0 or value != value or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"'{text}' must be a positive number")
+    return value
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"'{text}' must be a positive whole number")
+    return value
+
+
+def write_json(path: str | None, payload: dict) -> None:
+    if path is None:
+        return
+    out = Path(path)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(payload, indent=2) + "\n")
+    except OSError as exc:
+        raise UserError(f"cannot write '{path}': {exc.strerror}; choose a writable path") from None
+
+
+def progress(total: float, desc: str, unit: str = "s"):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=False,
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} {unit} [{elapsed}<{remaining}]")
+
+
+# --- commands ----------------------------------------------------------------------------------
+def cmd_robots(args) -> int:
+    from stridelab.models import list_robots, load_robot
+
+    rows = []
+    for name, variant in list_robots():
+        robot = load_robot(name, variant)
+        rows.append({
+            "name": name, "variant": variant, "dof": robot.spec.n_joints, "mass_kg": round(robot.mass, 4),
+            "base_height_m": robot.spec.nominal_base_height, "feet": robot.spec.foot_names,
+            "foot_type": robot.spec.feet[0].type, "kind": robot.spec.kind,
+            "description": robot.spec.description,
+        })
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    print(f"{'robot':<11} {'variant':<10} {'kind':<10} {'dof':>3} {'mass kg':>8} {'height m':>8}  feet")
+    for r in rows:
+        print(f"{r['name']:<11} {r['variant'] or '-':<10} {r['kind']:<10} {r['dof']:>3} {r['mass_kg']:>8.3f} "
+              f"{r['base_height_m']:>8.3f}  {', '.join(r['feet'])} ({r['foot_type']})")
+    return 0
+
+
+def cmd_show(args) -> int:
+    from stridelab.envs import Simulator
+    from stridelab.envs.render import SceneRenderer, save_image
+    from stridelab.models import load_robot
+
+    if not str(args.out).lower().endswith((".png", ".jpg", ".jpeg")):
+        raise UserError(f"--out '{args.out}' must end in .png or .jpg")
+    robot = load_robot(args.robot, args.variant)
+    sim = Simulator(robot, terrain=args.terrain)
+    renderer = SceneRenderer(sim, width=args.width, height=args.height)
+    save_image(renderer.render(), args.out)
+    renderer.close()
+    print(f"wrote {args.out} ({robot.spec.label}, home pose)")
+    return 0
+
+
+def cmd_stand(args) -> int:
+    import numpy as np
+
+    from stridelab.envs import Simulator
+    from stridelab.models import JointCommand, load_robot
+
+    robot = load_robot(args.robot, args.variant)
+    sim = Simulator(robot, terrain=args.terrain)
+    spec = robot.spec
+    hold = JointCommand.hold(spec.home, spec.kp, spec.kd)
+    h0 = sim.base_height()
+    heights = [h0]
+    steps = int(round(args.seconds / sim.dt))
+    chunk = max(1, int(round(0.02 / sim.dt)))
+    wall = time.perf_counter()
+    with progress(args.seconds, f"stand {spec.label}") as bar:
+        done = 0
+        while done < steps and sim.fell() is None:
+            n = min(chunk, steps - done)
+            sim.step(hold, n)
+            done += n
+            heights.append(sim.base_height())
+            bar.update(n * sim.dt)
+    wall = time.perf_counter() - wall
+    heights = np.array(heights)
+    result = {
+        "robot": spec.name, "variant": spec.variant, "seconds": round(done * sim.dt, 6),
+        "fell": sim.fell() is not None, "fall_reason": sim.fell(),
+        "base_height_start_m": round(float(h0), 5), "base_height_end_m": round(float(heights[-1]), 5),
+        "base_height_drift_m": round(float(heights[-1] - h0), 5),
+        "max_base_height_deviation_m": round(float(np.max(np.abs(heights - h0))), 5),
+        "nominal_base_height_m": spec.nominal_base_height,
+        "real_time_factor": round(done * sim.dt / wall, 2),
+    }
+    write_json(args.json, result)
+    verdict = "FELL: " + result["fall_reason"] if result["fell"] else "stayed up"
+    print(f"{spec.label}: {verdict}; base height {h0:.4f} -> {heights[-1]:.4f} m "
+          f"(drift {result['base_height_drift_m'] * 1000:+.1f} mm, max deviation "
+          f"{result['max_base_height_deviation_m'] * 1000:.1f} mm) over {result['seconds']:.1f} s, "
+          f"real-time factor {result['real_time_factor']}")
+    return 1 if result["fell"] else 0
+
+
+# --- parser ------------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="stridelab", description="A lab for legged locomotion: robots, simulator, controllers.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("robots", help="list every robot and variant")
+    p.add_argument("--json", action="store_true", help="print a JSON list")
+    p.set_defaults(func=cmd_robots)
+
+    def robot_args(p):
+        p.add_argument("--robot", required=True, help="robot name (see `stridelab robots`) or a spec .toml path")
+        p.add_argument("--variant", default=None, help="robot variant (default: the spec's default)")
+        p.add_argument("--terrain", default="flat", help="flat | rough[:A] | steps[:H,L] | slope[:ANGLE]")
+
+    p = sub.add_parser("show", help="render a robot in its home pose to an image")
+    robot_args(p)
+    p.add_argument("--out", required=True, help="image file (.png)")
+    p.add_argument("--width", type=positive_int, default=640)
+    p.add_argument("--height", type=positive_int, default=480)
+    p.set_defaults(func=cmd_show)
+
+    p = sub.add_parser("stand", help="hold the home pose with the joint law only; report height drift")
+    robot_args(p)
+    p.add_argument("--seconds", type=positive_float, default=5.0)
+    p.add_argument("--json", default=None, metavar="FILE", help="write the summary as JSON")
+    p.set_defaults(func=cmd_stand)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except UserError as exc:
+        print(f"stridelab: error: {exc}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        print("stridelab: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

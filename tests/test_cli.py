@@ -1,0 +1,108 @@
+"""The command line: outputs a newcomer relies on, and one clear message (exit 2) per mistake."""
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from stridelab.cli import main
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def run_cli(*args):
+    proc = subprocess.run([sys.executable, "-m", "stridelab", *args], capture_output=True, text=True, timeout=300)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+def test_robots_json_lists_every_robot_and_variant(capsys):
+    assert main(["robots", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    names = {(r["name"], r["variant"]) for r in rows}
+    assert {("littledog", None), ("jidog4", None), ("jidog8", None), ("t1", "retracted"), ("t1", "rested"),
+            ("t1_manip", None)} <= names
+    for r in rows:
+        assert {"name", "variant", "dof", "mass_kg", "base_height_m", "feet"} <= set(r)
+    dog = next(r for r in rows if r["name"] == "littledog")
+    assert dog["dof"] == 12 and dog["feet"] == ["FL", "FR", "HL", "HR"]
+
+
+def test_stand_reports_drift_and_stays_up(tmp_path):
+    out = tmp_path / "stand.json"
+    assert main(["stand", "--robot", "littledog", "--seconds", "1.5", "--json", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["fell"] is False
+    assert abs(result["base_height_drift_m"]) < 0.01
+    assert result["seconds"] == pytest.approx(1.5)
+
+
+def test_show_renders_a_png(tmp_path):
+    out = tmp_path / "dog.png"
+    assert main(["show", "--robot", "littledog", "--out", str(out), "--width", "160", "--height", "120"]) == 0
+    import imageio.v3 as iio
+    image = iio.imread(out)
+    assert image.shape == (120, 160, 3)
+    assert image.std() > 5  # not a blank frame
+
+
+@pytest.mark.parametrize("args, message", [
+    (["stand", "--robot", "spot"], "unknown robot 'spot'; choose one of: "),
+    (["stand", "--robot", "t1", "--variant", "folded"], "has no variant 'folded'; choose one of: retracted, rested"),
+    (["stand", "--robot", "littledog", "--variant", "x"], "has no variants"),
+    (["stand", "--robot", "/nonexistent/robot.toml"], "does not exist"),
+    (["stand", "--robot", "littledog", "--terrain", "lava"], "unknown terrain 'lava'"),
+    (["show", "--robot", "littledog", "--out", "picture.bmp"], "must end in .png"),
+])
+def test_user_errors_are_one_clear_message(args, message, capsys):
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert "Traceback" not in err
+
+
+def test_bad_value_is_refused_by_the_parser():
+    code, _, err = run_cli("stand", "--robot", "littledog", "--seconds", "-3")
+    assert code == 2 and "must be a positive number" in err and "Traceback" not in err
+
+
+def _copy_littledog(tmp_path):
+    src = REPO / "models" / "littledog"
+    dst = tmp_path / "mydog"
+    shutil.copytree(src, dst)
+    return dst
+
+
+def test_broken_model_file_is_a_clear_error(tmp_path, capsys):
+    dst = _copy_littledog(tmp_path)
+    xml = dst / "littledog.xml"
+    xml.write_text(xml.read_text().replace("</worldbody>", "", 1))
+    assert main(["stand", "--robot", str(dst / "littledog.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "MuJoCo cannot load the MJCF" in err and "Traceback" not in err
+
+
+def test_broken_spec_file_is_a_clear_error(tmp_path, capsys):
+    dst = _copy_littledog(tmp_path)
+    spec = dst / "littledog.toml"
+    spec.write_text(spec.read_text().replace("effort = 3.0", "effort = 4.0", 1))
+    assert main(["stand", "--robot", str(spec)]) == 2
+    assert "ctrlrange" in capsys.readouterr().err
+    spec.write_text("name = [unclosed")
+    assert main(["stand", "--robot", str(spec)]) == 2
+    assert "not valid TOML" in capsys.readouterr().err
+
+
+def test_missing_mjcf_is_a_clear_error(tmp_path, capsys):
+    dst = _copy_littledog(tmp_path)
+    (dst / "littledog.xml").unlink()
+    assert main(["robots"]) == 0  # built-ins unaffected
+    capsys.readouterr()
+    assert main(["stand", "--robot", str(dst / "littledog.toml")]) == 2
+    assert "fix the 'mjcf' key" in capsys.readouterr().err
+
+
+def test_console_script_entry_point():
+    code, out, _ = run_cli("robots")
+    assert code == 0 and "littledog" in out

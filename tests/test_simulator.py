@@ -1,0 +1,138 @@
+"""The Simulator applies the SDK joint law, delays, pushes and detects falls as METRICS.md says."""
+import numpy as np
+import pytest
+
+from stridelab.envs import Simulator, Terrain
+from stridelab.models import JointCommand, UserError, load_robot
+
+
+@pytest.fixture(scope="module")
+def dog():
+    return load_robot("littledog")
+
+
+def test_joint_law_is_applied_and_clipped(dog):
+    sim = Simulator(dog)
+    n = dog.spec.n_joints
+    rng = np.random.default_rng(0)
+    cmd = JointCommand(q_des=dog.spec.home + rng.uniform(-0.2, 0.2, n), dq_des=rng.uniform(-1, 1, n),
+                       tau_ff=rng.uniform(-0.5, 0.5, n), kp=np.full(n, 5.0), kd=np.full(n, 0.1))
+    q, dq = sim.data.qpos[dog.mj_qpos_adr].copy(), sim.data.qvel[dog.mj_dof_adr].copy()
+    sim.step(cmd)
+    expected = cmd.tau_ff + 5.0 * (cmd.q_des - q) + 0.1 * (cmd.dq_des - dq)
+    np.testing.assert_allclose(sim.data.ctrl, np.clip(expected, -3, 3), atol=1e-12)
+    big = JointCommand.hold(dog.spec.home, kp=0.0, kd=0.0, tau_ff=np.full(n, 100.0))
+    sim.step(big)
+    np.testing.assert_allclose(sim.data.ctrl, dog.spec.effort)
+
+
+def test_command_delay_holds_the_old_command(dog):
+    sim = Simulator(dog, command_delay=0.005)
+    n = dog.spec.n_joints
+    push = JointCommand.hold(dog.spec.home, 0.0, 0.0, tau_ff=np.full(n, 1.0))
+    for _ in range(5):  # 5 ms of delay at 1 ms steps: the initial damping command still acts
+        sim.step(push)
+        assert np.all(np.abs(sim.data.ctrl - 1.0) > 0.5)
+    sim.step(push)
+    np.testing.assert_allclose(sim.data.ctrl, 1.0)
+
+
+def test_stand_holds_height_for_every_robot(robot_variant):
+    robot = load_robot(*robot_variant)
+    sim = Simulator(robot)
+    h0 = sim.base_height()
+    hold = JointCommand.hold(robot.spec.home, robot.spec.kp, robot.spec.kd)
+    sim.step(hold, int(2.0 / sim.dt))
+    assert sim.fell() is None
+    assert abs(sim.base_height() - h0) < 0.02
+
+
+def test_without_motors_the_robot_collapses_and_a_fall_is_reported(dog):
+    """Guards the stand test: with zero gains LittleDog cannot hold itself up."""
+    sim = Simulator(dog)
+    sim.step(JointCommand.zeros(dog.spec.n_joints), 3000)
+    assert sim.fell() is not None
+
+
+def test_tilt_beyond_one_radian_is_a_fall(dog):
+    sim = Simulator(dog)
+    qpos = dog.home_qpos()
+    qpos[2] = 0.5
+    angle = 1.2
+    qpos[3:7] = [np.cos(angle / 2), np.sin(angle / 2), 0, 0]
+    sim.reset(qpos=qpos)
+    sim.step(JointCommand.hold(dog.spec.home, dog.spec.kp, dog.spec.kd))
+    assert "tilt" in sim.fell()
+
+
+def test_velocity_kick_adds_world_velocity(dog):
+    sim = Simulator(dog)
+    before = sim.data.qvel[0:3].copy()
+    sim.push(velocity=(0.3, -0.2))
+    np.testing.assert_allclose(sim.data.qvel[0:3] - before, [0.3, -0.2, 0.0])
+
+
+def test_impulse_changes_momentum_by_its_value(dog):
+    qpos = dog.home_qpos()
+    qpos[2] = 2.0  # in the air: momentum change is impulse + gravity only
+    sim = Simulator(dog)
+    sim.reset(qpos=qpos)
+    p0 = dog.mass * sim.data.qvel[0:3].copy()
+    sim.push(impulse=(0.5, 0.2, 0.0), duration=0.1)
+    zero = JointCommand.zeros(dog.spec.n_joints)
+    steps = int(round(0.1 / sim.dt))
+    sim.step(zero, steps)
+    # momentum of the base subtree from the centre-of-mass velocity
+    import mujoco
+    mujoco.mj_subtreeVel(sim.model, sim.data)
+    p1 = dog.mass * sim.data.subtree_linvel[dog.base_body_id]
+    dp = p1 - p0
+    assert dp[0] == pytest.approx(0.5, rel=0.03)
+    assert dp[1] == pytest.approx(0.2, rel=0.03)
+    assert dp[2] == pytest.approx(-dog.mass * 9.81 * steps * sim.dt, rel=0.03)
+
+
+def test_state_reports_frames_and_imu(dog):
+    sim = Simulator(dog)
+    st = sim.state()
+    assert st.base_quat.shape == (4,) and st.q.shape == (12,)
+    np.testing.assert_allclose(st.gravity_body, [0, 0, -1], atol=1e-9)
+    # standing still: the accelerometer reads +g up
+    sim.step(JointCommand.hold(dog.spec.home, dog.spec.kp, dog.spec.kd), 500)
+    assert sim.state().imu_acc[2] == pytest.approx(9.81, abs=0.3)
+    assert sim.state().foot_force.sum() == pytest.approx(dog.mass * 9.81, rel=0.05)
+
+
+@pytest.mark.parametrize("text", ["rough:0.01", "steps:0.02,0.2", "slope:0.1"])
+def test_heightfield_terrains(dog, text):
+    sim = Simulator(dog, terrain=text)
+    # the start patch is flat and the robot starts standing on it
+    assert set(sim.ground_contacts()) == {f.geom for f in dog.spec.feet}
+    terrain = sim.terrain
+    if terrain.kind == "steps":
+        assert terrain.height(0.8, 0.0) == pytest.approx(0.04, abs=1e-6)
+        assert terrain.height(0.6, 0.0) == pytest.approx(0.02, abs=1e-6)
+    if terrain.kind == "slope":
+        assert terrain.height(1.5, 0.0) == pytest.approx(np.tan(0.1) * 1.0, abs=0.01)
+
+
+def test_terrain_height_matches_mujoco_surface(dog):
+    """Drop a probe on the heightfield: where it rests equals Terrain.height (the same surface)."""
+    import mujoco
+    sim = Simulator(dog, terrain="slope:0.2")
+    z = sim.terrain.height(2.0, 0.3)
+    d = sim.data
+    geom = sim.model.geom("terrain").id
+    dist = mujoco.mj_ray(sim.model, d, np.array([2.0, 0.3, 3.0]), np.array([0, 0, -1.0]),
+                         None, 1, -1, np.zeros(1, dtype=np.int32))
+    assert 3.0 - dist == pytest.approx(z, abs=0.005)
+    assert geom >= 0
+
+
+def test_bad_terrain_and_dt_are_user_errors(dog):
+    with pytest.raises(UserError, match="choose one of"):
+        Terrain.parse("lava")
+    with pytest.raises(UserError, match="number"):
+        Terrain.parse("rough:abc")
+    with pytest.raises(UserError, match="dt"):
+        Simulator(dog, dt=0.5)
