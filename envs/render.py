@@ -33,7 +33,7 @@ class SceneRenderer:
         self.camera.azimuth = azimuth
         self.camera.elevation = elevation
         h = sim.robot.spec.nominal_base_height
-        self.camera.distance = distance if distance is not None else max(5.0 * h, 0.6)
+        self.camera.distance = distance if distance is not None else 2.2 * h + 0.5
         self._lookat_z = 0.6 * h
 
     def render(self) -> np.ndarray:

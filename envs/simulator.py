@@ -217,7 +217,7 @@ def _add_scenery(spec: mujoco.MjSpec, scale: float) -> None:
                      builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, width=64, height=64,
                      rgb1=[0.55, 0.68, 0.82], rgb2=[0.95, 0.96, 0.98])
     spec.worldbody.add_light(name="stridelab_sun", pos=[0, 0, 10 * scale + 2], dir=[0.2, 0.3, -1.0],
-                             type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, diffuse=[0.8, 0.8, 0.8], castshadow=1)
+                             type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, diffuse=[0.8, 0.8, 0.8], castshadow=0)
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960

@@ -223,7 +223,7 @@ def load_spec(name_or_path: str | Path, variant: str | None = None) -> RobotSpec
         for k in ("home", "kp", "kd"):
             over = overrides.get(k, {})
             if jname in over:
-                values[k] = float(over[k][jname])
+                values[k] = float(over[jname])
         joints.append(JointSpec(jname, **values))
     for k in ("home", "kp", "kd"):
         for jname in overrides.get(k, {}):

@@ -76,3 +76,12 @@ def test_mjcf_keyframe_uses_the_default_variant_home(robot_variant):
     robot = load_robot(name)  # default variant
     key = robot.mj_model.key("home").qpos
     np.testing.assert_allclose(key[robot.mj_qpos_adr], robot.spec.home, atol=1e-9)
+
+
+def test_variants_override_only_their_joints_and_reach_the_simulator():
+    retracted, rested = load_robot("t1", "retracted"), load_robot("t1", "rested")
+    differs = [n for n, a, b in zip(retracted.spec.joint_names, retracted.spec.home, rested.spec.home) if a != b]
+    assert differs and all("shoulder" in n or "elbow" in n for n in differs)
+    sim = Simulator(rested)
+    np.testing.assert_allclose(sim.state().q, rested.spec.home, atol=1e-12)
+    assert load_robot("t1").variant == "retracted"  # the spec's default

@@ -1,0 +1,245 @@
+"""Centroidal convex MPC (Di Carlo et al. 2018, MIT Cheetah 3), generalised to feet with area.
+
+Single rigid body, 13 states and one input block per foot in contact:
+
+    x = [roll, pitch, yaw, p (3), omega (3, world), v (3, world), g]      g = -9.81 (a constant state)
+    rpy'  = Rz(yaw)^T omega              (small roll and pitch)
+    p'    = v
+    omega' = I_w^-1 sum_i (r_i x f_i + m_i)     r_i = foot_i - CoM, m_i only for flat feet
+    v'    = sum_i f_i / m + [0, 0, g]
+
+Point foot: input f (3), friction pyramid |fx|, |fy| <= mu fz, fz_min <= fz <= fz_max.
+Flat foot (biped sole): input (f, m) (6), the same friction rows plus centre-of-pressure rows in
+the foot's yaw frame: -toe fz <= My <= heel fz, |Mx| <= half_width fz, |Mz| <= mu_z fz.
+
+Exact discretisation: A^3 = 0 and A^2 B = 0 for this model, so
+    Ad = I + A dt + A^2 dt^2 / 2,     Bd = B dt + A B dt^2 / 2.
+The horizon is condensed (X = Sx x0 + Su U) over the forces of feet planned in contact only, and
+solved as one QP through qpsolvers (proxqp by default; osqp selectable), warm-started from the
+previous solution shifted by one step.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import qpsolvers
+
+GRAVITY = 9.81
+
+
+@dataclass
+class MPCConfig:
+    horizon: int = 10
+    dt: float = 0.025
+    mu: float = 0.4
+    fz_min: float = 0.0
+    fz_max_weight_share: float = 1.5      # fz_max per foot, as a multiple of the robot's weight
+    # state weights on [rpy, p, omega, v] (Di Carlo et al.: Cheetah 3)
+    q_weights: tuple = (0.25, 0.25, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.2, 0.2, 0.1)
+    # force weight 4e-5 as in MIT's code for the 9 kg Mini Cheetah (88 N), scaled by
+    # (88 / weight)^2 so the balance between state errors and forces is the same for a 3 kg dog
+    # and a 30 kg humanoid
+    r_force: float = 4e-5
+    r_reference_weight: float = 88.0
+    r_moment_factor: float = 10.0         # moment weight relative to the force weight (flat feet)
+    solver: str = "proxqp"
+    # flat feet
+    toe: float = 0.10
+    heel: float = 0.08
+    half_width: float = 0.03
+    mu_z: float = 0.01
+
+
+@dataclass
+class Contact:
+    """A foot in the MPC: where it is (world) and its kind; yaw is the sole's heading."""
+
+    position: np.ndarray
+    flat: bool = False
+    yaw: float = 0.0
+
+
+@dataclass
+class MPCSolution:
+    forces: np.ndarray        # (n_feet, 3) world-frame forces to apply now
+    moments: np.ndarray       # (n_feet, 3) world-frame moments (flat feet; zero otherwise)
+    predicted: np.ndarray     # (horizon, 13) predicted states
+    solve_ms: float
+    ok: bool
+    status: str = ""
+
+
+def skew(r: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+
+
+@dataclass
+class ConvexMPC:
+    mass: float
+    config: MPCConfig = field(default_factory=MPCConfig)
+
+    def __post_init__(self):
+        c = self.config
+        weight = self.mass * GRAVITY
+        self.fz_max = c.fz_max_weight_share * weight
+        self.r_force = c.r_force * (c.r_reference_weight / weight) ** 2
+        self.q_diag = np.tile(np.r_[c.q_weights, 0.0], c.horizon)
+        self._warm: dict = {}
+        self.solve_times: list[float] = []
+        self.failures = 0
+
+    # --- model ---------------------------------------------------------------------------------
+    def _continuous_A(self, yaw: float) -> np.ndarray:
+        A = np.zeros((13, 13))
+        c, s = np.cos(yaw), np.sin(yaw)
+        A[0:3, 6:9] = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # Rz^T
+        A[3:6, 9:12] = np.eye(3)
+        A[11, 12] = 1.0
+        return A
+
+    def _input_block(self, r: np.ndarray, inertia_inv: np.ndarray, flat: bool) -> np.ndarray:
+        B = np.zeros((13, 6 if flat else 3))
+        B[6:9, 0:3] = inertia_inv @ skew(r)
+        B[9:12, 0:3] = np.eye(3) / self.mass
+        if flat:
+            B[6:9, 3:6] = inertia_inv
+        return B
+
+    # --- solve ---------------------------------------------------------------------------------
+    def solve(self, x0: np.ndarray, x_ref: np.ndarray, contacts: list[Contact], schedule: np.ndarray,
+              com: np.ndarray, inertia_world: np.ndarray) -> MPCSolution:
+        """x0: (13,) current state; x_ref: (horizon, 13) references for steps 1..N;
+        schedule: (horizon, n_feet) bool, planned contact over the horizon; com: CoM position;
+        inertia_world: 3x3 rotational inertia about the CoM in world axes."""
+        t0 = time.perf_counter()
+        c = self.config
+        N, dt = c.horizon, c.dt
+        n_feet = len(contacts)
+        A = self._continuous_A(float(x0[2]))
+        A2 = A @ A
+        Ad = np.eye(13) + A * dt + A2 * (dt * dt / 2)
+        Apow = np.empty((N + 1, 13, 13))
+        Apow[0] = np.eye(13)
+        for k in range(1, N + 1):
+            Apow[k] = Ad @ Apow[k - 1]
+        I_inv = np.linalg.inv(inertia_world)
+
+        # variables: one block per (step, foot in contact)
+        blocks = []   # (k, foot, offset, size)
+        offset = 0
+        for k in range(N):
+            for i in range(n_feet):
+                if schedule[k, i]:
+                    size = 6 if contacts[i].flat else 3
+                    blocks.append((k, i, offset, size))
+                    offset += size
+        nu = offset
+        if nu == 0:  # nothing on the ground over the whole horizon: no force can be planned
+            return self._result(np.zeros((n_feet, 3)), np.zeros((n_feet, 3)), np.zeros((N, 13)), t0, True, "flight")
+
+        Su = np.zeros((13 * N, nu))
+        Bcache = {}
+        for k, i, off, size in blocks:
+            key = i
+            if key not in Bcache:
+                Bc = self._input_block(contacts[i].position - com, I_inv, contacts[i].flat)
+                Bcache[key] = Bc * dt + (A @ Bc) * (dt * dt / 2)
+            Bd = Bcache[key]
+            Su[13 * k:, off:off + size] = (Apow[: N - k] @ Bd).reshape(13 * (N - k), size)
+        free = (Apow[1:] @ x0).reshape(-1)
+        err = free - x_ref.reshape(-1)
+
+        Qs = Su * self.q_diag[:, None]
+        H = Su.T @ Qs
+        g = Qs.T @ err
+        # Force regularisation around each step's gravity-compensating share (m g / feet down)
+        # rather than around zero: without it the plan lets the body sag late in the horizon
+        # and over-pushes now (a bias of ~10% of the weight at these weights).
+        rdiag = np.empty(nu)
+        f_nominal = np.zeros(nu)
+        down = schedule.sum(axis=1)
+        for k, i, off, size in blocks:
+            rdiag[off:off + 3] = self.r_force
+            f_nominal[off + 2] = self.mass * GRAVITY / down[k]
+            if size == 6:
+                rdiag[off + 3:off + 6] = self.r_force * c.r_moment_factor
+        H[np.diag_indices(nu)] += rdiag
+        g -= rdiag * f_nominal
+
+        G, h, lb, ub = self._constraints(blocks, contacts, nu)
+        init = self._warm_start(blocks, nu)
+        try:
+            U = qpsolvers.solve_qp(H, g, G, h, lb=lb, ub=ub, solver=c.solver, initvals=init)
+        except Exception as exc:  # a solver error is a failed solve: the caller falls back
+            U, status = None, f"solver error: {exc}"
+        else:
+            status = "ok" if U is not None else "infeasible or not converged"
+        if U is None or not np.all(np.isfinite(U)):
+            self.failures += 1
+            return self._result(np.zeros((n_feet, 3)), np.zeros((n_feet, 3)), np.zeros((N, 13)), t0, False, status)
+
+        self._warm = {(k, i): U[off:off + size] for k, i, off, size in blocks}
+        forces = np.zeros((n_feet, 3))
+        moments = np.zeros((n_feet, 3))
+        for k, i, off, size in blocks:
+            if k == 0:
+                forces[i] = U[off:off + 3]
+                if size == 6:
+                    moments[i] = U[off + 3:off + 6]
+        predicted = (free + Su @ U).reshape(N, 13)
+        return self._result(forces, moments, predicted, t0, True, status)
+
+    def _result(self, forces, moments, predicted, t0, ok, status) -> MPCSolution:
+        ms = (time.perf_counter() - t0) * 1e3
+        self.solve_times.append(ms)
+        return MPCSolution(forces, moments, predicted, ms, ok, status)
+
+    def _warm_start(self, blocks, nu):
+        if not self._warm:
+            return None
+        init = np.zeros(nu)
+        for k, i, off, size in blocks:
+            prev = self._warm.get((k + 1, i))  # shift the previous plan by one step
+            if prev is not None and len(prev) == size:
+                init[off:off + size] = prev
+            else:
+                init[off + 2] = self.mass * GRAVITY / 2
+        return init
+
+    def _constraints(self, blocks, contacts, nu):
+        c = self.config
+        rows = []
+        big = 1e6
+        lb = np.full(nu, -big)
+        ub = np.full(nu, big)
+        for k, i, off, size in blocks:
+            # friction pyramid: +-fx - mu fz <= 0, +-fy - mu fz <= 0
+            for axis in (0, 1):
+                for sign in (1.0, -1.0):
+                    row = np.zeros(nu)
+                    row[off + axis] = sign
+                    row[off + 2] = -c.mu
+                    rows.append(row)
+            lb[off + 2], ub[off + 2] = c.fz_min, self.fz_max
+            if size == 6:
+                cy, sy = np.cos(contacts[i].yaw), np.sin(contacts[i].yaw)
+                ex, ey = np.array([cy, sy, 0.0]), np.array([-sy, cy, 0.0])  # sole axes in world
+                # My_local = ey . m in [-toe fz, heel fz];  |Mx_local| <= w fz;  |Mz| <= mu_z fz
+                for vec, upper, lower in ((ey, c.heel, c.toe), (ex, c.half_width, c.half_width)):
+                    row = np.zeros(nu)
+                    row[off + 3:off + 6] = vec
+                    row[off + 2] = -upper
+                    rows.append(row)
+                    row = np.zeros(nu)
+                    row[off + 3:off + 6] = -vec
+                    row[off + 2] = -lower
+                    rows.append(row)
+                for sign in (1.0, -1.0):
+                    row = np.zeros(nu)
+                    row[off + 5] = sign
+                    row[off + 2] = -c.mu_z
+                    rows.append(row)
+        G = np.array(rows)
+        return G, np.zeros(len(rows)), lb, ub

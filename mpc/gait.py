@@ -1,0 +1,156 @@
+"""Gaits: which feet are on the ground when, as a periodic schedule (MIT Cheetah's `Gait`).
+
+A gait has a period T, a duty factor (share of the cycle each foot is on the ground) and, per
+foot, the phase at which its swing starts. Phase offsets are given by foot *role* (front-left,
+front-right, hind-left, hind-right for quadrupeds; left, right for bipeds), so the same gait works
+for any robot whose spec lists its feet: `foot_roles` finds each foot's role from the home pose.
+
+    foot i swings while ((phase - swing_start[i]) mod 1) < 1 - duty
+
+Gait changes requested at run time take effect at a safe phase: when every foot is on the ground
+(or at once from `stand`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from stridelab.models import UserError
+
+QUAD_ROLES = ("FL", "FR", "HL", "HR")
+BIPED_ROLES = ("L", "R")
+
+
+@dataclass(frozen=True)
+class Gait:
+    name: str
+    period: float                   # s
+    duty: float                     # share of the period each foot is in stance
+    swing_start: dict[str, float]   # role -> phase in [0, 1) where its swing begins
+    static: bool = False            # crawl: shift the CoM over the support triangle before each lift
+    nominal_vx: float = 0.0         # m/s, the speed used when the user gives none
+    swing_height: float | None = None  # m; None = the spec's / controller's default
+
+    @property
+    def swing_time(self) -> float:
+        return (1.0 - self.duty) * self.period
+
+    @property
+    def stance_time(self) -> float:
+        return self.duty * self.period
+
+
+# Phase offsets (swing start) by role. Crawl/walk use the lateral sequence HL -> FL -> HR -> FR
+# reordered as in FACTS.md (RL -> FR -> RR -> FL): hind-left, front-right, hind-right, front-left.
+QUADRUPED_GAITS = {
+    "stand": dict(duty=1.0, swing_start={r: 0.0 for r in QUAD_ROLES}, period=0.5),
+    "crawl": dict(duty=0.8, swing_start={"HL": 0.0, "FR": 0.25, "HR": 0.5, "FL": 0.75}, static=True, period=1.2),
+    "walk": dict(duty=0.75, swing_start={"HL": 0.0, "FL": 0.25, "HR": 0.5, "FR": 0.75}, period=0.6),
+    "trot": dict(duty=0.5, swing_start={"FL": 0.0, "HR": 0.0, "FR": 0.5, "HL": 0.5}, period=0.3),
+    "pace": dict(duty=0.5, swing_start={"FL": 0.0, "HL": 0.0, "FR": 0.5, "HR": 0.5}, period=0.3),
+    "bound": dict(duty=0.5, swing_start={"FL": 0.0, "FR": 0.0, "HL": 0.5, "HR": 0.5}, period=0.3),
+}
+BIPED_GAITS = {
+    "stand": dict(duty=1.0, swing_start={"L": 0.0, "R": 0.0}, period=0.8),
+    "step": dict(duty=0.6, swing_start={"L": 0.0, "R": 0.5}, period=0.8),
+    "walk": dict(duty=0.6, swing_start={"L": 0.0, "R": 0.5}, period=0.8),
+}
+
+
+def gait_names(kind: str) -> list[str]:
+    return list(QUADRUPED_GAITS if kind == "quadruped" else BIPED_GAITS)
+
+
+def make_gait(name: str, spec) -> Gait:
+    """The named gait with the robot spec's overrides (its [gaits.NAME] table) applied."""
+    table = QUADRUPED_GAITS if spec.kind == "quadruped" else BIPED_GAITS
+    if name not in table:
+        raise UserError(f"unknown gait '{name}' for {spec.kind} '{spec.name}'; choose one of: {', '.join(table)}")
+    params = dict(table[name])
+    override = dict(spec.gaits.get(name, {}))
+    unknown = set(override) - {"period", "duty", "nominal_vx", "swing_height"}
+    if unknown:
+        raise UserError(f"robot spec '{spec.name}', [gaits.{name}]: unknown key(s) {sorted(unknown)}; "
+                        "valid: period, duty, nominal_vx, swing_height")
+    params.update(override)
+    if not (0 < params["duty"] <= 1) or params["period"] <= 0:
+        raise UserError(f"gait '{name}' of '{spec.name}': duty must be in (0, 1] and period > 0")
+    return Gait(name=name, **params)
+
+
+def foot_roles(spec, home_foot_positions: np.ndarray) -> list[str]:
+    """Role of each foot from where it stands at home (body frame: x forward, y left)."""
+    roles = []
+    for x, y in home_foot_positions[:, :2]:
+        if spec.kind == "biped":
+            roles.append("L" if y > 0 else "R")
+        else:
+            roles.append(("F" if x > 0 else "H") + ("L" if y > 0 else "R"))
+    expected = BIPED_ROLES if spec.kind == "biped" else QUAD_ROLES
+    if sorted(roles) != sorted(expected):
+        raise UserError(f"robot '{spec.name}': feet at home must be one per role {expected}, found {roles}")
+    return roles
+
+
+@dataclass
+class GaitScheduler:
+    """Advances the gait phase and answers which feet are in stance, now and over a horizon."""
+
+    gait: Gait
+    roles: list[str]
+    phase: float = 0.0
+    pending: Gait | None = None
+    switches: list[tuple[float, str]] = field(default_factory=list)
+
+    def offsets(self, gait: Gait | None = None) -> np.ndarray:
+        g = gait or self.gait
+        return np.array([g.swing_start[r] for r in self.roles])
+
+    def request(self, gait: Gait) -> None:
+        if gait.name != self.gait.name or gait != self.gait:
+            self.pending = gait
+
+    def advance(self, dt: float, t: float = 0.0) -> None:
+        self.phase = (self.phase + dt / self.gait.period) % 1.0
+        if self.pending is not None and (self.gait.duty >= 1.0 or self.all_in_stance()):
+            # Start the new gait at the phase where its first swing begins: every foot is down now.
+            self.gait, self.pending = self.pending, None
+            self.phase = (min(self.offsets()) - 1e-9) % 1.0 if self.gait.duty < 1 else 0.0
+            self.switches.append((t, self.gait.name))
+
+    def swing_progress(self, phase: float | None = None) -> np.ndarray:
+        """Per foot: progress through its swing in [0, 1), or -1 when in stance."""
+        phase = self.phase if phase is None else phase
+        if self.gait.duty >= 1.0:
+            return -np.ones(len(self.roles))
+        local = (phase - self.offsets()) % 1.0
+        swing_frac = 1.0 - self.gait.duty
+        return np.where(local < swing_frac, local / swing_frac, -1.0)
+
+    def stance_progress(self, phase: float | None = None) -> np.ndarray:
+        """Per foot: progress through its stance in [0, 1), or -1 when swinging."""
+        phase = self.phase if phase is None else phase
+        local = (phase - self.offsets()) % 1.0
+        swing_frac = 1.0 - self.gait.duty
+        if self.gait.duty >= 1.0:
+            return np.zeros(len(self.roles))
+        return np.where(local >= swing_frac, (local - swing_frac) / self.gait.duty, -1.0)
+
+    def contact(self, phase: float | None = None) -> np.ndarray:
+        return self.swing_progress(phase) < 0
+
+    def all_in_stance(self) -> bool:
+        return bool(np.all(self.contact()))
+
+    def horizon(self, dt: float, steps: int) -> np.ndarray:
+        """Planned contact (steps x feet) at the start of each of the next `steps` intervals."""
+        return np.array([self.contact((self.phase + k * dt / self.gait.period) % 1.0) for k in range(steps)])
+
+    def time_to_next_liftoff(self, phase: float | None = None) -> np.ndarray:
+        """Per foot: time until its next swing starts (0 while swinging)."""
+        phase = self.phase if phase is None else phase
+        if self.gait.duty >= 1.0:
+            return np.full(len(self.roles), np.inf)
+        local = (phase - self.offsets()) % 1.0
+        return np.where(local < 1.0 - self.gait.duty, 0.0, (1.0 - local) * self.gait.period)

@@ -1,0 +1,59 @@
+"""Pinocchio dynamics terms the whole-body QP needs, refreshed once per control tick."""
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from stridelab.models import Robot, RobotState
+
+
+class RobotDynamics:
+    """M, h, foot Jacobians and their drift terms at the current state (Pinocchio frames).
+
+    Foot quantities are in LOCAL_WORLD_ALIGNED axes: linear rows are the world velocity of the
+    foot site; for flat feet the angular rows are the sole's world angular velocity.
+    """
+
+    def __init__(self, robot: Robot):
+        self.robot = robot
+        self.model = robot.pin_model
+        self.data = self.model.createData()
+        self.nv = self.model.nv
+        self.flat = [f.type == "flat" for f in robot.spec.feet]
+        self.foot_frames = robot.foot_frame_ids
+        self._zero = np.zeros(self.nv)
+
+    def update(self, state: RobotState) -> None:
+        qpos = np.empty(self.robot.nq)
+        qvel = np.empty(self.robot.nv)
+        qpos[0:3], qpos[3:7] = state.base_pos, state.base_quat
+        qpos[self.robot.mj_qpos_adr] = state.q
+        qvel[0:3], qvel[3:6] = state.base_lin_vel, state.base_ang_vel
+        qvel[self.robot.mj_dof_adr] = state.dq
+        self.q, self.v = self.robot.mj_to_pin(qpos, qvel)
+        m, d = self.model, self.data
+        pin.computeAllTerms(m, d, self.q, self.v)
+        pin.forwardKinematics(m, d, self.q, self.v, self._zero)   # accelerations with qdd = 0
+        pin.updateFramePlacements(m, d)
+        self.M = np.triu(d.M) + np.triu(d.M, 1).T
+        self.h = d.nle.copy()
+        self.R = d.oMi[1].rotation.copy()          # base rotation (world <- body)
+        self.J, self.Jdot_v, self.foot_pos, self.foot_rot = [], [], [], []
+        for fid, flat in zip(self.foot_frames, self.flat):
+            J = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+            acc = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+            rows = 6 if flat else 3
+            self.J.append(J[:rows].copy())
+            self.Jdot_v.append(np.r_[acc.linear, acc.angular][:rows])
+            self.foot_pos.append(d.oMf[fid].translation.copy())
+            self.foot_rot.append(d.oMf[fid].rotation.copy())
+        self.foot_pos = np.array(self.foot_pos)
+        self.com = d.com[0].copy()
+
+    def foot_velocity(self, i: int) -> np.ndarray:
+        return self.J[i][:3] @ self.v
+
+    def centroidal_inertia(self) -> np.ndarray:
+        """Rotational inertia about the CoM, world axes, at the current posture."""
+        pin.ccrba(self.model, self.data, self.q, self.v)
+        return self.data.Ig.inertia.copy()

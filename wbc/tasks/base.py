@@ -1,0 +1,34 @@
+"""The task interface: a task gives weighted least-squares rows on the QP variables."""
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Objective:
+    """weight * || A x - b ||^2"""
+
+    A: np.ndarray
+    b: np.ndarray
+    weight: float
+
+
+@dataclass
+class TaskContext:
+    """What tasks read: the dynamics terms, the variable layout and the references."""
+
+    dyn: object                     # RobotDynamics, updated this tick
+    n_vars: int
+    force_offsets: dict             # foot index -> column of its wrench in x (stance feet only)
+    references: dict                # task-specific references, filled by the controller
+
+
+class Task(abc.ABC):
+    weight: float = 1.0
+
+    @abc.abstractmethod
+    def objective(self, ctx: TaskContext) -> Objective | None:
+        """Rows for this tick, or None when the task has nothing to do (e.g. no swing foot)."""

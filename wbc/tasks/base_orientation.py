@@ -1,0 +1,28 @@
+"""Base orientation: a PD on SO(3) toward the reference attitude, as a base angular acceleration."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .base import Objective, Task, TaskContext
+
+
+@dataclass
+class BaseOrientationTask(Task):
+    kp: float = 150.0
+    kd: float = 20.0
+    weight: float = 1.0
+
+    def objective(self, ctx: TaskContext) -> Objective:
+        dyn = ctx.dyn
+        ref = ctx.references
+        R = dyn.R
+        omega_world = R @ dyn.v[3:6]
+        error = pin.log3(ref["base_rotation"] @ R.T)        # world-frame rotation error
+        alpha_world = self.kp * error + self.kd * (ref.get("base_omega", np.zeros(3)) - omega_world) \
+            + ref.get("base_alpha", np.zeros(3))
+        A = np.zeros((3, ctx.n_vars))
+        A[:, 3:6] = np.eye(3)                               # qdd[3:6] is the body-frame angular acc
+        return Objective(A, R.T @ alpha_world, self.weight)

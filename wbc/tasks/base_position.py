@@ -1,0 +1,34 @@
+"""Base position and velocity: a PD toward the reference plus the MPC's feed-forward acceleration."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .base import Objective, Task, TaskContext
+
+
+@dataclass
+class BasePositionTask(Task):
+    kp: float = 100.0
+    kd: float = 20.0
+    weight: float = 1.0
+    axes_weight: tuple = (1.0, 1.0, 1.0)
+
+    def objective(self, ctx: TaskContext) -> Objective:
+        dyn = ctx.dyn
+        ref = ctx.references
+        R = dyn.R
+        v_local, w_local = dyn.v[0:3], dyn.v[3:6]
+        p = dyn.q[0:3]
+        v_world = R @ v_local
+        acc_world = self.kp * (ref["base_position"] - p) + self.kd * (ref["base_velocity"] - v_world) \
+            + ref.get("base_acceleration", np.zeros(3))
+        W = np.diag(np.sqrt(self.axes_weight))
+        # Pinocchio's free-flyer acceleration is d/dt of the body-frame velocity:
+        # qdd[0:3] = R^T a_world - omega_body x v_body
+        A = np.zeros((3, ctx.n_vars))
+        A[:, 0:3] = np.eye(3)
+        b = R.T @ acc_world - np.cross(w_local, v_local)
+        # weight per world axis: rotate rows to world axes first
+        return Objective(W @ R @ A, W @ R @ b, self.weight)

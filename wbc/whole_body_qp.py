@@ -1,0 +1,166 @@
+"""The whole-body QP: weighted tasks under the floating-base dynamics and contact constraints.
+
+Variables x = [qdd (nv), w_i for each foot in stance] (w = force (3) for point feet, force and
+moment (6) for flat soles, world axes at the foot site). Torques are eliminated:
+
+    floating base (6 rows):   M_b qdd + h_b = sum J_i,b^T w_i                      (equality)
+    stance feet:              J_i qdd + Jdot_i v = 0                               (equality)
+    friction, CoP, fz bounds on each w_i                                           (inequality)
+    torque limits:            -tau_max <= M_j qdd + h_j - sum J_i,j^T w_i <= tau_max (inequality)
+    cost:                     sum_k weight_k ||A_k x - b_k||^2 + eps ||x||^2
+
+and recovered as tau = M_j qdd + h_j - sum J_i,j^T w_i. Solved with proxsuite's dense solver, one
+solver object per contact pattern kept between ticks and warm-started from its last solution.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import proxsuite
+
+from .contacts import flat_contact_rows, point_contact_rows
+from .dynamics import RobotDynamics
+from .tasks import Task, TaskContext
+
+GRAVITY = 9.81
+
+
+@dataclass
+class WBCConfig:
+    mu: float = 0.4
+    fz_min: float = 0.0
+    fz_max_weight_share: float = 1.5
+    regularization: float = 1e-6
+    eps_abs: float = 1e-5
+    max_iter: int = 200
+    toe: float = 0.10
+    heel: float = 0.08
+    half_width: float = 0.03
+    mu_z: float = 0.01
+
+
+@dataclass
+class WBCResult:
+    qdd: np.ndarray
+    wrenches: dict          # foot -> wrench
+    tau: np.ndarray         # joint torques (spec order)
+    ok: bool
+    solve_ms: float
+    status: str = ""
+
+
+@dataclass
+class WholeBodyQP:
+    dynamics: RobotDynamics
+    tasks: list[Task]
+    effort: np.ndarray
+    mass: float
+    config: WBCConfig = field(default_factory=WBCConfig)
+
+    def __post_init__(self):
+        self._solvers: dict = {}
+        self.failures = 0
+        self.solve_times: list[float] = []
+
+    def solve(self, stance: np.ndarray, references: dict) -> WBCResult:
+        t0 = time.perf_counter()
+        dyn, c = self.dynamics, self.config
+        nv = dyn.nv
+        offsets, off = {}, nv
+        for i, down in enumerate(stance):
+            if down:
+                offsets[i] = off
+                off += 6 if dyn.flat[i] else 3
+        n = off
+        ctx = TaskContext(dyn=dyn, n_vars=n, force_offsets=offsets, references=references)
+
+        H = np.eye(n) * c.regularization
+        g = np.zeros(n)
+        for task in self.tasks:
+            obj = task.objective(ctx)
+            if obj is None:
+                continue
+            WA = obj.weight * obj.A
+            H += WA.T @ obj.A
+            g -= WA.T @ obj.b
+
+        # equalities
+        n_eq = 6 + sum((6 if dyn.flat[i] else 3) for i in offsets)
+        A = np.zeros((n_eq, n))
+        b = np.zeros(n_eq)
+        A[:6, :nv] = dyn.M[:6]
+        b[:6] = -dyn.h[:6]
+        row = 6
+        for i, col in offsets.items():
+            J = dyn.J[i]
+            k = J.shape[0]
+            A[:6, col:col + k] = -J[:, :6].T
+            A[row:row + k, :nv] = J
+            b[row:row + k] = -dyn.Jdot_v[i]
+            row += k
+
+        # inequalities: contacts, then torque limits
+        fz_max = c.fz_max_weight_share * self.mass * GRAVITY
+        blocks = []
+        for i, col in offsets.items():
+            if dyn.flat[i]:
+                Ci, li, ui = flat_contact_rows(c.mu, c.fz_min, fz_max, dyn.foot_rot[i], c.toe, c.heel,
+                                               c.half_width, c.mu_z)
+            else:
+                Ci, li, ui = point_contact_rows(c.mu, c.fz_min, fz_max)
+            blocks.append((col, Ci, li, ui))
+        n_contact_rows = sum(len(bl[2]) for bl in blocks)
+        nj = nv - 6
+        n_in = n_contact_rows + nj
+        C = np.zeros((n_in, n))
+        lo = np.zeros(n_in)
+        up = np.zeros(n_in)
+        r = 0
+        for col, Ci, li, ui in blocks:
+            C[r:r + len(li), col:col + Ci.shape[1]] = Ci
+            lo[r:r + len(li)], up[r:r + len(li)] = li, ui
+            r += len(li)
+        C[r:, :nv] = dyn.M[6:]
+        for i, col in offsets.items():
+            J = dyn.J[i]
+            C[r:, col:col + J.shape[0]] = -J[:, 6:].T
+        lo[r:] = -self.effort - dyn.h[6:]
+        up[r:] = self.effort - dyn.h[6:]
+
+        key = tuple(bool(s) for s in stance)
+        qp = self._solvers.get(key)
+        try:
+            if qp is None:
+                qp = proxsuite.proxqp.dense.QP(n, n_eq, n_in)
+                qp.settings.eps_abs = c.eps_abs
+                qp.settings.max_iter = c.max_iter
+                qp.settings.verbose = False
+                qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+                qp.init(H, g, A, b, C, lo, up)
+                self._solvers[key] = qp
+            else:
+                qp.update(H, g, A, b, C, lo, up)
+            qp.solve()
+            solved = qp.results.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+            x = qp.results.x
+        except Exception as exc:  # a solver exception is a failed tick: the controller falls back
+            solved, x, status = False, None, f"solver error: {exc}"
+        else:
+            status = str(qp.results.info.status)
+        if not solved or x is None or not np.all(np.isfinite(x)):
+            self.failures += 1
+            self._solvers.pop(key, None)   # never warm-start from a failed solve
+            ms = (time.perf_counter() - t0) * 1e3
+            self.solve_times.append(ms)
+            return WBCResult(np.zeros(nv), {}, np.zeros(nj), False, ms, status)
+
+        qdd = x[:nv].copy()
+        wrenches = {i: x[col:col + (6 if dyn.flat[i] else 3)].copy() for i, col in offsets.items()}
+        tau = dyn.M[6:] @ qdd + dyn.h[6:]
+        for i, w in wrenches.items():
+            tau -= dyn.J[i][:, 6:].T @ w
+        ms = (time.perf_counter() - t0) * 1e3
+        self.solve_times.append(ms)
+        return WBCResult(qdd, wrenches, np.clip(tau, -self.effort, self.effort), True, ms, status)
