@@ -1,1 +1,6 @@
-"""Controllers that compose the layers: reference (MPC + WBC), policy, residual (issues 3-5)."""
+"""Controllers that compose the layers: `ReferenceController` (gait -> MPC -> WBC), the joint-space
+`JointGaitController` (Ji-Dog 4), and later policy and residual controllers."""
+from .base import Controller, ControllerFault
+from .reference import ReferenceConfig, ReferenceController
+
+__all__ = ["Controller", "ControllerFault", "ReferenceConfig", "ReferenceController"]

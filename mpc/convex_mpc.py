@@ -69,6 +69,7 @@ class MPCSolution:
     solve_ms: float
     ok: bool
     status: str = ""
+    force_plan: np.ndarray | None = None   # (horizon, n_feet, 3) planned forces per step
 
 
 def skew(r: np.ndarray) -> np.ndarray:
@@ -181,15 +182,17 @@ class ConvexMPC:
             return self._result(np.zeros((n_feet, 3)), np.zeros((n_feet, 3)), np.zeros((N, 13)), t0, False, status)
 
         self._warm = {(k, i): U[off:off + size] for k, i, off, size in blocks}
-        forces = np.zeros((n_feet, 3))
-        moments = np.zeros((n_feet, 3))
+        plan = np.zeros((N, n_feet, 3))
+        moment_plan = np.zeros((N, n_feet, 3))
         for k, i, off, size in blocks:
-            if k == 0:
-                forces[i] = U[off:off + 3]
-                if size == 6:
-                    moments[i] = U[off + 3:off + 6]
+            plan[k, i] = U[off:off + 3]
+            if size == 6:
+                moment_plan[k, i] = U[off + 3:off + 6]
         predicted = (free + Su @ U).reshape(N, 13)
-        return self._result(forces, moments, predicted, t0, True, status)
+        sol = self._result(plan[0].copy(), moment_plan[0].copy(), predicted, t0, True, status)
+        sol.force_plan = plan
+        sol.moment_plan = moment_plan
+        return sol
 
     def _result(self, forces, moments, predicted, t0, ok, status) -> MPCSolution:
         ms = (time.perf_counter() - t0) * 1e3

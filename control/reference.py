@@ -1,0 +1,402 @@
+"""ReferenceController: the model-based baseline (gait -> footholds -> convex MPC -> whole-body QP).
+
+Every control tick (500 Hz by default):
+
+    state -> RobotDynamics (Pinocchio) -> gait phase -> swing targets -> [MPC if due] -> WBC QP
+          -> JointCommand (tau_ff from the QP, plus low-gain joint targets integrated from its qdd)
+
+Nothing here names a robot: feet, masses, heights, gains and gaits come from the spec.
+
+Faults and fallbacks (counted in `qp_failures`, logged once each):
+- MPC solve fails -> keep the last good force plan (shifted in time); after
+  `max_consecutive_mpc_failures` in a row, switch the gait to `stand`.
+- WBC solve fails -> stance legs apply the planned forces through J^T (tau = -J^T f), swing legs
+  a joint PD to their last targets; after `max_consecutive_wbc_failures`, stand.
+- A NaN in the state raises ControllerFault (the run stops with that message).
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from stridelab.models import Command, JointCommand, Robot, RobotState, UserError
+from stridelab.mpc import (Contact, ConvexMPC, FootholdPlanner, GaitScheduler, MPCConfig, SwingTrajectory,
+                           foot_roles, make_gait)
+from stridelab.mpc.support import inset_polygon_projection
+from stridelab.wbc import RobotDynamics, WBCConfig, WholeBodyQP
+from stridelab.wbc.tasks import (BaseOrientationTask, BasePositionTask, ForceTrackingTask, PostureTask,
+                                 SwingFootTask)
+
+from .base import Controller, ControllerFault
+
+log = logging.getLogger("stridelab.control")
+GRAVITY = 9.81
+
+
+@dataclass
+class ReferenceConfig:
+    control_dt: float = 0.002
+    mpc_every: int = 12                      # control ticks per MPC solve (24 ms at 500 Hz)
+    mpc: MPCConfig = field(default_factory=MPCConfig)
+    wbc: WBCConfig = field(default_factory=WBCConfig)
+    swing_height_share: float = 0.2          # swing apex as a share of the base height
+    reach_share: float = 0.45                # foothold clamp radius as a share of the base height
+    foothold_gain: float = 0.03
+    max_position_error_share: float = 0.15   # the integrated position reference stays this close
+    crawl_margin_share: float = 0.12         # crawl CoM margin inside the support triangle / height
+    # task gains and weights
+    base_kp: float = 100.0
+    base_kd: float = 20.0
+    orientation_kp: float = 150.0
+    orientation_kd: float = 20.0
+    swing_kp: float = 600.0
+    swing_kd: float = 50.0
+    swing_weight: float = 100.0
+    base_weight: float = 10.0
+    # A weak posture pull: it also penalises joint accelerations, and a strong one makes the QP
+    # heave the whole base to lend a swinging foot its acceleration (seen as hopping).
+    posture_weight: float = 1e-5
+    force_weight: float = 1e-2
+    # joint-level gains around the QP's integrated targets, as shares of the spec's gains
+    stance_kp_share: float = 0.0
+    stance_kd_share: float = 0.3
+    swing_kp_share: float = 0.5
+    swing_kd_share: float = 0.5
+    max_consecutive_mpc_failures: int = 5
+    max_consecutive_wbc_failures: int = 25
+
+
+def _rz(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _min_jerk(u: float) -> tuple[float, float]:
+    u = min(max(u, 0.0), 1.0)
+    return u ** 3 * (10 - 15 * u + 6 * u * u), 30 * u * u * (1 - u) ** 2
+
+
+class ReferenceController(Controller):
+    def __init__(self, robot: Robot, gait: str = "trot", config: ReferenceConfig | None = None, terrain=None):
+        self.robot = robot
+        self.spec = robot.spec
+        self.config = config or ReferenceConfig()
+        cfg = self.config
+        self.control_dt = cfg.control_dt
+        self.dyn = RobotDynamics(robot)
+        self.terrain = terrain
+        self.n_feet = len(self.spec.feet)
+        self.mass = robot.mass
+        self.h_nominal = self.spec.nominal_base_height
+
+        # nominal feet in the base frame, from the home pose
+        home = robot.home_qpos()
+        q, _ = robot.mj_to_pin(home, np.zeros(robot.nv))
+        data = robot.pin_model.createData()
+        pin.framesForwardKinematics(robot.pin_model, data, q)
+        base = data.oMi[1]
+        self.nominal_feet = np.array([base.actInv(data.oMf[f]).translation for f in robot.foot_frame_ids])
+        self.base_height_above_feet = float(-self.nominal_feet[:, 2].mean())
+        self.roles = foot_roles(self.spec, self.nominal_feet)
+        self.gait_name = gait
+        self.scheduler = GaitScheduler(make_gait(gait, self.spec), self.roles)
+        self.footholds = FootholdPlanner(self.nominal_feet, self.h_nominal, cfg.reach_share * self.h_nominal,
+                                         k_velocity=cfg.foothold_gain)
+        self.mpc = ConvexMPC(self.mass, cfg.mpc)
+        self.tasks = [
+            BaseOrientationTask(cfg.orientation_kp, cfg.orientation_kd, cfg.base_weight),
+            BasePositionTask(cfg.base_kp, cfg.base_kd, cfg.base_weight),
+            SwingFootTask(cfg.swing_kp, cfg.swing_kd, cfg.swing_weight),
+            PostureTask(20.0, 2 * np.sqrt(20.0), cfg.posture_weight),
+            ForceTrackingTask(cfg.force_weight),
+        ]
+        self.wbc = WholeBodyQP(self.dyn, self.tasks, self.spec.effort, self.mass, cfg.wbc)
+        self.leg_joints = [np.array([self.spec.joint_names.index(j) for j in f.joints]) for f in self.spec.feet]
+        self._logged: set[str] = set()
+        self.reset_counters()
+
+    # --- lifecycle ---------------------------------------------------------------------------
+    def reset_counters(self) -> None:
+        self.qp_failures = 0
+        self.mpc_failures = 0
+        self.wbc_failures = 0
+        self.mpc_times: list[float] = []
+        self.wbc_times: list[float] = []
+
+    def reset(self, state: RobotState) -> None:
+        self.dyn.update(state)
+        self.tick = 0
+        self.t = 0.0
+        self.scheduler.phase = 0.0
+        self.yaw_des = state.yaw
+        self.p_des = self.dyn.com.copy()
+        self.p_des[2] = state.base_pos[2]
+        self.com_offset = state.base_pos - self.dyn.com
+        self.v_des = np.zeros(3)
+        self.prev_contact = np.ones(self.n_feet, dtype=bool)
+        self.swing: dict[int, SwingTrajectory] = {}
+        self.stance_pos = self.dyn.foot_pos.copy()
+        self.landing = self.dyn.foot_pos.copy()
+        self.force_plan = np.zeros((self.config.mpc.horizon, self.n_feet, 3))
+        self.force_plan[:, :, 2] = self.mass * GRAVITY / self.n_feet
+        self.plan_age = 0
+        self.consecutive_mpc_failures = 0
+        self.consecutive_wbc_failures = 0
+        self.crawl_target = self.dyn.com[:2].copy()
+        self.crawl_start = self.dyn.com[:2].copy()
+        self.crawl_window = (0.0, 1e-6)
+        self.crawl_next = -1
+        self.last_cmd = JointCommand.hold(self.spec.home, self.spec.kp, self.spec.kd)
+
+    def _log_once(self, key: str, message: str) -> None:
+        if key not in self._logged:
+            self._logged.add(key)
+            log.warning(message)
+
+    # --- one tick ----------------------------------------------------------------------------
+    def act(self, state: RobotState, command: Command) -> JointCommand:
+        if not state.is_finite():
+            raise ControllerFault(f"t={state.t:.3f} s: the robot state contains NaN or inf; stopping")
+        cfg = self.config
+        dt = self.control_dt
+        dyn = self.dyn
+        dyn.update(state)
+
+        if command.gait is not None and command.gait != self.scheduler.gait.name:
+            if self.scheduler.pending is None or self.scheduler.pending.name != command.gait:
+                self.scheduler.request(make_gait(command.gait, self.spec))
+        self.scheduler.advance(dt, self.t)
+        gait = self.scheduler.gait
+        contact = self.scheduler.contact()
+        swing_u = self.scheduler.swing_progress()
+
+        # --- body reference: integrate the command, stay near the robot ----------------------
+        self.yaw_des += command.yaw_rate * dt
+        yaw_err = (self.yaw_des - state.yaw + np.pi) % (2 * np.pi) - np.pi
+        if abs(yaw_err) > 0.3:
+            self.yaw_des = state.yaw + np.sign(yaw_err) * 0.3
+        Rz = _rz(self.yaw_des)
+        v_cmd = Rz @ np.array([command.vx, command.vy, 0.0])
+        com = dyn.com
+        height = self.h_nominal if command.body_height is None else command.body_height
+        ground = self._ground_height(state)
+        if gait.static:
+            p_xy, v_xy = self._crawl_reference(state, contact, v_cmd)
+            self.p_des[:2], self.v_des[:2] = p_xy, v_xy
+        else:
+            self.p_des[:2] += v_cmd[:2] * dt
+            self.v_des = v_cmd.copy()
+        err = self.p_des[:2] - com[:2]
+        limit = cfg.max_position_error_share * self.h_nominal
+        if np.linalg.norm(err) > limit:
+            self.p_des[:2] = com[:2] + err * (limit / np.linalg.norm(err))
+        self.p_des[2] = ground + height - self.com_offset[2]
+        self.v_des[2] = 0.0
+
+        # --- swing feet ------------------------------------------------------------------------
+        swing_height = gait.swing_height if gait.swing_height is not None else cfg.swing_height_share * self.h_nominal
+        time_to_td = np.where(swing_u >= 0, (1 - swing_u) * gait.swing_time, gait.swing_time)
+        v_world = state.base_lin_vel
+        targets = self.footholds.plan(com + self.com_offset * np.array([1, 1, 0]), state.yaw, v_world, v_cmd,
+                                      command.yaw_rate, time_to_td, gait.stance_time, self._terrain_fn())
+        swing_refs = {}
+        for i in range(self.n_feet):
+            if not contact[i]:
+                if self.prev_contact[i] or i not in self.swing:
+                    self.swing[i] = SwingTrajectory(dyn.foot_pos[i].copy(), targets[i], swing_height, gait.swing_time)
+                traj = self.swing[i]
+                if swing_u[i] < 0.8:
+                    traj.end = targets[i].copy()
+                    traj.end[2] += self.spec.feet[i].radius if self.spec.feet[i].type == "point" else 0.0
+                self.landing[i] = traj.end
+                swing_refs[i] = traj.sample(swing_u[i] + dt / max(gait.swing_time, 1e-6))
+            else:
+                if not self.prev_contact[i]:
+                    self.swing.pop(i, None)
+                self.stance_pos[i] = dyn.foot_pos[i]
+        self.prev_contact = contact.copy()
+
+        # --- MPC at its rate ---------------------------------------------------------------------
+        if self.tick % cfg.mpc_every == 0:
+            self._solve_mpc(state, command, v_cmd, contact)
+        else:
+            self.plan_age += 1
+        k = min(int(self.plan_age * dt / cfg.mpc.dt), cfg.mpc.horizon - 1)
+        f_ref = self.force_plan[k].copy()
+        down = max(int(contact.sum()), 1)
+        for i in range(self.n_feet):
+            if contact[i] and f_ref[i, 2] <= 1e-6:
+                f_ref[i] = (0.0, 0.0, self.mass * GRAVITY / down)
+            if not contact[i]:
+                f_ref[i] = 0.0
+        total = f_ref[contact].sum(axis=0) if contact.any() else np.zeros(3)
+        base_acc = total / self.mass + np.array([0.0, 0.0, -GRAVITY]) if contact.any() else np.zeros(3)
+
+        # --- WBC every tick --------------------------------------------------------------------
+        references = {
+            "base_rotation": _rz(self.yaw_des),
+            "base_omega": np.array([0.0, 0.0, command.yaw_rate]),
+            "base_position": self.p_des + self.com_offset,
+            "base_velocity": self.v_des,
+            "base_acceleration": np.clip(base_acc, -2 * GRAVITY, 2 * GRAVITY) * 0.0,
+            "swing": swing_refs,
+            "posture": self.spec.home,
+            "wrenches": {i: f_ref[i] for i in range(self.n_feet)},
+        }
+        result = self.wbc.solve(contact, references)
+        self.wbc_times.append(result.solve_ms)
+        if result.ok:
+            self.consecutive_wbc_failures = 0
+            cmd = self._joint_command(state, result.tau, result.qdd, contact)
+        else:
+            self.qp_failures += 1
+            self.wbc_failures += 1
+            self.consecutive_wbc_failures += 1
+            self._log_once("wbc", f"t={state.t:.3f} s: whole-body QP failed ({result.status}); "
+                                  "falling back to J^T f on stance legs (logged once)")
+            cmd = self._fallback_command(state, f_ref, contact)
+            if self.consecutive_wbc_failures >= cfg.max_consecutive_wbc_failures:
+                self._to_stand("whole-body QP failed repeatedly")
+        self.tick += 1
+        self.t += dt
+        self.last_cmd = cmd
+        return cmd
+
+    # --- pieces ------------------------------------------------------------------------------
+    def _terrain_fn(self):
+        return None if self.terrain is None else self.terrain.height
+
+    def _ground_height(self, state: RobotState) -> float:
+        if self.terrain is None:
+            return 0.0
+        return float(np.mean([self.terrain.height(p[0], p[1]) for p in self.stance_pos]))
+
+    def _to_stand(self, reason: str) -> None:
+        if self.scheduler.gait.name != "stand":
+            self._log_once("stand:" + reason, f"{reason}: switching to stand")
+            self.scheduler.request(make_gait("stand", self.spec))
+
+    def _crawl_reference(self, state, contact, v_cmd):
+        """Static crawl: before each lift, move the CoM (min-jerk) to the nearest point that keeps
+        the margin inside the triangle of the three feet that stay down."""
+        sched = self.scheduler
+        swinging = np.nonzero(~contact)[0]
+        if swinging.size:
+            nxt = int(swinging[0])
+            window = None
+        else:
+            ttl = sched.time_to_next_liftoff()
+            nxt = int(np.argmin(ttl))
+            window = float(ttl[nxt])
+        if nxt != self.crawl_next:
+            self.crawl_next = nxt
+            support = np.delete(self.stance_pos, nxt, axis=0)
+            margin = self.config.crawl_margin_share * self.h_nominal
+            period = sched.gait.period
+            aim = self.p_des[:2] + v_cmd[:2] * period / 4
+            self.crawl_start = self.p_des[:2].copy()
+            self.crawl_target = inset_polygon_projection(aim, support, margin)
+            dur = window if window is not None else 1e-6
+            self.crawl_window = (self.t, max(dur, 1e-6))
+        t0, dur = self.crawl_window
+        s, ds = _min_jerk((self.t - t0) / dur)
+        p = self.crawl_start + s * (self.crawl_target - self.crawl_start)
+        v = ds / dur * (self.crawl_target - self.crawl_start)
+        return p, v
+
+    def _solve_mpc(self, state: RobotState, command: Command, v_cmd: np.ndarray, contact: np.ndarray) -> None:
+        cfg = self.config.mpc
+        dyn = self.dyn
+        N, dt = cfg.horizon, cfg.dt
+        rpy = state.rpy
+        omega_w = state.rotation @ state.base_ang_vel
+        com = dyn.com
+        vcom = state.base_lin_vel   # base velocity as the CoM's (single rigid body)
+        x0 = np.r_[rpy, com, omega_w, vcom, -GRAVITY]
+        x_ref = np.zeros((N, 13))
+        yaw = self.yaw_des
+        for k in range(N):
+            tk = (k + 1) * dt
+            x_ref[k, 2] = yaw + command.yaw_rate * tk
+            if self.scheduler.gait.static:
+                x_ref[k, 3:5] = self.p_des[:2] + self.v_des[:2] * min(tk, 0.05)
+            else:
+                x_ref[k, 3:5] = self.p_des[:2] + v_cmd[:2] * tk
+            x_ref[k, 5] = self.p_des[2]
+            x_ref[k, 8] = command.yaw_rate
+            x_ref[k, 9:11] = self.v_des[:2]
+            x_ref[k, 12] = -GRAVITY
+        # unwrap yaw reference around the measured yaw
+        x_ref[:, 2] = rpy[2] + (x_ref[:, 2] - rpy[2] + np.pi) % (2 * np.pi) - np.pi
+        schedule = self.scheduler.horizon(dt, N)
+        schedule[0] = contact
+        positions = np.where(contact[:, None], dyn.foot_pos, self.landing)
+        contacts = [Contact(positions[i], flat=self.spec.feet[i].type == "flat") for i in range(self.n_feet)]
+        try:
+            inertia = dyn.centroidal_inertia()
+            sol = self.mpc.solve(x0, x_ref, contacts, schedule, com, inertia)
+        except Exception as exc:  # numerical trouble in the model: treat as a failed solve
+            self._log_once("mpc-exc", f"MPC raised {exc!r}")
+            sol = None
+        self.mpc_times.append(sol.solve_ms if sol is not None else 0.0)
+        if sol is not None and sol.ok:
+            self.force_plan = sol.force_plan
+            self.plan_age = 0
+            self.consecutive_mpc_failures = 0
+            return
+        self.qp_failures += 1
+        self.mpc_failures += 1
+        self.consecutive_mpc_failures += 1
+        self.plan_age += 1
+        self._log_once("mpc", f"t={state.t:.3f} s: MPC failed ({getattr(sol, 'status', 'exception')}); "
+                              "keeping the last good force plan (logged once)")
+        if self.consecutive_mpc_failures >= self.config.max_consecutive_mpc_failures:
+            self._to_stand("MPC failed repeatedly")
+
+    def _joint_command(self, state, tau, qdd, contact) -> JointCommand:
+        cfg = self.config
+        dt = self.control_dt
+        ddq = qdd[6:]
+        dq_des = state.dq + ddq * dt
+        q_des = state.q + state.dq * dt + 0.5 * ddq * dt * dt
+        kp = self.spec.kp * cfg.stance_kp_share
+        kd = self.spec.kd * cfg.stance_kd_share
+        for i in range(self.n_feet):
+            if not contact[i]:
+                idx = self.leg_joints[i]
+                kp[idx] = self.spec.kp[idx] * cfg.swing_kp_share
+                kd[idx] = self.spec.kd[idx] * cfg.swing_kd_share
+        return JointCommand(q_des, dq_des, tau, kp, kd)
+
+    def _fallback_command(self, state, f_ref, contact) -> JointCommand:
+        """WBC failed: stance legs push the planned forces through J^T; the rest hold their
+        last targets with the spec's gains."""
+        dyn = self.dyn
+        tau = np.zeros(self.spec.n_joints)
+        for i in range(self.n_feet):
+            if contact[i]:
+                tau -= dyn.J[i][:3, 6:].T @ f_ref[i]
+        tau += dyn.h[6:] * 0.0
+        last = self.last_cmd
+        kp, kd = self.spec.kp.copy(), self.spec.kd.copy()
+        for i in range(self.n_feet):
+            if contact[i]:
+                kp[self.leg_joints[i]] = 0.0
+        return JointCommand(last.q_des, np.zeros(self.spec.n_joints), tau, kp, kd)
+
+    def stats(self) -> dict:
+        def med(x):
+            return float(np.median(x)) if x else None
+
+        def p99(x):
+            return float(np.percentile(x, 99)) if x else None
+        mpc = [t for t in self.mpc_times if t > 0]
+        return {
+            "mpc_solve_ms_median": med(mpc), "mpc_solve_ms_p99": p99(mpc),
+            "wbc_solve_ms_median": med(self.wbc_times), "wbc_solve_ms_p99": p99(self.wbc_times),
+            "qp_failures": int(self.qp_failures),
+            "mpc_failures": int(self.mpc_failures), "wbc_failures": int(self.wbc_failures),
+        }
