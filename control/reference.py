@@ -25,7 +25,7 @@ import pinocchio as pin
 from stridelab.models import Command, JointCommand, Robot, RobotState, UserError
 from stridelab.mpc import (Contact, ConvexMPC, FootholdPlanner, GaitScheduler, MPCConfig, SwingTrajectory,
                            foot_roles, make_gait)
-from stridelab.mpc.support import inset_polygon_projection
+from stridelab.mpc.support import inset_polygon_projection, stability_margin
 from stridelab.wbc import RobotDynamics, WBCConfig, WholeBodyQP
 from stridelab.wbc.tasks import (BaseOrientationTask, BasePositionTask, ForceTrackingTask, PostureTask,
                                  SwingFootTask)
@@ -47,6 +47,12 @@ class ReferenceConfig:
     foothold_gain: float = 0.03
     max_position_error_share: float = 0.15   # the integrated position reference stays this close
     crawl_margin_share: float = 0.12         # crawl CoM margin inside the support triangle / height
+    crawl_ready_share: float = 0.5           # lift only once this share of the margin is reached
+    crawl_max_hold_s: float = 0.3            # ... or after waiting this long for it
+    crawl_reproject: bool = False
+    early_contact_after: float = 0.6         # swing progress after which measured contact = stance
+    touchdown_depth_share: float = 0.02      # swings end this far (/ height) below the ground so
+                                             # the foot really lands when its stance begins
     # task gains and weights
     base_kp: float = 100.0
     base_kd: float = 20.0
@@ -99,11 +105,17 @@ class ReferenceController(Controller):
         pin.framesForwardKinematics(robot.pin_model, data, q)
         base = data.oMi[1]
         self.nominal_feet = np.array([base.actInv(data.oMf[f]).translation for f in robot.foot_frame_ids])
+        # Footholds are planned around the hips (FACTS: p = p_hip + v T/2 + ...): x of each leg's
+        # first joint, y of the home foot (a hip-roll axis sits inboard of the foot).
+        self.foothold_nominal = self.nominal_feet.copy()
+        for i, foot in enumerate(self.spec.feet):
+            first = robot.pin_model.getJointId(foot.joints[0])
+            self.foothold_nominal[i, 0] = base.actInv(data.oMi[first]).translation[0]
         self.base_height_above_feet = float(-self.nominal_feet[:, 2].mean())
         self.roles = foot_roles(self.spec, self.nominal_feet)
         self.gait_name = gait
         self.scheduler = GaitScheduler(make_gait(gait, self.spec), self.roles)
-        self.footholds = FootholdPlanner(self.nominal_feet, self.h_nominal, cfg.reach_share * self.h_nominal,
+        self.footholds = FootholdPlanner(self.foothold_nominal, self.h_nominal, cfg.reach_share * self.h_nominal,
                                          k_velocity=cfg.foothold_gain)
         self.mpc = ConvexMPC(self.mass, cfg.mpc)
         self.tasks = [
@@ -145,7 +157,11 @@ class ReferenceController(Controller):
         self.plan_age = 0
         self.consecutive_mpc_failures = 0
         self.consecutive_wbc_failures = 0
+        self.crawl_holds = 0
+        self.hold_s = 0.0
         self.crawl_target = self.dyn.com[:2].copy()
+        self.crawl_ref = self.dyn.com[:2].copy()
+        self.crawl_aim = self.dyn.com[:2].copy()
         self.crawl_start = self.dyn.com[:2].copy()
         self.crawl_window = (0.0, 1e-6)
         self.crawl_next = -1
@@ -168,10 +184,21 @@ class ReferenceController(Controller):
         if command.gait is not None and command.gait != self.scheduler.gait.name:
             if self.scheduler.pending is None or self.scheduler.pending.name != command.gait:
                 self.scheduler.request(make_gait(command.gait, self.spec))
-        self.scheduler.advance(dt, self.t)
+        if (self.scheduler.gait.static and self.hold_s < cfg.crawl_max_hold_s
+                and not self._ready_to_lift(state, dt)):
+            self.crawl_holds += 1          # static gait: wait for the CoM before the next lift
+            self.hold_s += dt
+        else:
+            if self.hold_s > 0 and self.scheduler.gait.static and not self._ready_to_lift(state, dt):
+                self._log_once("hold", f"t={state.t:.3f} s: crawl lifted a leg after waiting "
+                                       f"{cfg.crawl_max_hold_s} s for the CoM shift (logged once)")
+            self.hold_s = 0.0
+            self.scheduler.advance(dt, self.t)
         gait = self.scheduler.gait
         contact = self.scheduler.contact()
         swing_u = self.scheduler.swing_progress()
+        # feet on the ground now: their positions feed the crawl's support triangle and the MPC
+        self.stance_pos[contact] = dyn.foot_pos[contact]
 
         # --- body reference: integrate the command, stay near the robot ----------------------
         self.yaw_des += command.yaw_rate * dt
@@ -201,7 +228,8 @@ class ReferenceController(Controller):
         time_to_td = np.where(swing_u >= 0, (1 - swing_u) * gait.swing_time, gait.swing_time)
         v_world = state.base_lin_vel
         targets = self.footholds.plan(com + self.com_offset * np.array([1, 1, 0]), state.yaw, v_world, v_cmd,
-                                      command.yaw_rate, time_to_td, gait.stance_time, self._terrain_fn())
+                                      command.yaw_rate, time_to_td, gait.stance_time, self._terrain_fn(),
+                                      static=gait.static)
         swing_refs = {}
         for i in range(self.n_feet):
             if not contact[i]:
@@ -211,6 +239,7 @@ class ReferenceController(Controller):
                 if swing_u[i] < 0.8:
                     traj.end = targets[i].copy()
                     traj.end[2] += self.spec.feet[i].radius if self.spec.feet[i].type == "point" else 0.0
+                    traj.end[2] -= cfg.touchdown_depth_share * self.h_nominal
                 self.landing[i] = traj.end
                 swing_refs[i] = traj.sample(swing_u[i] + dt / max(gait.swing_time, 1e-6))
             else:
@@ -246,11 +275,17 @@ class ReferenceController(Controller):
             "posture": self.spec.home,
             "wrenches": {i: f_ref[i] for i in range(self.n_feet)},
         }
-        result = self.wbc.solve(contact, references)
+        # Early touchdown: a swinging foot late in its swing that already touches the ground is
+        # a stance foot for the QP (otherwise the swing task keeps pushing it into the ground).
+        early = (~contact) & state.foot_contact & (swing_u > cfg.early_contact_after)
+        stance = contact | early
+        for i in np.nonzero(early)[0]:
+            references["swing"].pop(int(i), None)
+        result = self.wbc.solve(stance, references)
         self.wbc_times.append(result.solve_ms)
         if result.ok:
             self.consecutive_wbc_failures = 0
-            cmd = self._joint_command(state, result.tau, result.qdd, contact)
+            cmd = self._joint_command(state, result.tau, result.qdd, stance)
         else:
             self.qp_failures += 1
             self.wbc_failures += 1
@@ -279,10 +314,39 @@ class ReferenceController(Controller):
             self._log_once("stand:" + reason, f"{reason}: switching to stand")
             self.scheduler.request(make_gait("stand", self.spec))
 
+    def _ready_to_lift(self, state: RobotState, dt: float) -> bool:
+        """Static gait: may the phase advance past the next lift-off? Only when the three feet
+        that stay are on the ground (measured contact) and the CoM is inside their triangle with
+        the required share of the margin (the seed's crawl: shift first, then lift)."""
+        sched = self.scheduler
+        ttl = sched.time_to_next_liftoff()
+        lifting = np.nonzero((ttl > 0) & (ttl <= dt / sched.gait.period * sched.gait.period + 1e-12))[0]
+        if lifting.size == 0:
+            return True
+        support = np.delete(np.arange(self.n_feet), lifting)
+        if not np.all(state.foot_contact[support]):
+            return False
+        margin = stability_margin(self.dyn.com[:2], self.dyn.foot_pos[support])
+        need = self.config.crawl_ready_share * self.config.crawl_margin_share * self.h_nominal
+        return margin >= need
+
+    def _crawl_project(self, contact, nxt) -> None:
+        """CoM target: the aim, moved into the triangle of the feet that stay, inset by the margin."""
+        feet = np.where(contact[:, None], self.dyn.foot_pos, self.landing)
+        support = np.delete(feet, nxt, axis=0)
+        margin = self.config.crawl_margin_share * self.h_nominal
+        self.crawl_target = inset_polygon_projection(self.crawl_aim, support, margin)
+
     def _crawl_reference(self, state, contact, v_cmd):
         """Static crawl: before each lift, move the CoM (min-jerk) to the nearest point that keeps
         the margin inside the triangle of the three feet that stay down."""
         sched = self.scheduler
+        # the command's trajectory, kept within reach of the robot (no wind-up while it waits)
+        self.crawl_ref += v_cmd[:2] * self.control_dt
+        lag = self.crawl_ref - self.dyn.com[:2]
+        limit = 0.5 * self.h_nominal
+        if np.linalg.norm(lag) > limit:
+            self.crawl_ref = self.dyn.com[:2] + lag * (limit / np.linalg.norm(lag))
         swinging = np.nonzero(~contact)[0]
         if swinging.size:
             nxt = int(swinging[0])
@@ -292,15 +356,17 @@ class ReferenceController(Controller):
             nxt = int(np.argmin(ttl))
             window = float(ttl[nxt])
         if nxt != self.crawl_next:
+            # a new shift: from where the reference is now, toward where the command's own
+            # trajectory will be in the middle of the coming swing
             self.crawl_next = nxt
-            support = np.delete(self.stance_pos, nxt, axis=0)
-            margin = self.config.crawl_margin_share * self.h_nominal
-            period = sched.gait.period
-            aim = self.p_des[:2] + v_cmd[:2] * period / 4
+            lead = (window or 0.0) + sched.gait.swing_time / 2
+            self.crawl_aim = self.crawl_ref + v_cmd[:2] * lead
             self.crawl_start = self.p_des[:2].copy()
-            self.crawl_target = inset_polygon_projection(aim, support, margin)
-            dur = window if window is not None else 1e-6
-            self.crawl_window = (self.t, max(dur, 1e-6))
+            self.crawl_window = (self.t, max(window if window is not None else 1e-6, 1e-6))
+            self._crawl_project(contact, nxt)
+        if self.config.crawl_reproject:
+            # re-projected every tick on the feet as they are now (a landed foot may settle)
+            self._crawl_project(contact, nxt)
         t0, dur = self.crawl_window
         s, ds = _min_jerk((self.t - t0) / dur)
         p = self.crawl_start + s * (self.crawl_target - self.crawl_start)

@@ -158,6 +158,42 @@ class Simulator:
                 force[hits[0]] += self._force6[0]
         return contact, force
 
+    def com(self) -> np.ndarray:
+        """Whole-body centre of mass (world)."""
+        return self.data.subtree_com[self._base].copy()
+
+    def support_points(self) -> np.ndarray:
+        """Ground-contact points of the feet now on the ground (k x 3): point feet give their
+        site, flat soles their four corners (METRICS.md's support polygon)."""
+        contact, _ = self.foot_contacts()
+        pts = []
+        for i, foot in enumerate(self.robot.spec.feet):
+            if not contact[i]:
+                continue
+            sid = self.robot.foot_site_ids[i]
+            pos = self.data.site_xpos[sid]
+            if foot.type == "flat":
+                R = self.data.site_xmat[sid].reshape(3, 3)
+                pts.extend(pos + foot.sole_corners() @ R.T)
+            else:
+                pts.append(pos.copy())
+        return np.array(pts).reshape(-1, 3)
+
+    def center_of_pressure(self) -> np.ndarray | None:
+        """Centre of pressure of the feet's ground contacts (x, y), None in flight."""
+        d = self.data
+        total, moment = 0.0, np.zeros(2)
+        for i in range(d.ncon):
+            g1, g2 = d.contact.geom[i]
+            other = g2 if self._is_ground[g1] else g1 if self._is_ground[g2] else -1
+            if other < 0 or other not in self._foot_geoms:
+                continue
+            mujoco.mj_contactForce(self.model, d, i, self._force6)
+            fz = self._force6[0]
+            total += fz
+            moment += fz * d.contact.pos[i][:2]
+        return moment / total if total > 1e-6 else None
+
     def base_height(self) -> float:
         """Base height above the terrain directly under it."""
         x, y, z = self.data.qpos[0:3]

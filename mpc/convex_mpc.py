@@ -34,7 +34,7 @@ class MPCConfig:
     horizon: int = 10
     dt: float = 0.025
     mu: float = 0.4
-    fz_min: float = 0.0
+    fz_min_weight_share: float = 0.03     # stance feet keep pressing (see WBCConfig)
     fz_max_weight_share: float = 1.5      # fz_max per foot, as a multiple of the robot's weight
     # state weights on [rpy, p, omega, v] (Di Carlo et al.: Cheetah 3)
     q_weights: tuple = (0.25, 0.25, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.2, 0.2, 0.1)
@@ -85,6 +85,7 @@ class ConvexMPC:
         c = self.config
         weight = self.mass * GRAVITY
         self.fz_max = c.fz_max_weight_share * weight
+        self.fz_min = c.fz_min_weight_share * weight
         self.r_force = c.r_force * (c.r_reference_weight / weight) ** 2
         self.q_diag = np.tile(np.r_[c.q_weights, 0.0], c.horizon)
         self._warm: dict = {}
@@ -225,7 +226,7 @@ class ConvexMPC:
                     row[off + axis] = sign
                     row[off + 2] = -c.mu
                     rows.append(row)
-            lb[off + 2], ub[off + 2] = c.fz_min, self.fz_max
+            lb[off + 2], ub[off + 2] = self.fz_min, self.fz_max
             if size == 6:
                 cy, sy = np.cos(contacts[i].yaw), np.sin(contacts[i].yaw)
                 ex, ey = np.array([cy, sy, 0.0]), np.array([-sy, cy, 0.0])  # sole axes in world

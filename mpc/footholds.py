@@ -21,8 +21,13 @@ class FootholdPlanner:
     gravity: float = 9.81
 
     def plan(self, base_pos: np.ndarray, yaw: float, v_world: np.ndarray, v_des_world: np.ndarray,
-             yaw_rate_des: float, time_to_touchdown: np.ndarray, stance_time: float, terrain_height=None) -> np.ndarray:
-        """Landing positions (n, 3) in the world for every foot (used for the swinging ones)."""
+             yaw_rate_des: float, time_to_touchdown: np.ndarray, stance_time: float, terrain_height=None,
+             static: bool = False) -> np.ndarray:
+        """Landing positions (n, 3) in the world for every foot (used for the swinging ones).
+
+        `static` (crawl): the body moves in spurts and stands still while a leg swings, so the
+        measured velocity says nothing about where the body will be; the v T_stance / 2 term then
+        uses the commanded velocity."""
         c, s = np.cos(yaw), np.sin(yaw)
         Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         out = np.zeros_like(self.nominal_feet_body)
@@ -34,7 +39,7 @@ class FootholdPlanner:
             ct, st = np.cos(yaw_td), np.sin(yaw_td)
             Rtd = np.array([[ct, -st, 0.0], [st, ct, 0.0], [0.0, 0.0, 1.0]])
             hip = base_pos + vd * time_to_touchdown[i] + Rtd @ np.array([nominal[0], nominal[1], 0.0])
-            offset = v * stance_time / 2 + self.k_velocity * (v - vd)
+            offset = (vd if static else v) * stance_time / 2 + self.k_velocity * (v - vd)
             # turning: centripetal term of the capture point
             offset += 0.5 * np.sqrt(self.base_height / self.gravity) * np.cross(v, [0.0, 0.0, yaw_rate_des])
             # clamp in the heading frame to the leg's reach

@@ -22,6 +22,12 @@ def _pick_gl_backend() -> str:
     return "osmesa"
 
 
+# The controllers solve many small dense problems (matrices of ~100 x 100): a multi-threaded BLAS
+# only adds overhead there, and when the cores are busy its spinning threads turn a 1 ms MPC solve
+# into 15 ms (measured). One BLAS thread unless the user says otherwise; it takes effect only if
+# numpy has not been imported yet. PyTorch's own threads are not affected.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 if "MUJOCO_GL" not in os.environ:
     os.environ["MUJOCO_GL"] = _pick_gl_backend()
 if os.environ["MUJOCO_GL"] in ("egl", "osmesa") and "PYOPENGL_PLATFORM" not in os.environ:

@@ -51,7 +51,7 @@ def write_json(path: str | None, payload: dict) -> None:
 def progress(total: float, desc: str, unit: str = "s"):
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=False,
+    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=False, disable=not sys.stderr.isatty(),
                 bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} {unit} [{elapsed}<{remaining}]")
 
 
@@ -137,6 +137,130 @@ def cmd_stand(args) -> int:
     return 1 if result["fell"] else 0
 
 
+def _vector2(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' must be two numbers VX,VY (m/s)") from None
+    if len(values) != 2:
+        raise argparse.ArgumentTypeError(f"'{text}' must be two numbers VX,VY (m/s)")
+    return values
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if value != value or abs(value) == float("inf"):
+        raise argparse.ArgumentTypeError(f"'{text}' must be finite")
+    return value
+
+
+WALK_KEYS = ("robot", "variant", "gait", "vx", "vy", "yaw_rate", "seconds", "commands", "push_at", "push_vel",
+             "video", "plot", "json", "terrain")
+
+
+def _apply_config(args, keys) -> None:
+    """`--config FILE.toml`: every flag has a key of the same name (dashes as underscores);
+    flags given on the command line win."""
+    if not getattr(args, "config", None):
+        return
+    import tomllib
+    path = Path(args.config)
+    if not path.is_file():
+        raise UserError(f"config file '{path}' does not exist")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"config file '{path}' is not valid TOML: {exc}") from None
+    unknown = set(raw) - set(keys)
+    if unknown:
+        raise UserError(f"config file '{path}': unknown key(s) {sorted(unknown)}; valid: {', '.join(keys)}")
+    for key, value in raw.items():
+        if getattr(args, key, None) in (None, False):
+            if key == "push_vel" and isinstance(value, list):
+                value = tuple(float(v) for v in value)
+            setattr(args, key, value)
+
+
+def cmd_walk(args) -> int:
+    from stridelab.control import ControllerFault, make_reference_controller
+    from stridelab.envs import Simulator
+    from stridelab.models import Command, load_robot
+    from stridelab.mpc import make_gait
+    from stridelab.studies import CommandSchedule, RunOptions, check_command, load_commands, run_controller
+
+    _apply_config(args, WALK_KEYS)
+    if not args.robot:
+        raise UserError("walk needs --robot NAME (or 'robot' in --config)")
+    robot = load_robot(args.robot, args.variant)
+    spec = robot.spec
+    gait_name = args.gait or "trot" if spec.kind == "quadruped" else args.gait or "walk"
+    gait = make_gait(gait_name, spec)
+    vx = gait.nominal_vx if args.vx is None else float(args.vx)
+    command = Command(vx=vx, vy=float(args.vy or 0.0), yaw_rate=float(args.yaw_rate or 0.0), gait=gait_name)
+    check_command(command, spec, "command")
+    if args.commands:
+        schedule = load_commands(args.commands, spec, command)
+    else:
+        schedule = CommandSchedule.constant_command(command)
+    seconds = float(args.seconds or 10.0)
+    if seconds <= 0:
+        raise UserError("--seconds must be positive")
+    if (args.push_at is None) != (args.push_vel is None):
+        raise UserError("a push needs both --push-at T and --push-vel VX,VY")
+    for flag, path, ends in (("--video", args.video, (".mp4", ".gif")), ("--plot", args.plot, (".png",))):
+        if path and not str(path).lower().endswith(ends):
+            raise UserError(f"{flag} '{path}' must end in {' or '.join(ends)}")
+    sim = Simulator(robot, terrain=args.terrain)
+    first = schedule.at(0.0)
+    controller = make_reference_controller(robot, first.gait or gait_name, terrain=sim.terrain)
+    with progress(seconds, f"walk {spec.label} {gait_name}") as bar:
+        done = [0.0]
+
+        def on_progress(t):
+            bar.update(t - done[0])
+            done[0] = t
+
+        options = RunOptions(seconds=seconds, push_at=args.push_at, push_vel=args.push_vel, video=args.video,
+                             plot=args.plot, on_progress=on_progress)
+        try:
+            result = run_controller(sim, controller, schedule, options)
+        except ControllerFault as exc:
+            print(f"stridelab: run stopped: {exc}", file=sys.stderr)
+            return 3
+    result["gait"] = gait_name
+    result["command"] = {"vx": command.vx, "vy": command.vy, "yaw_rate": command.yaw_rate}
+    write_json(args.json, result)
+    _print_summary(result)
+    if result.get("stopped"):
+        print(f"stridelab: run stopped: {result['stopped']}", file=sys.stderr)
+        return 3
+    return 1 if result["fell"] else 0
+
+
+def _print_summary(result: dict) -> None:
+    def fmt(v, unit=""):
+        if v is None:
+            return "-"
+        if isinstance(v, bool):
+            return str(v).lower()
+        return f"{v:.4g}{unit}"
+    keys = [("fell", ""), ("distance_m", " m"), ("mean_vx", " m/s"), ("mean_vy", " m/s"),
+            ("mean_yaw_rate", " rad/s"), ("vx_tracking_error", ""), ("velocity_rmse", ""),
+            ("min_stability_margin_m", " m"), ("mpc_solve_ms_median", " ms"), ("mpc_solve_ms_p99", " ms"),
+            ("wbc_solve_ms_median", " ms"), ("wbc_solve_ms_p99", " ms"), ("real_time_factor", ""),
+            ("qp_failures", "")]
+    title = result["robot"] + (f" ({result['variant']})" if result.get("variant") else "")
+    print(f"{title}, {result.get('gait')}, {result['seconds']:.1f} s" +
+          (f" - FELL: {result['fall_reason']}" if result["fell"] else ""))
+    for key, unit in keys:
+        if key in result:
+            print(f"  {key:<24} {fmt(result[key], unit)}")
+
+
 # --- parser ------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -164,6 +288,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seconds", type=positive_float, default=5.0)
     p.add_argument("--json", default=None, metavar="FILE", help="write the summary as JSON")
     p.set_defaults(func=cmd_stand)
+
+    p = sub.add_parser("walk", help="walk a robot with its reference controller and report the metrics")
+    p.add_argument("--config", default=None, metavar="FILE.toml", help="defaults for every flag below")
+    p.add_argument("--robot", default=None, help="robot name (see `stridelab robots`) or a spec .toml path")
+    p.add_argument("--variant", default=None, help="robot variant (default: the spec's default)")
+    p.add_argument("--terrain", default="flat", help="flat | rough[:A] | steps[:H,L] | slope[:ANGLE]")
+    p.add_argument("--gait", default=None, help="stand, crawl, walk, trot, pace, bound (quadrupeds); stand, step, walk (bipeds)")
+    p.add_argument("--vx", type=_finite, default=None, help="forward speed (m/s); default: the gait's nominal speed")
+    p.add_argument("--vy", type=_finite, default=None, help="lateral speed (m/s); default 0")
+    p.add_argument("--yaw-rate", dest="yaw_rate", type=_finite, default=None, help="yaw rate (rad/s); default 0")
+    p.add_argument("--seconds", type=positive_float, default=None, help="simulated seconds (default 10)")
+    p.add_argument("--commands", default=None, metavar="FILE.toml", help="timed command changes (see README)")
+    p.add_argument("--push-at", dest="push_at", type=positive_float, default=None, metavar="T", help="kick time (s)")
+    p.add_argument("--push-vel", dest="push_vel", type=_vector2, default=None, metavar="VX,VY",
+                   help="velocity kick added to the base (m/s, world frame)")
+    p.add_argument("--video", default=None, metavar="FILE.mp4")
+    p.add_argument("--plot", default=None, metavar="FILE.png")
+    p.add_argument("--json", default=None, metavar="FILE")
+    p.set_defaults(func=cmd_walk)
     return parser
 
 

@@ -30,7 +30,9 @@ GRAVITY = 9.81
 @dataclass
 class WBCConfig:
     mu: float = 0.4
-    fz_min: float = 0.0
+    # Every stance foot keeps pressing with at least this share of the weight: a planned stance
+    # foot left at zero force lifts off early and takes the support polygon with it.
+    fz_min_weight_share: float = 0.03
     fz_max_weight_share: float = 1.5
     regularization: float = 1e-6
     eps_abs: float = 1e-5
@@ -103,13 +105,14 @@ class WholeBodyQP:
 
         # inequalities: contacts, then torque limits
         fz_max = c.fz_max_weight_share * self.mass * GRAVITY
+        fz_min = c.fz_min_weight_share * self.mass * GRAVITY
         blocks = []
         for i, col in offsets.items():
             if dyn.flat[i]:
-                Ci, li, ui = flat_contact_rows(c.mu, c.fz_min, fz_max, dyn.foot_rot[i], c.toe, c.heel,
+                Ci, li, ui = flat_contact_rows(c.mu, fz_min, fz_max, dyn.foot_rot[i], c.toe, c.heel,
                                                c.half_width, c.mu_z)
             else:
-                Ci, li, ui = point_contact_rows(c.mu, c.fz_min, fz_max)
+                Ci, li, ui = point_contact_rows(c.mu, fz_min, fz_max)
             blocks.append((col, Ci, li, ui))
         n_contact_rows = sum(len(bl[2]) for bl in blocks)
         nj = nv - 6

@@ -1,0 +1,87 @@
+"""The numbers of ../shared/METRICS.md, computed from what the simulator records (never from the
+controller's own beliefs): one recorder per run, one key name per number."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from stridelab.mpc.support import stability_margin
+
+SETTLE_AFTER_START_S = 2.0
+SETTLE_AFTER_GAIT_S = 2.0
+SETTLE_AFTER_VELOCITY_S = 1.0
+RMSE_SAMPLE_S = 0.02
+
+
+@dataclass
+class MetricsRecorder:
+    """Call `record` every control tick and `command_changed` whenever the command changes."""
+
+    n_feet: int
+    start_xy: np.ndarray
+    t: list = field(default_factory=list)
+    vel: list = field(default_factory=list)       # heading-frame (vx, vy, yaw_rate)
+    cmd: list = field(default_factory=list)       # commanded (vx, vy, yaw_rate)
+    margin: list = field(default_factory=list)    # stability margin (nan when < 3 feet down)
+    feet_down: list = field(default_factory=list)
+    height: list = field(default_factory=list)
+    settle_until: float = SETTLE_AFTER_START_S
+    end_xy: np.ndarray | None = None
+
+    def command_changed(self, t: float, gait_changed: bool, velocity_changed: bool) -> None:
+        if gait_changed:
+            self.settle_until = max(self.settle_until, t + SETTLE_AFTER_GAIT_S)
+        if velocity_changed:
+            self.settle_until = max(self.settle_until, t + SETTLE_AFTER_VELOCITY_S)
+        self._scored_from = getattr(self, "_scored_from", [])
+        self._scored_from.append(self.settle_until)
+
+    def record(self, t: float, state, command, com_xy: np.ndarray, support_points: np.ndarray,
+               cop_xy: np.ndarray | None = None) -> None:
+        """support_points: the contact points of the feet on the ground (k x 3)."""
+        self.t.append(t)
+        self.vel.append(state.heading_velocity())
+        self.cmd.append((command.vx, command.vy, command.yaw_rate))
+        self.height.append(float(state.base_pos[2]))
+        self.feet_down.append(len(support_points))
+        point = com_xy if cop_xy is None else cop_xy
+        enough = len(support_points) >= 3
+        self.margin.append(stability_margin(point, support_points) if enough else np.nan)
+        self.end_xy = np.asarray(state.base_pos[:2], dtype=float)
+        self._scored = getattr(self, "_scored", [])
+        self._scored.append(t >= self.settle_until)
+
+    def summary(self, constant_command: tuple | None) -> dict:
+        t = np.array(self.t)
+        scored = np.array(getattr(self, "_scored", []), dtype=bool)
+        out = {
+            "distance_m": float(np.linalg.norm(self.end_xy - self.start_xy)) if self.end_xy is not None else 0.0,
+        }
+        if not scored.any():
+            out.update({"mean_vx": None, "mean_vy": None, "mean_yaw_rate": None, "velocity_rmse": None,
+                        "min_stability_margin_m": None, "scored_seconds": 0.0})
+            return out
+        vel = np.array(self.vel)[scored]
+        cmd = np.array(self.cmd)[scored]
+        out["mean_vx"], out["mean_vy"], out["mean_yaw_rate"] = (float(x) for x in vel.mean(axis=0))
+        # RMS of the velocity error vector, each sample a 20 ms average
+        dt = float(np.median(np.diff(t))) if len(t) > 1 else RMSE_SAMPLE_S
+        per = max(1, int(round(RMSE_SAMPLE_S / dt)))
+        err = vel - cmd
+        n = (len(err) // per) * per
+        if n:
+            blocks = err[:n].reshape(-1, per, 3).mean(axis=1)
+            out["velocity_rmse"] = float(np.sqrt(np.mean(np.sum(blocks ** 2, axis=1))))
+        else:
+            out["velocity_rmse"] = None
+        if constant_command is not None and abs(constant_command[0]) > 1e-9:
+            out["vx_tracking_error"] = abs(out["mean_vx"] - constant_command[0]) / abs(constant_command[0])
+        margin = np.array(self.margin)[scored]
+        down = np.array(self.feet_down)[scored]
+        valid = ~np.isnan(margin)
+        out["min_stability_margin_m"] = float(margin[valid].min()) if valid.any() else None
+        one_up = valid & (down == self.n_feet - 1)
+        out["min_stability_margin_leg_up_m"] = float(margin[one_up].min()) if one_up.any() else None
+        out["scored_seconds"] = float(scored.sum() * dt)
+        return out
