@@ -10,8 +10,9 @@ Nothing here names a robot: feet, masses, heights, gains and gaits come from the
 Faults and fallbacks (counted in `qp_failures`, logged once each):
 - MPC solve fails -> keep the last good force plan (shifted in time); after
   `max_consecutive_mpc_failures` in a row, switch the gait to `stand`.
-- WBC solve fails -> stance legs apply the planned forces through J^T (tau = -J^T f), swing legs
-  a joint PD to their last targets; after `max_consecutive_wbc_failures`, stand.
+- WBC infeasible -> solved again without the torque-limit rows, torques clipped (what the motors
+  do anyway); if that fails too, stance legs apply the planned forces through J^T (tau = -J^T f)
+  and swing legs a joint PD to their last targets; after `max_consecutive_wbc_failures`, stand.
 - A NaN in the state raises ControllerFault (the run stops with that message).
 """
 from __future__ import annotations
@@ -61,11 +62,19 @@ class ReferenceConfig:
     swing_kp: float = 600.0
     swing_kd: float = 50.0
     swing_weight: float = 100.0
-    base_weight: float = 10.0
+    # Dynamic gaits are led by the MPC: the QP tracks its forces (weight 1) and the base tasks
+    # only correct around its plan. A PD-led QP on a robot as tall as its footprint (Ji-Dog 8)
+    # pitched the base and pushed backward against the MPC's plan. Static gaits (crawl) are a
+    # CoM-placement problem: there the base position task leads.
+    base_weight: float = 1.0
+    static_base_weight: float = 10.0
+    static_force_weight: float = 1e-2
+    mpc_feedforward: float = 1.0             # share of the MPC's planned base acceleration fed forward
+    static_mpc_feedforward: float = 0.0      # ... in static gaits, where the base task leads
     # A weak posture pull: it also penalises joint accelerations, and a strong one makes the QP
     # heave the whole base to lend a swinging foot its acceleration (seen as hopping).
     posture_weight: float = 1e-5
-    force_weight: float = 1e-2
+    force_weight: float = 1.0
     # joint-level gains around the QP's integrated targets, as shares of the spec's gains
     stance_kp_share: float = 0.0
     stance_kd_share: float = 0.3
@@ -121,7 +130,9 @@ class ReferenceController(Controller):
         self.tasks = [
             BaseOrientationTask(cfg.orientation_kp, cfg.orientation_kd, cfg.base_weight),
             BasePositionTask(cfg.base_kp, cfg.base_kd, cfg.base_weight),
-            SwingFootTask(cfg.swing_kp, cfg.swing_kd, cfg.swing_weight),
+            SwingFootTask(cfg.swing_kp, cfg.swing_kd, cfg.swing_weight,
+                          leg_dofs=[6 + np.array([self.spec.joint_names.index(j) for j in f.joints])
+                                    for f in self.spec.feet]),
             PostureTask(20.0, 2 * np.sqrt(20.0), cfg.posture_weight),
             ForceTrackingTask(cfg.force_weight),
         ]
@@ -270,7 +281,8 @@ class ReferenceController(Controller):
             "base_omega": np.array([0.0, 0.0, command.yaw_rate]),
             "base_position": self.p_des + self.com_offset,
             "base_velocity": self.v_des,
-            "base_acceleration": np.clip(base_acc, -2 * GRAVITY, 2 * GRAVITY) * 0.0,
+            # the MPC's planned acceleration, executed by the QP; the PD only corrects around it
+            "base_acceleration": np.clip(base_acc, -2 * GRAVITY, 2 * GRAVITY) * (cfg.static_mpc_feedforward if gait.static else cfg.mpc_feedforward),
             "swing": swing_refs,
             "posture": self.spec.home,
             "wrenches": {i: f_ref[i] for i in range(self.n_feet)},
@@ -281,6 +293,9 @@ class ReferenceController(Controller):
         stance = contact | early
         for i in np.nonzero(early)[0]:
             references["swing"].pop(int(i), None)
+        static = gait.static
+        self.tasks[0].weight = self.tasks[1].weight = cfg.static_base_weight if static else cfg.base_weight
+        self.tasks[4].weight = cfg.static_force_weight if static else cfg.force_weight
         result = self.wbc.solve(stance, references)
         self.wbc_times.append(result.solve_ms)
         if result.ok:
@@ -290,9 +305,14 @@ class ReferenceController(Controller):
             self.qp_failures += 1
             self.wbc_failures += 1
             self.consecutive_wbc_failures += 1
-            self._log_once("wbc", f"t={state.t:.3f} s: whole-body QP failed ({result.status}); "
-                                  "falling back to J^T f on stance legs (logged once)")
-            cmd = self._fallback_command(state, f_ref, contact)
+            if result.relaxed:
+                self._log_once("wbc-relaxed", f"t={state.t:.3f} s: whole-body QP infeasible; solved with "
+                                              "the torque limits relaxed and torques clipped (logged once)")
+                cmd = self._joint_command(state, result.tau, result.qdd, stance)
+            else:
+                self._log_once("wbc", f"t={state.t:.3f} s: whole-body QP failed ({result.status}); "
+                                      "falling back to J^T f on stance legs (logged once)")
+                cmd = self._fallback_command(state, f_ref, contact)
             if self.consecutive_wbc_failures >= cfg.max_consecutive_wbc_failures:
                 self._to_stand("whole-body QP failed repeatedly")
         self.tick += 1

@@ -7,8 +7,8 @@ for any robot whose spec lists its feet: `foot_roles` finds each foot's role fro
 
     foot i swings while ((phase - swing_start[i]) mod 1) < 1 - duty
 
-Gait changes requested at run time take effect at a safe phase: when every foot is on the ground
-(or at once from `stand`).
+Gait changes requested at run time take effect at a safe phase: when every foot is on the ground,
+at a touchdown instant, or at once from `stand`; the new gait starts just before its first swing.
 """
 from __future__ import annotations
 
@@ -112,8 +112,12 @@ class GaitScheduler:
             self.pending = gait
 
     def advance(self, dt: float, t: float = 0.0) -> None:
+        before = self.contact()
         self.phase = (self.phase + dt / self.gait.period) % 1.0
-        if self.pending is not None and (self.gait.duty >= 1.0 or self.all_in_stance()):
+        touchdown = bool(np.any(self.contact() & ~before))
+        # Safe phases for a switch: every foot down, or a touchdown instant (the landing feet
+        # and those about to lift are all on the ground; a trot has no other four-foot moment).
+        if self.pending is not None and (self.gait.duty >= 1.0 or self.all_in_stance() or touchdown):
             # Start the new gait at the phase where its first swing begins: every foot is down now.
             self.gait, self.pending = self.pending, None
             self.phase = (min(self.offsets()) - 1e-9) % 1.0 if self.gait.duty < 1 else 0.0

@@ -4,7 +4,7 @@ Variables x = [qdd (nv), w_i for each foot in stance] (w = force (3) for point f
 moment (6) for flat soles, world axes at the foot site). Torques are eliminated:
 
     floating base (6 rows):   M_b qdd + h_b = sum J_i,b^T w_i                      (equality)
-    stance feet:              J_i qdd + Jdot_i v = 0                               (equality)
+    stance feet:              J_i qdd + Jdot_i v = 0            (cost, weight contact_weight)
     friction, CoP, fz bounds on each w_i                                           (inequality)
     torque limits:            -tau_max <= M_j qdd + h_j - sum J_i,j^T w_i <= tau_max (inequality)
     cost:                     sum_k weight_k ||A_k x - b_k||^2 + eps ||x||^2
@@ -41,6 +41,11 @@ class WBCConfig:
     heel: float = 0.08
     half_width: float = 0.03
     mu_z: float = 0.01
+    # Stance feet stay put as a heavily weighted cost rather than an equality: with legs that
+    # cannot move their feet in every direction (no abduction, Ji-Dog 8), several stance feet
+    # over-determine the base motion and the equalities contradict each other as soon as anything
+    # slips, making every QP infeasible. TSID weights contacts 1e2 over tasks at 1.
+    contact_weight: float = 1e4
 
 
 @dataclass
@@ -51,6 +56,7 @@ class WBCResult:
     ok: bool
     solve_ms: float
     status: str = ""
+    relaxed: bool = False   # solved only after dropping the torque limits (a counted failure)
 
 
 @dataclass
@@ -67,6 +73,24 @@ class WholeBodyQP:
         self.solve_times: list[float] = []
 
     def solve(self, stance: np.ndarray, references: dict) -> WBCResult:
+        """One tick. If the QP is infeasible (usually the torque limits, with stretched legs), it
+        is solved once more without the torque-limit rows and the torques are clipped, which is
+        what the motors do anyway; such a tick still counts as failed (`ok` False,
+        `status` says 'torque limits relaxed') so that the controller counts it."""
+        t0 = time.perf_counter()
+        result = self._solve(stance, references, torque_limits=True)
+        if not result.ok:
+            relaxed = self._solve(stance, references, torque_limits=False)
+            if relaxed.ok:
+                relaxed.ok = False
+                relaxed.relaxed = True
+                relaxed.status = f"{result.status}; solved with torque limits relaxed"
+                result = relaxed
+        result.solve_ms = (time.perf_counter() - t0) * 1e3
+        self.solve_times.append(result.solve_ms)
+        return result
+
+    def _solve(self, stance: np.ndarray, references: dict, torque_limits: bool) -> WBCResult:
         t0 = time.perf_counter()
         dyn, c = self.dynamics, self.config
         nv = dyn.nv
@@ -88,20 +112,17 @@ class WholeBodyQP:
             H += WA.T @ obj.A
             g -= WA.T @ obj.b
 
-        # equalities
-        n_eq = 6 + sum((6 if dyn.flat[i] else 3) for i in offsets)
+        # equality: the floating-base rows of the equation of motion
+        n_eq = 6
         A = np.zeros((n_eq, n))
-        b = np.zeros(n_eq)
         A[:6, :nv] = dyn.M[:6]
-        b[:6] = -dyn.h[:6]
-        row = 6
+        b = -dyn.h[:6].copy()
         for i, col in offsets.items():
             J = dyn.J[i]
-            k = J.shape[0]
-            A[:6, col:col + k] = -J[:, :6].T
-            A[row:row + k, :nv] = J
-            b[row:row + k] = -dyn.Jdot_v[i]
-            row += k
+            A[:6, col:col + J.shape[0]] = -J[:, :6].T
+            # stance foot acceleration J qdd + Jdot v = 0, as a heavy cost
+            H[:nv, :nv] += c.contact_weight * (J.T @ J)
+            g[:nv] += c.contact_weight * (J.T @ dyn.Jdot_v[i])
 
         # inequalities: contacts, then torque limits
         fz_max = c.fz_max_weight_share * self.mass * GRAVITY
@@ -116,7 +137,7 @@ class WholeBodyQP:
             blocks.append((col, Ci, li, ui))
         n_contact_rows = sum(len(bl[2]) for bl in blocks)
         nj = nv - 6
-        n_in = n_contact_rows + nj
+        n_in = n_contact_rows + (nj if torque_limits else 0)
         C = np.zeros((n_in, n))
         lo = np.zeros(n_in)
         up = np.zeros(n_in)
@@ -125,14 +146,15 @@ class WholeBodyQP:
             C[r:r + len(li), col:col + Ci.shape[1]] = Ci
             lo[r:r + len(li)], up[r:r + len(li)] = li, ui
             r += len(li)
-        C[r:, :nv] = dyn.M[6:]
-        for i, col in offsets.items():
-            J = dyn.J[i]
-            C[r:, col:col + J.shape[0]] = -J[:, 6:].T
-        lo[r:] = -self.effort - dyn.h[6:]
-        up[r:] = self.effort - dyn.h[6:]
+        if torque_limits:
+            C[r:, :nv] = dyn.M[6:]
+            for i, col in offsets.items():
+                J = dyn.J[i]
+                C[r:, col:col + J.shape[0]] = -J[:, 6:].T
+            lo[r:] = -self.effort - dyn.h[6:]
+            up[r:] = self.effort - dyn.h[6:]
 
-        key = tuple(bool(s) for s in stance)
+        key = (tuple(bool(s) for s in stance), torque_limits)
         qp = self._solvers.get(key)
         try:
             if qp is None:
@@ -153,10 +175,10 @@ class WholeBodyQP:
         else:
             status = str(qp.results.info.status)
         if not solved or x is None or not np.all(np.isfinite(x)):
-            self.failures += 1
+            if torque_limits:
+                self.failures += 1
             self._solvers.pop(key, None)   # never warm-start from a failed solve
             ms = (time.perf_counter() - t0) * 1e3
-            self.solve_times.append(ms)
             return WBCResult(np.zeros(nv), {}, np.zeros(nj), False, ms, status)
 
         qdd = x[:nv].copy()
@@ -165,5 +187,4 @@ class WholeBodyQP:
         for i, w in wrenches.items():
             tau -= dyn.J[i][:, 6:].T @ w
         ms = (time.perf_counter() - t0) * 1e3
-        self.solve_times.append(ms)
         return WBCResult(qdd, wrenches, np.clip(tau, -self.effort, self.effort), True, ms, status)

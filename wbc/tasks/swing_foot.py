@@ -1,7 +1,13 @@
-"""Swing feet: track each swinging foot's trajectory with a PD in world axes."""
+"""Swing feet: track each swinging foot's trajectory with a PD in world axes.
+
+Only the directions the leg itself can move the foot in are tracked: the task rows are projected
+onto the range of the leg's own Jacobian columns. A leg without an abduction joint (Ji-Dog 8)
+cannot move its foot sideways; asking for it anyway makes the QP roll and yaw the whole base
+to place the foot, at the expense of the base tasks.
+"""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -13,6 +19,7 @@ class SwingFootTask(Task):
     kp: float = 400.0
     kd: float = 40.0
     weight: float = 100.0
+    leg_dofs: list = field(default_factory=list)   # per foot: velocity indices of its leg joints
 
     def objective(self, ctx: TaskContext) -> Objective | None:
         targets = ctx.references.get("swing", {})   # foot -> (p, v, a) in world
@@ -27,6 +34,12 @@ class SwingFootTask(Task):
             a_des = a_ref + self.kp * (p_ref - p) + self.kd * (v_ref - v)
             A = np.zeros((3, ctx.n_vars))
             A[:, : dyn.nv] = J
+            b = a_des - dyn.Jdot_v[i][:3]
+            if self.leg_dofs:
+                U, sing, _ = np.linalg.svd(J[:, self.leg_dofs[i]], full_matrices=False)
+                U = U[:, sing > 1e-6 * max(sing.max(), 1e-12)]
+                if U.shape[1] < 3:          # project onto what the leg can do
+                    A, b = U.T @ A, U.T @ b
             rows.append(A)
-            rhs.append(a_des - dyn.Jdot_v[i][:3])
+            rhs.append(b)
         return Objective(np.vstack(rows), np.concatenate(rhs), self.weight)
