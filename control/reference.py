@@ -9,7 +9,8 @@ Nothing here names a robot: feet, masses, heights, gains and gaits come from the
 
 Faults and fallbacks (counted in `qp_failures`, logged once each):
 - MPC solve fails -> keep the last good force plan (shifted in time); after
-  `max_consecutive_mpc_failures` in a row, switch the gait to `stand`.
+  `max_consecutive_mpc_failures` in a row, switch the gait to `stand`, share the weight evenly
+  over the stance feet and let the QP's base tasks lead until a solve succeeds again.
 - WBC infeasible -> solved again without the torque-limit rows, torques clipped (what the motors
   do anyway); if that fails too, stance legs apply the planned forces through J^T (tau = -J^T f)
   and swing legs a joint PD to their last targets; after `max_consecutive_wbc_failures`, stand.
@@ -170,6 +171,7 @@ class ReferenceController(Controller):
         self.consecutive_wbc_failures = 0
         self.crawl_holds = 0
         self.hold_s = 0.0
+        self.fault_stand = False
         self.crawl_target = self.dyn.com[:2].copy()
         self.crawl_ref = self.dyn.com[:2].copy()
         self.crawl_aim = self.dyn.com[:2].copy()
@@ -192,7 +194,9 @@ class ReferenceController(Controller):
         dyn = self.dyn
         dyn.update(state)
 
-        if command.gait is not None and command.gait != self.scheduler.gait.name:
+        if self.fault_stand and self.consecutive_mpc_failures == 0 and self.consecutive_wbc_failures == 0:
+            self.fault_stand = False          # solves succeed again: the user's gait is back
+        if not self.fault_stand and command.gait is not None and command.gait != self.scheduler.gait.name:
             if self.scheduler.pending is None or self.scheduler.pending.name != command.gait:
                 self.scheduler.request(make_gait(command.gait, self.spec))
         if (self.scheduler.gait.static and self.hold_s < cfg.crawl_max_hold_s
@@ -212,6 +216,8 @@ class ReferenceController(Controller):
         self.stance_pos[contact] = dyn.foot_pos[contact]
 
         # --- body reference: integrate the command, stay near the robot ----------------------
+        if gait.duty >= 1.0:   # standing (asked for, or the fault fallback): no body velocity
+            command = Command(vx=0.0, vy=0.0, yaw_rate=0.0, gait=command.gait, body_height=command.body_height)
         self.yaw_des += command.yaw_rate * dt
         yaw_err = (self.yaw_des - state.yaw + np.pi) % (2 * np.pi) - np.pi
         if abs(yaw_err) > 0.3:
@@ -266,6 +272,9 @@ class ReferenceController(Controller):
             self.plan_age += 1
         k = min(int(self.plan_age * dt / cfg.mpc.dt), cfg.mpc.horizon - 1)
         f_ref = self.force_plan[k].copy()
+        plan_lost = self.consecutive_mpc_failures >= cfg.max_consecutive_mpc_failures
+        if plan_lost:   # no usable plan: share the weight over the stance feet, base tasks lead
+            f_ref[:] = 0.0
         down = max(int(contact.sum()), 1)
         for i in range(self.n_feet):
             if contact[i] and f_ref[i, 2] <= 1e-6:
@@ -293,9 +302,11 @@ class ReferenceController(Controller):
         stance = contact | early
         for i in np.nonzero(early)[0]:
             references["swing"].pop(int(i), None)
-        static = gait.static
-        self.tasks[0].weight = self.tasks[1].weight = cfg.static_base_weight if static else cfg.base_weight
-        self.tasks[4].weight = cfg.static_force_weight if static else cfg.force_weight
+        position_led = gait.static or plan_lost
+        self.tasks[0].weight = self.tasks[1].weight = cfg.static_base_weight if position_led else cfg.base_weight
+        self.tasks[4].weight = cfg.static_force_weight if position_led else cfg.force_weight
+        if plan_lost:
+            references["base_acceleration"] = np.zeros(3)
         result = self.wbc.solve(stance, references)
         self.wbc_times.append(result.solve_ms)
         if result.ok:
@@ -330,6 +341,7 @@ class ReferenceController(Controller):
         return float(np.mean([self.terrain.height(p[0], p[1]) for p in self.stance_pos]))
 
     def _to_stand(self, reason: str) -> None:
+        self.fault_stand = True               # latched until the solvers succeed again
         if self.scheduler.gait.name != "stand":
             self._log_once("stand:" + reason, f"{reason}: switching to stand")
             self.scheduler.request(make_gait("stand", self.spec))

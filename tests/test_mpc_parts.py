@@ -1,0 +1,131 @@
+"""Gaits, swing trajectories, footholds, support polygons and the convex MPC, checked piece by piece
+against hand-computable physics."""
+import numpy as np
+import pytest
+
+from stridelab.models import UserError, load_spec
+from stridelab.mpc import Contact, ConvexMPC, FootholdPlanner, GaitScheduler, SwingTrajectory, make_gait
+from stridelab.mpc.support import inset_polygon_projection, stability_margin
+
+ROLES = ["FL", "FR", "HL", "HR"]
+
+
+def test_trot_pairs_diagonals_and_crawl_lifts_one_leg_at_a_time():
+    spec = load_spec("littledog")
+    trot = GaitScheduler(make_gait("trot", spec), ROLES)
+    for k in range(100):
+        c = trot.contact((k + 0.5) / 100)
+        assert c[0] == c[3] and c[1] == c[2] and c[0] != c[1]
+    crawl = GaitScheduler(make_gait("crawl", spec), ROLES)
+    down = [crawl.contact((k + 0.5) / 200).sum() for k in range(200)]
+    assert min(down) == 3 and max(down) == 4   # never two legs in the air
+
+
+def test_gait_switch_waits_for_a_safe_phase():
+    spec = load_spec("littledog")
+    s = GaitScheduler(make_gait("trot", spec), ROLES, phase=0.1)
+    s.request(make_gait("pace", spec))
+    s.advance(0.002)
+    assert s.gait.name == "trot"     # mid-swing: keep trotting
+    for _ in range(200):
+        s.advance(0.002)
+        if s.gait.name == "pace":
+            break
+    assert s.gait.name == "pace"
+
+
+def test_unknown_gait_is_a_user_error():
+    with pytest.raises(UserError, match="unknown gait 'gallop'"):
+        make_gait("gallop", load_spec("littledog"))
+
+
+def test_swing_trajectory_ends_at_rest_and_reaches_its_apex():
+    traj = SwingTrajectory(np.array([0, 0, 0.01]), np.array([0.1, 0.02, 0.01]), 0.03, 0.15)
+    p0, v0, _ = traj.sample(0.0)
+    p1, v1, _ = traj.sample(1.0)
+    np.testing.assert_allclose(p0, [0, 0, 0.01], atol=1e-12)
+    np.testing.assert_allclose(p1, [0.1, 0.02, 0.01], atol=1e-12)
+    assert np.linalg.norm(v0) < 1e-9 and np.linalg.norm(v1) < 1e-9
+    assert traj.sample(0.5)[0][2] == pytest.approx(0.04)
+    # velocity is the derivative of position
+    u, du = 0.3, 1e-6
+    fd = (traj.sample(u + du)[0] - traj.sample(u - du)[0]) / (2 * du) / 0.15
+    np.testing.assert_allclose(traj.sample(u)[1], fd, rtol=1e-5, atol=1e-6)
+
+
+def test_footholds_follow_raibert_and_clamp_to_reach():
+    nominal = np.array([[0.1, 0.07, -0.14]])
+    planner = FootholdPlanner(nominal, 0.14, reach=0.05, k_velocity=0.03)
+    still = planner.plan(np.zeros(3), 0.0, np.zeros(3), np.zeros(3), 0.0, np.zeros(1), 0.15)
+    np.testing.assert_allclose(still[0], [0.1, 0.07, 0.0])
+    moving = planner.plan(np.zeros(3), 0.0, np.array([0.3, 0, 0]), np.array([0.3, 0, 0]), 0.0, np.zeros(1), 0.2)
+    assert moving[0][0] == pytest.approx(0.1 + 0.3 * 0.2 / 2)
+    fast = planner.plan(np.zeros(3), 0.0, np.array([3.0, 0, 0]), np.array([3.0, 0, 0]), 0.0, np.zeros(1), 0.2)
+    assert np.hypot(fast[0][0] - 0.1, fast[0][1] - 0.07) == pytest.approx(0.05)
+
+
+def test_stability_margin_and_inset_projection():
+    square = np.array([[0.1, 0.1], [0.1, -0.1], [-0.1, -0.1], [-0.1, 0.1]])
+    assert stability_margin([0, 0], square) == pytest.approx(0.1)
+    assert stability_margin([0.15, 0], square) == pytest.approx(-0.05)
+    tri = square[:3]
+    p = inset_polygon_projection([-0.09, 0.09], tri, 0.02)
+    assert stability_margin(p, tri) == pytest.approx(0.02, abs=1e-9)
+
+
+FEET = np.array([[0.1, 0.07, 0], [0.1, -0.07, 0], [-0.1, 0.07, 0], [-0.1, -0.07, 0]])
+
+
+def _stand_problem(mass=3.0, z=0.15):
+    x0 = np.r_[0, 0, 0, 0, 0, z, 0, 0, 0, 0, 0, 0, -9.81]
+    return x0, np.tile(x0, (10, 1)), np.array([0, 0, z]), np.diag([0.005, 0.012, 0.014])
+
+
+@pytest.mark.parametrize("solver", ["proxqp", "osqp"])
+def test_mpc_holds_the_weight_and_balances_moments(solver):
+    import warnings
+    mpc = ConvexMPC(3.0)
+    mpc.config.solver = solver
+    x0, xref, com, inertia = _stand_problem()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sol = mpc.solve(x0, xref, [Contact(f) for f in FEET], np.ones((10, 4), bool), com, inertia)
+    assert sol.ok
+    assert sol.forces.sum(axis=0)[2] == pytest.approx(3.0 * 9.81, rel=1e-3)
+    moment = sum(np.cross(f - com, F) for f, F in zip(FEET, sol.forces))
+    np.testing.assert_allclose(moment, 0, atol=1e-3)
+
+
+def test_mpc_respects_friction_and_swing_feet_carry_nothing():
+    mpc = ConvexMPC(3.0)
+    x0, xref, com, inertia = _stand_problem()
+    xref[:, 9] = 1.0                      # ask for a hard forward acceleration
+    schedule = np.zeros((10, 4), bool)
+    schedule[:, [0, 3]] = True
+    sol = mpc.solve(x0, xref, [Contact(f) for f in FEET], schedule, com, inertia)
+    assert sol.ok
+    assert np.all(sol.forces[[1, 2]] == 0)
+    for f in sol.forces[[0, 3]]:
+        assert abs(f[0]) <= 0.4 * f[2] + 1e-6 and abs(f[1]) <= 0.4 * f[2] + 1e-6
+    assert sol.forces[:, 0].sum() > 0       # pushes forward
+
+
+def test_mpc_reports_an_infeasible_problem_instead_of_raising():
+    mpc = ConvexMPC(3.0)
+    mpc.fz_max = -1.0                      # no admissible normal force
+    x0, xref, com, inertia = _stand_problem()
+    sol = mpc.solve(x0, xref, [Contact(f) for f in FEET], np.ones((10, 4), bool), com, inertia)
+    assert not sol.ok and mpc.failures == 1
+
+
+def test_flat_foot_wrench_keeps_the_centre_of_pressure_on_the_sole():
+    mpc = ConvexMPC(30.0)
+    feet = [Contact(np.array([0.0, 0.1, 0.0]), flat=True), Contact(np.array([0.0, -0.1, 0.0]), flat=True)]
+    x0 = np.r_[0, 0, 0, 0.03, 0, 0.6, 0, 0, 0, 0, 0, 0, -9.81]    # CoM 3 cm ahead of the ankles
+    sol = mpc.solve(x0, np.tile(x0, (10, 1)), feet, np.ones((10, 2), bool), x0[3:6], np.diag([1.0, 1.0, 0.3]))
+    assert sol.ok
+    c = mpc.config
+    for f, m in zip(sol.forces, sol.moments):
+        cop_x = -m[1] / f[2]
+        assert -c.heel - 1e-6 <= cop_x <= c.toe + 1e-6
+        assert abs(m[0]) <= c.half_width * f[2] + 1e-6

@@ -1,0 +1,167 @@
+"""The quadruped reference controller, tested against the simulator: shortened forms of the issue's
+acceptance runs (benchmarks/controller_quadruped.py runs the full lengths), then its faults."""
+import numpy as np
+import pytest
+
+from stridelab.control import ControllerFault, ReferenceController, make_reference_controller
+from stridelab.envs import Simulator
+from stridelab.models import Command, load_robot
+from stridelab.studies import CommandSchedule, RunOptions, run_controller
+from stridelab.studies.commands import load_commands
+
+from quadruped_fixture import write_longdog
+
+
+def walk(robot_name, gait, seconds, vx=0.0, yaw_rate=0.0, push=None, robot=None):
+    robot = robot or load_robot(robot_name)
+    sim = Simulator(robot)
+    controller = make_reference_controller(robot, gait)
+    schedule = CommandSchedule.constant_command(Command(vx=vx, yaw_rate=yaw_rate, gait=gait))
+    options = RunOptions(seconds=seconds)
+    if push:
+        options.push_at, options.push_vel = push
+    return run_controller(sim, controller, schedule, options), controller
+
+
+def test_littledog_trots_at_0_3_and_tracks_within_20_percent():
+    result, _ = walk("littledog", "trot", 6.0, vx=0.3)
+    assert not result["fell"]
+    assert result["vx_tracking_error"] <= 0.20
+    assert result["qp_failures"] <= 5
+    for key in ("distance_m", "mean_vx", "mean_vy", "mean_yaw_rate", "velocity_rmse", "min_stability_margin_m",
+                "mpc_solve_ms_median", "mpc_solve_ms_p99", "wbc_solve_ms_median", "wbc_solve_ms_p99",
+                "real_time_factor", "qp_failures"):
+        assert key in result
+
+
+def test_littledog_turns_at_the_commanded_yaw_rate():
+    result, _ = walk("littledog", "trot", 6.0, vx=0.2, yaw_rate=0.5)
+    assert not result["fell"]
+    assert abs(result["mean_yaw_rate"] - 0.5) <= 0.25 * 0.5
+
+
+def test_littledog_crawls_statically():
+    result, controller = walk("littledog", "crawl", 10.0, vx=0.08)
+    assert not result["fell"]
+    assert result["vx_tracking_error"] <= 0.25
+    assert result["min_stability_margin_leg_up_m"] > 0.0   # the CoM stays inside the triangle
+
+
+@pytest.mark.xfail(strict=True, reason="known miss: the crawl's margin with a leg up measures 4.1-4.3 mm "
+                                       "(30 s, 3 starts) against the 5 mm target")
+def test_littledog_crawl_margin_meets_the_5_mm_target():
+    result, _ = walk("littledog", "crawl", 10.0, vx=0.08)
+    assert result["min_stability_margin_leg_up_m"] >= 0.005
+
+
+def test_littledog_walk_gait_does_not_fall():
+    result, _ = walk("littledog", "walk", 6.0, vx=0.15)
+    assert not result["fell"]
+
+
+@pytest.mark.xfail(strict=True, reason="known miss: pace collapses within 0.2 s (two same-side point "
+                                       "feet cannot hold roll; needs a lateral-sway reference)")
+def test_littledog_pace_does_not_fall():
+    result, _ = walk("littledog", "pace", 4.0, vx=0.15)
+    assert not result["fell"]
+
+
+def test_littledog_survives_a_lateral_kick_while_trotting():
+    result, _ = walk("littledog", "trot", 6.0, vx=0.2, push=(3.0, (0.0, 0.3)))
+    assert not result["fell"]
+
+
+def test_scripted_stand_crawl_trot_turn_stand(tmp_path):
+    script = tmp_path / "script.toml"
+    script.write_text("""
+[[command]]
+t = 0.0
+gait = "stand"
+[[command]]
+t = 1.0
+gait = "crawl"
+vx = 0.08
+[[command]]
+t = 6.0
+gait = "trot"
+vx = 0.2
+[[command]]
+t = 9.0
+yaw_rate = 0.5
+[[command]]
+t = 12.0
+gait = "stand"
+vx = 0.0
+yaw_rate = 0.0
+""")
+    robot = load_robot("littledog")
+    schedule = load_commands(script, robot.spec, Command(gait="stand"))
+    sim = Simulator(robot)
+    controller = ReferenceController(robot, "stand")
+    result = run_controller(sim, controller, schedule, RunOptions(seconds=14.0))
+    assert not result["fell"]
+    assert [name for _, name in controller.scheduler.switches] == ["crawl", "trot", "stand"]
+    assert result["distance_m"] > 0.5
+
+
+def test_jidog8_trots_at_its_nominal_speed():
+    result, _ = walk("jidog8", "trot", 6.0, vx=0.3)
+    assert not result["fell"]
+    assert result["vx_tracking_error"] <= 0.25
+
+
+def test_a_quadruped_written_in_the_test_trots_10_s(tmp_path):
+    robot = load_robot(str(write_longdog(tmp_path)))
+    result, _ = walk(None, "trot", 10.0, vx=0.3, robot=robot)
+    assert not result["fell"]
+    assert result["vx_tracking_error"] <= 0.25
+
+
+# --- faults ----------------------------------------------------------------------------------------
+def test_failed_mpc_solves_keep_the_last_plan_then_stand(monkeypatch, caplog):
+    import qpsolvers
+    robot = load_robot("littledog")
+    calls = {"n": 0}
+    real = qpsolvers.solve_qp
+
+    def flaky(*args, **kwargs):
+        calls["n"] += 1
+        return None if calls["n"] > 3 else real(*args, **kwargs)   # from the 4th solve on: failure
+
+    monkeypatch.setattr("stridelab.mpc.convex_mpc.qpsolvers.solve_qp", flaky)
+    result, controller = walk(None, "trot", 2.0, vx=0.2, robot=robot)
+    assert not result["fell"]
+    assert controller.mpc_failures > 5 and result["qp_failures"] >= controller.mpc_failures
+    assert controller.scheduler.gait.name == "stand"                  # the documented fallback
+    assert sum("keeping the last good force plan" in r.message for r in caplog.records) == 1  # logged once
+    assert sum("switching to stand" in r.message for r in caplog.records) == 1
+
+
+def test_failed_wbc_solves_fall_back_without_crashing(monkeypatch, caplog):
+    from stridelab.wbc.whole_body_qp import WBCResult, WholeBodyQP
+    real = WholeBodyQP._solve
+    state = {"tick": 0}
+
+    def failing(self, stance, references, torque_limits):
+        state["tick"] += 1
+        if 200 <= state["tick"] < 240:     # 40 ticks of solver failure (both attempts)
+            n = self.dynamics.nv
+            return WBCResult(np.zeros(n), {}, np.zeros(n - 6), False, 0.0, "injected failure")
+        return real(self, stance, references, torque_limits)
+
+    monkeypatch.setattr(WholeBodyQP, "_solve", failing)
+    result, controller = walk("littledog", "stand", 2.0)
+    assert not result["fell"]
+    assert controller.wbc_failures >= 20
+    assert sum("whole-body QP failed" in r.message for r in caplog.records) == 1
+
+
+def test_nan_state_stops_the_run_with_a_clear_message():
+    robot = load_robot("littledog")
+    sim = Simulator(robot)
+    controller = ReferenceController(robot, "trot")
+    state = sim.state()
+    controller.reset(state)
+    state.q[3] = np.nan
+    with pytest.raises(ControllerFault, match="NaN"):
+        controller.act(state, Command(vx=0.1, gait="trot"))
