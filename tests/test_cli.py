@@ -106,3 +106,82 @@ def test_missing_mjcf_is_a_clear_error(tmp_path, capsys):
 def test_console_script_entry_point():
     code, out, _ = run_cli("robots")
     assert code == 0 and "littledog" in out
+
+
+# --- stridelab walk ----------------------------------------------------------------------------
+WALK_KEYS = {"fell", "distance_m", "mean_vx", "mean_vy", "mean_yaw_rate", "vx_tracking_error", "velocity_rmse",
+             "min_stability_margin_m", "mpc_solve_ms_median", "mpc_solve_ms_p99", "wbc_solve_ms_median",
+             "wbc_solve_ms_p99", "real_time_factor", "qp_failures"}
+
+
+def test_walk_writes_the_metrics_json_plot_and_video(tmp_path):
+    out, plot, video = tmp_path / "walk.json", tmp_path / "walk.png", tmp_path / "walk.mp4"
+    code = main(["walk", "--robot", "littledog", "--gait", "trot", "--seconds", "3", "--json", str(out),
+                 "--plot", str(plot), "--video", str(video)])
+    assert code == 0
+    result = json.loads(out.read_text())
+    assert WALK_KEYS <= set(result)
+    assert result["command"]["vx"] == 0.3            # the gait's nominal speed from the spec
+    assert plot.stat().st_size > 10_000 and video.stat().st_size > 10_000
+
+
+def test_walk_jidog4_uses_the_joint_gait(tmp_path):
+    out = tmp_path / "j4.json"
+    assert main(["walk", "--robot", "jidog4", "--seconds", "3", "--json", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["distance_m"] > 0.3 and result["mpc_solve_ms_median"] is None
+
+
+def test_walk_from_a_config_file(tmp_path):
+    cfg = tmp_path / "walk.toml"
+    out = tmp_path / "w.json"
+    cfg.write_text(f'robot = "littledog"\ngait = "stand"\nseconds = 1.0\njson = "{out}"\n')
+    assert main(["walk", "--config", str(cfg)]) == 0
+    assert json.loads(out.read_text())["gait"] == "stand"
+
+
+@pytest.mark.parametrize("args, message", [
+    (["walk", "--robot", "littledog", "--gait", "gallop"], "choose one of: stand, crawl, walk, trot, pace, bound"),
+    (["walk", "--robot", "littledog", "--vx", "5"], "beyond littledog's limit of +-0.5"),
+    (["walk", "--robot", "littledog", "--push-at", "1"], "needs both --push-at"),
+    (["walk", "--robot", "littledog", "--video", "a.avi"], "must end in .mp4"),
+    (["walk", "--config", "/nonexistent.toml"], "does not exist"),
+])
+def test_walk_user_errors(args, message, capsys):
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("content, message", [
+    ("[[command]]\nvx = 0.1\n", "needs a time 't'"),
+    ("[[command]]\nt = 1.0\n[[command]]\nt = 0.5\n", "times must start at >= 0 and increase"),
+    ("[[command]]\nt = 0.0\ngait = 'moonwalk'\n", "unknown gait 'moonwalk'"),
+    ("[[command]]\nt = 0.0\nspeed = 1\n", "unknown key(s) ['speed']"),
+    ("[[command]\nt = 0", "malformed"),
+    ("[[command]]\nt = 0.0\nvx = 3.0\n", "beyond littledog's limit"),
+])
+def test_malformed_commands_files(tmp_path, content, message, capsys):
+    path = tmp_path / "commands.toml"
+    path.write_text(content)
+    assert main(["walk", "--robot", "littledog", "--commands", str(path), "--seconds", "1"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_a_nan_in_the_state_stops_walk_with_a_message(monkeypatch, capsys):
+    from stridelab.envs import Simulator
+    real_state = Simulator.state
+    calls = {"n": 0}
+
+    def poisoned(self):
+        calls["n"] += 1
+        state = real_state(self)
+        if calls["n"] > 100:
+            state.base_lin_vel[0] = float("nan")
+        return state
+
+    monkeypatch.setattr(Simulator, "state", poisoned)
+    assert main(["walk", "--robot", "littledog", "--seconds", "2"]) == 3
+    err = capsys.readouterr().err
+    assert "run stopped" in err and "NaN" in err and "Traceback" not in err
