@@ -7,9 +7,9 @@
 from .errors import UserError
 from .robot import Robot, list_robots, load_robot
 from .spec import FootSpec, JointSpec, RobotSpec, builtin_spec_paths, load_spec
-from .types import Command, JointCommand, RobotState, quat_to_rotmat, rotmat_to_rpy
+from .types import Command, JointCommand, RobotState, cross3, quat_to_rotmat, rotmat_to_rpy
 
 __all__ = [
     "Command", "FootSpec", "JointCommand", "JointSpec", "Robot", "RobotSpec", "RobotState", "UserError",
-    "builtin_spec_paths", "list_robots", "load_robot", "load_spec", "quat_to_rotmat", "rotmat_to_rpy",
+    "builtin_spec_paths", "cross3", "list_robots", "load_robot", "load_spec", "quat_to_rotmat", "rotmat_to_rpy",
 ]

@@ -8,7 +8,9 @@ and every test apply:
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -73,6 +75,12 @@ class Command:
     body_height: float | None = None
 
 
+def cross3(a, b) -> np.ndarray:
+    """a x b for 3-vectors; numpy's np.cross costs ~60 us per call in its generic axis handling,
+    which matters at 500 Hz."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def quat_to_rotmat(quat_wxyz: np.ndarray) -> np.ndarray:
     w, x, y, z = quat_wxyz
     return np.array(
@@ -113,11 +121,12 @@ class RobotState:
     foot_force: np.ndarray = field(default_factory=lambda: np.zeros(0))
     tau: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
-    @property
+    @cached_property
     def rotation(self) -> np.ndarray:
+        """Base rotation (world <- body). Computed once per state: treat states as read-only."""
         return quat_to_rotmat(self.base_quat)
 
-    @property
+    @cached_property
     def rpy(self) -> np.ndarray:
         return rotmat_to_rpy(self.rotation)
 
@@ -144,7 +153,6 @@ class RobotState:
         return np.array([vx, vy, yaw_rate])
 
     def is_finite(self) -> bool:
-        return all(
-            np.all(np.isfinite(v))
-            for v in (self.base_pos, self.base_quat, self.base_lin_vel, self.base_ang_vel, self.q, self.dq)
-        )
+        # a sum is finite only if every term is (NaN and inf propagate): one pass, no allocation
+        return math.isfinite(float(self.base_pos.sum() + self.base_quat.sum() + self.base_lin_vel.sum()
+                                   + self.base_ang_vel.sum() + self.q.sum() + self.dq.sum()))

@@ -29,25 +29,28 @@ class FootholdPlanner:
         measured velocity says nothing about where the body will be; the v T_stance / 2 term then
         uses the commanded velocity."""
         c, s = np.cos(yaw), np.sin(yaw)
-        Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        out = np.zeros_like(self.nominal_feet_body)
         v = np.array([v_world[0], v_world[1], 0.0])
         vd = np.array([v_des_world[0], v_des_world[1], 0.0])
-        for i, nominal in enumerate(self.nominal_feet_body):
-            # where the hip will be at touch-down, rotated by the commanded yaw rate meanwhile
-            yaw_td = yaw + yaw_rate_des * time_to_touchdown[i]
-            ct, st = np.cos(yaw_td), np.sin(yaw_td)
-            Rtd = np.array([[ct, -st, 0.0], [st, ct, 0.0], [0.0, 0.0, 1.0]])
-            hip = base_pos + vd * time_to_touchdown[i] + Rtd @ np.array([nominal[0], nominal[1], 0.0])
-            offset = (vd if static else v) * stance_time / 2 + self.k_velocity * (v - vd)
-            # turning: centripetal term of the capture point
-            offset += 0.5 * np.sqrt(self.base_height / self.gravity) * np.cross(v, [0.0, 0.0, yaw_rate_des])
-            # clamp in the heading frame to the leg's reach
-            local = Rz.T @ offset
-            norm = np.hypot(local[0], local[1])
-            if norm > self.reach:
-                local[:2] *= self.reach / norm
-            p = hip + Rz @ local
-            p[2] = 0.0 if terrain_height is None else terrain_height(p[0], p[1])
-            out[i] = p
+        # where each hip will be at touch-down, turned by the commanded yaw rate meanwhile
+        yaw_td = yaw + yaw_rate_des * np.asarray(time_to_touchdown)
+        ct, st = np.cos(yaw_td), np.sin(yaw_td)
+        nx, ny = self.nominal_feet_body[:, 0], self.nominal_feet_body[:, 1]
+        hips = np.empty((len(nx), 3))
+        hips[:, 0] = base_pos[0] + vd[0] * time_to_touchdown + ct * nx - st * ny
+        hips[:, 1] = base_pos[1] + vd[1] * time_to_touchdown + st * nx + ct * ny
+        hips[:, 2] = 0.0
+        offset = (vd if static else v) * stance_time / 2 + self.k_velocity * (v - vd)
+        # turning: centripetal term of the capture point, 0.5 sqrt(z/g) (v x omega_des)
+        k = 0.5 * np.sqrt(self.base_height / self.gravity) * yaw_rate_des
+        offset = offset + np.array([v[1] * k, -v[0] * k, 0.0])
+        # clamp in the heading frame to the leg's reach
+        lx, ly = c * offset[0] + s * offset[1], -s * offset[0] + c * offset[1]
+        norm = np.hypot(lx, ly)
+        if norm > self.reach:
+            lx, ly = lx * self.reach / norm, ly * self.reach / norm
+        out = hips
+        out[:, 0] += c * lx - s * ly
+        out[:, 1] += s * lx + c * ly
+        if terrain_height is not None:
+            out[:, 2] = [terrain_height(x, y) for x, y in out[:, :2]]
         return out

@@ -52,7 +52,7 @@ def run_controller(sim, controller, schedule: CommandSchedule, options: RunOptio
     stopped = None
     trace = {"t": [], "vx": [], "vy": [], "yaw_rate": [], "vx_cmd": [], "vy_cmd": [], "yaw_rate_cmd": [],
              "height": [], "margin": []}
-    wall_render = 0.0
+    wall_render = 0.0          # rendering, metrics and progress: excluded from the real-time factor
     wall0 = time.perf_counter()
     steps = int(round(options.seconds / controller.control_dt))
     biped = robot.spec.kind == "biped"
@@ -77,6 +77,7 @@ def run_controller(sim, controller, schedule: CommandSchedule, options: RunOptio
         if not state.is_finite():
             stopped = f"t={sim.t:.3f} s: the simulated state became NaN; stopping"
             break
+        m0 = time.perf_counter()   # measuring is not part of the closed loop (METRICS.md)
         support = sim.support_points()
         cop = sim.center_of_pressure() if biped else None
         recorder.record(sim.t, state, command, sim.com()[:2], support, cop)
@@ -89,12 +90,11 @@ def run_controller(sim, controller, schedule: CommandSchedule, options: RunOptio
             trace["height"].append(float(state.base_pos[2]))
             trace["margin"].append(recorder.margin[-1])
         if renderer is not None and sim.t >= next_frame:
-            r0 = time.perf_counter()
             writer.add(renderer.render())
             next_frame += frame_every
-            wall_render += time.perf_counter() - r0
         if options.on_progress is not None and tick % 50 == 0:
             options.on_progress(sim.t)
+        wall_render += time.perf_counter() - m0
         if sim.fell() is not None:
             break
     wall = time.perf_counter() - wall0 - wall_render

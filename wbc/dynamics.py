@@ -22,6 +22,7 @@ class RobotDynamics:
         self.flat = [f.type == "flat" for f in robot.spec.feet]
         self.foot_frames = robot.foot_frame_ids
         self._zero = np.zeros(self.nv)
+        self._lower = np.tril_indices(self.nv, -1)
 
     def update(self, state: RobotState) -> None:
         qpos = np.empty(self.robot.nq)
@@ -35,7 +36,9 @@ class RobotDynamics:
         pin.computeAllTerms(m, d, self.q, self.v)
         pin.forwardKinematics(m, d, self.q, self.v, self._zero)   # accelerations with qdd = 0
         pin.updateFramePlacements(m, d)
-        self.M = np.triu(d.M) + np.triu(d.M, 1).T
+        M = d.M.copy()                             # Pinocchio fills the upper triangle only
+        M[self._lower] = M.T[self._lower]
+        self.M = M
         self.h = d.nle.copy()
         self.R = d.oMi[1].rotation.copy()          # base rotation (world <- body)
         self.J, self.Jdot_v, self.foot_pos, self.foot_rot = [], [], [], []
@@ -44,7 +47,7 @@ class RobotDynamics:
             acc = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
             rows = 6 if flat else 3
             self.J.append(J[:rows].copy())
-            self.Jdot_v.append(np.r_[acc.linear, acc.angular][:rows])
+            self.Jdot_v.append(np.concatenate((acc.linear, acc.angular)) if flat else acc.linear.copy())
             self.foot_pos.append(d.oMf[fid].translation.copy())
             self.foot_rot.append(d.oMf[fid].rotation.copy())
         self.foot_pos = np.array(self.foot_pos)

@@ -69,8 +69,34 @@ class WholeBodyQP:
 
     def __post_init__(self):
         self._solvers: dict = {}
+        self._templates: dict = {}
         self.failures = 0
         self.solve_times: list[float] = []
+
+    def _inequality_template(self, offsets, n, nv, nj, torque_limits):
+        """Contact rows (friction, CoP, normal-force bounds) and room for the torque rows."""
+        c, dyn = self.config, self.dynamics
+        fz_max = c.fz_max_weight_share * self.mass * GRAVITY
+        fz_min = c.fz_min_weight_share * self.mass * GRAVITY
+        blocks = []
+        for i, col in offsets.items():
+            if dyn.flat[i]:
+                Ci, li, ui = flat_contact_rows(c.mu, fz_min, fz_max, dyn.foot_rot[i], c.toe, c.heel,
+                                               c.half_width, c.mu_z)
+            else:
+                Ci, li, ui = point_contact_rows(c.mu, fz_min, fz_max)
+            blocks.append((col, Ci, li, ui))
+        n_contact_rows = sum(len(bl[2]) for bl in blocks)
+        n_in = n_contact_rows + (nj if torque_limits else 0)
+        C = np.zeros((n_in, n))
+        lo = np.zeros(n_in)
+        up = np.zeros(n_in)
+        r = 0
+        for col, Ci, li, ui in blocks:
+            C[r:r + len(li), col:col + Ci.shape[1]] = Ci
+            lo[r:r + len(li)], up[r:r + len(li)] = li, ui
+            r += len(li)
+        return C, lo, up, r
 
     def solve(self, stance: np.ndarray, references: dict) -> WBCResult:
         """One tick. If the QP is infeasible (usually the torque limits, with stretched legs), it
@@ -108,9 +134,10 @@ class WholeBodyQP:
             obj = task.objective(ctx)
             if obj is None:
                 continue
+            k = obj.start + obj.A.shape[1]
             WA = obj.weight * obj.A
-            H += WA.T @ obj.A
-            g -= WA.T @ obj.b
+            H[obj.start:k, obj.start:k] += WA.T @ obj.A
+            g[obj.start:k] -= WA.T @ obj.b
 
         # equality: the floating-base rows of the equation of motion
         n_eq = 6
@@ -124,28 +151,17 @@ class WholeBodyQP:
             H[:nv, :nv] += c.contact_weight * (J.T @ J)
             g[:nv] += c.contact_weight * (J.T @ dyn.Jdot_v[i])
 
-        # inequalities: contacts, then torque limits
-        fz_max = c.fz_max_weight_share * self.mass * GRAVITY
-        fz_min = c.fz_min_weight_share * self.mass * GRAVITY
-        blocks = []
-        for i, col in offsets.items():
-            if dyn.flat[i]:
-                Ci, li, ui = flat_contact_rows(c.mu, fz_min, fz_max, dyn.foot_rot[i], c.toe, c.heel,
-                                               c.half_width, c.mu_z)
-            else:
-                Ci, li, ui = point_contact_rows(c.mu, fz_min, fz_max)
-            blocks.append((col, Ci, li, ui))
-        n_contact_rows = sum(len(bl[2]) for bl in blocks)
+        # inequalities: contacts, then torque limits. The contact rows of point feet depend only
+        # on the contact pattern: built once per pattern and kept.
+        key = (tuple(bool(s) for s in stance), torque_limits)
         nj = nv - 6
-        n_in = n_contact_rows + (nj if torque_limits else 0)
-        C = np.zeros((n_in, n))
-        lo = np.zeros(n_in)
-        up = np.zeros(n_in)
-        r = 0
-        for col, Ci, li, ui in blocks:
-            C[r:r + len(li), col:col + Ci.shape[1]] = Ci
-            lo[r:r + len(li)], up[r:r + len(li)] = li, ui
-            r += len(li)
+        template = self._templates.get(key)
+        if template is None or any(dyn.flat):
+            template = self._inequality_template(offsets, n, nv, nj, torque_limits)
+            self._templates[key] = template
+        C, lo, up, r = template
+        C, lo, up = C.copy(), lo.copy(), up.copy()
+        n_in = len(lo)
         if torque_limits:
             C[r:, :nv] = dyn.M[6:]
             for i, col in offsets.items():
@@ -154,7 +170,6 @@ class WholeBodyQP:
             lo[r:] = -self.effort - dyn.h[6:]
             up[r:] = self.effort - dyn.h[6:]
 
-        key = (tuple(bool(s) for s in stance), torque_limits)
         qp = self._solvers.get(key)
         try:
             if qp is None:

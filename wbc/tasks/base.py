@@ -9,11 +9,15 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Objective:
-    """weight * || A x - b ||^2"""
+    """weight * || A x[start:start + A.shape[1]] - b ||^2
+
+    `start` lets a task that touches a few variables (the base's 3 linear accelerations, one
+    foot's force) give only those columns instead of a full-width matrix of zeros."""
 
     A: np.ndarray
     b: np.ndarray
     weight: float
+    start: int = 0
 
 
 @dataclass

@@ -23,6 +23,5 @@ class BaseOrientationTask(Task):
         error = pin.log3(ref["base_rotation"] @ R.T)        # world-frame rotation error
         alpha_world = self.kp * error + self.kd * (ref.get("base_omega", np.zeros(3)) - omega_world) \
             + ref.get("base_alpha", np.zeros(3))
-        A = np.zeros((3, ctx.n_vars))
-        A[:, 3:6] = np.eye(3)                               # qdd[3:6] is the body-frame angular acc
-        return Objective(A, R.T @ alpha_world, self.weight)
+        # qdd[3:6] is the body-frame angular acceleration
+        return Objective(np.eye(3), R.T @ alpha_world, self.weight, start=3)

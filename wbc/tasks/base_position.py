@@ -5,6 +5,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stridelab.models.types import cross3
+
 from .base import Objective, Task, TaskContext
 
 
@@ -27,8 +29,6 @@ class BasePositionTask(Task):
         W = np.diag(np.sqrt(self.axes_weight))
         # Pinocchio's free-flyer acceleration is d/dt of the body-frame velocity:
         # qdd[0:3] = R^T a_world - omega_body x v_body
-        A = np.zeros((3, ctx.n_vars))
-        A[:, 0:3] = np.eye(3)
-        b = R.T @ acc_world - np.cross(w_local, v_local)
-        # weight per world axis: rotate rows to world axes first
-        return Objective(W @ R @ A, W @ R @ b, self.weight)
+        b = R.T @ acc_world - cross3(w_local, v_local)
+        # weight per world axis: rotate the rows (on qdd[0:3]) to world axes first
+        return Objective(W @ R, W @ (R @ b), self.weight, start=0)

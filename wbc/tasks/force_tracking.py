@@ -16,11 +16,10 @@ class ForceTrackingTask(Task):
         planned = ctx.references.get("wrenches")    # foot -> wrench (3 or 6)
         if not ctx.force_offsets or planned is None:
             return None
-        rows, rhs = [], []
+        # the wrench blocks are contiguous after qdd: one identity block over all of them
+        first = min(ctx.force_offsets.values())
+        b = np.zeros(ctx.n_vars - first)
         for i, off in ctx.force_offsets.items():
             w = planned[i]
-            A = np.zeros((len(w), ctx.n_vars))
-            A[:, off:off + len(w)] = np.eye(len(w))
-            rows.append(A)
-            rhs.append(w)
-        return Objective(np.vstack(rows), np.concatenate(rhs), self.weight)
+            b[off - first:off - first + len(w)] = w
+        return Objective(np.eye(len(b)), b, self.weight, start=first)

@@ -20,9 +20,7 @@ class PostureTask(Task):
         n = dyn.nv - 6
         q_ref = ctx.references["posture"]
         qdd_des = self.kp * (q_ref - dyn.q[7:]) - self.kd * dyn.v[6:]
-        A = np.zeros((n, ctx.n_vars))
-        A[:, 6:dyn.nv] = np.eye(n)
         if self.joint_weights is not None:
             w = np.sqrt(self.joint_weights)
-            return Objective(A * w[:, None], qdd_des * w, self.weight)
-        return Objective(A, qdd_des, self.weight)
+            return Objective(np.diag(w), qdd_des * w, self.weight, start=6)
+        return Objective(np.eye(n), qdd_des, self.weight, start=6)

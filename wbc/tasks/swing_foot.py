@@ -32,10 +32,9 @@ class SwingFootTask(Task):
             p = dyn.foot_pos[i]
             v = J @ dyn.v
             a_des = a_ref + self.kp * (p_ref - p) + self.kd * (v_ref - v)
-            A = np.zeros((3, ctx.n_vars))
-            A[:, : dyn.nv] = J
+            A = J                                   # on qdd (columns 0..nv)
             b = a_des - dyn.Jdot_v[i][:3]
-            if self.leg_dofs:
+            if self.leg_dofs and len(self.leg_dofs[i]) < 3:
                 U, sing, _ = np.linalg.svd(J[:, self.leg_dofs[i]], full_matrices=False)
                 U = U[:, sing > 1e-6 * max(sing.max(), 1e-12)]
                 if U.shape[1] < 3:          # project onto what the leg can do
