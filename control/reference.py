@@ -43,6 +43,10 @@ class ReferenceConfig:
     control_dt: float = 0.002
     mpc_every: int = 12                      # control ticks per MPC solve (24 ms at 500 Hz)
     mpc: MPCConfig = field(default_factory=MPCConfig)
+    # bipeds: the hardware-tuned weights of the force-and-moment biped MPC (FACTS.md, Hector);
+    # Cheetah's soft position weights let a humanoid's CoM drift over its toes and tip
+    mpc_biped: MPCConfig = field(default_factory=lambda: MPCConfig(
+        q_weights=(150.0, 150.0, 250.0, 100.0, 100.0, 500.0, 1.0, 1.0, 5.0, 10.0, 10.0, 1.0)))
     wbc: WBCConfig = field(default_factory=WBCConfig)
     swing_height_share: float = 0.2          # swing apex as a share of the base height
     reach_share: float = 0.45                # foothold clamp radius as a share of the base height
@@ -52,6 +56,7 @@ class ReferenceConfig:
     crawl_ready_share: float = 0.5           # lift only once this share of the margin is reached
     crawl_max_hold_s: float = 0.3            # ... or after waiting this long for it
     crawl_reproject: bool = False
+    sole_margin_share: float = 0.2           # CoP limits inset from the sole's edges (flat feet)
     early_contact_after: float = 0.6         # swing progress after which measured contact = stance
     touchdown_depth_share: float = 0.02      # swings end this far (/ height) below the ground so
                                              # the foot really lands when its stance begins
@@ -75,6 +80,9 @@ class ReferenceConfig:
     # A weak posture pull: it also penalises joint accelerations, and a strong one makes the QP
     # heave the whole base to lend a swinging foot its acceleration (seen as hopping).
     posture_weight: float = 1e-5
+    posture_kp: float = 20.0
+    # joints that belong to no leg (arms, waist, head) hold the variant's pose this much harder
+    upper_body_posture_factor: float = 1e5
     force_weight: float = 1.0
     # joint-level gains around the QP's integrated targets, as shares of the spec's gains
     stance_kp_share: float = 0.0
@@ -114,6 +122,10 @@ class ReferenceController(Controller):
         data = robot.pin_model.createData()
         pin.framesForwardKinematics(robot.pin_model, data, q)
         base = data.oMi[1]
+        # the body's reference attitude: the home pose's roll and pitch (a humanoid's trunk leans)
+        rpy_home = pin.rpy.matrixToRpy(base.rotation)
+        self.home_roll_pitch = np.array([rpy_home[0], rpy_home[1]])
+        self.R_home_tilt = pin.rpy.rpyToMatrix(rpy_home[0], rpy_home[1], 0.0)
         self.nominal_feet = np.array([base.actInv(data.oMf[f]).translation for f in robot.foot_frame_ids])
         # Footholds are planned around the hips (FACTS: p = p_hip + v T/2 + ...): x of each leg's
         # first joint, y of the home foot (a hip-roll axis sits inboard of the foot).
@@ -127,20 +139,34 @@ class ReferenceController(Controller):
         self.scheduler = GaitScheduler(make_gait(gait, self.spec), self.roles)
         self.footholds = FootholdPlanner(self.foothold_nominal, self.h_nominal, cfg.reach_share * self.h_nominal,
                                          k_velocity=cfg.foothold_gain)
-        self.mpc = ConvexMPC(self.mass, cfg.mpc)
+        flat = [f for f in self.spec.feet if f.type == "flat"]
+        if flat:   # centre-of-pressure limits from the sole in the spec, with a margin
+            length, width = flat[0].size
+            share = 1.0 - cfg.sole_margin_share
+            for c in (cfg.mpc_biped, cfg.mpc, cfg.wbc):
+                c.toe = c.heel = share * length / 2
+                c.half_width = share * width / 2
+        self.mpc_config = cfg.mpc_biped if self.spec.kind == "biped" else cfg.mpc
+        self.mpc = ConvexMPC(self.mass, self.mpc_config)
         self.tasks = [
             BaseOrientationTask(cfg.orientation_kp, cfg.orientation_kd, cfg.base_weight),
             BasePositionTask(cfg.base_kp, cfg.base_kd, cfg.base_weight),
             SwingFootTask(cfg.swing_kp, cfg.swing_kd, cfg.swing_weight,
                           leg_dofs=[6 + np.array([self.spec.joint_names.index(j) for j in f.joints])
                                     for f in self.spec.feet]),
-            PostureTask(20.0, 2 * np.sqrt(20.0), cfg.posture_weight),
+            PostureTask(cfg.posture_kp, 2 * np.sqrt(cfg.posture_kp), cfg.posture_weight,
+                        joint_weights=self._posture_joint_weights()),
             ForceTrackingTask(cfg.force_weight),
         ]
         self.wbc = WholeBodyQP(self.dyn, self.tasks, self.spec.effort, self.mass, cfg.wbc)
         self.leg_joints = [np.array([self.spec.joint_names.index(j) for j in f.joints]) for f in self.spec.feet]
         self._logged: set[str] = set()
         self.reset_counters()
+
+    def _posture_joint_weights(self) -> np.ndarray:
+        in_leg = {j for f in self.spec.feet for j in f.joints}
+        return np.array([1.0 if j in in_leg else self.config.upper_body_posture_factor
+                         for j in self.spec.joint_names])
 
     # --- lifecycle ---------------------------------------------------------------------------
     def reset_counters(self) -> None:
@@ -164,8 +190,9 @@ class ReferenceController(Controller):
         self.swing: dict[int, SwingTrajectory] = {}
         self.stance_pos = self.dyn.foot_pos.copy()
         self.landing = self.dyn.foot_pos.copy()
-        self.force_plan = np.zeros((self.config.mpc.horizon, self.n_feet, 3))
+        self.force_plan = np.zeros((self.mpc_config.horizon, self.n_feet, 3))
         self.force_plan[:, :, 2] = self.mass * GRAVITY / self.n_feet
+        self.moment_plan = np.zeros_like(self.force_plan)
         self.plan_age = 0
         self.consecutive_mpc_failures = 0
         self.consecutive_wbc_failures = 0
@@ -270,11 +297,13 @@ class ReferenceController(Controller):
             self._solve_mpc(state, command, v_cmd, contact)
         else:
             self.plan_age += 1
-        k = min(int(self.plan_age * dt / cfg.mpc.dt), cfg.mpc.horizon - 1)
+        k = min(int(self.plan_age * dt / self.mpc_config.dt), self.mpc_config.horizon - 1)
         f_ref = self.force_plan[k].copy()
+        m_ref = self.moment_plan[k].copy()
         plan_lost = self.consecutive_mpc_failures >= cfg.max_consecutive_mpc_failures
         if plan_lost:   # no usable plan: share the weight over the stance feet, base tasks lead
             f_ref[:] = 0.0
+            m_ref[:] = 0.0
         down = max(int(contact.sum()), 1)
         for i in range(self.n_feet):
             if contact[i] and f_ref[i, 2] <= 1e-6:
@@ -286,7 +315,7 @@ class ReferenceController(Controller):
 
         # --- WBC every tick --------------------------------------------------------------------
         references = {
-            "base_rotation": _rz(self.yaw_des),
+            "base_rotation": _rz(self.yaw_des) @ self.R_home_tilt,
             "base_omega": np.array([0.0, 0.0, command.yaw_rate]),
             "base_position": self.p_des + self.com_offset,
             "base_velocity": self.v_des,
@@ -294,7 +323,9 @@ class ReferenceController(Controller):
             "base_acceleration": np.clip(base_acc, -2 * GRAVITY, 2 * GRAVITY) * (cfg.static_mpc_feedforward if gait.static else cfg.mpc_feedforward),
             "swing": swing_refs,
             "posture": self.spec.home,
-            "wrenches": {i: f_ref[i] for i in range(self.n_feet)},
+            # flat soles get the MPC's moment too (their QP block is a 6-D wrench)
+            "wrenches": {i: (np.r_[f_ref[i], m_ref[i]] if self.dyn.flat[i] else f_ref[i])
+                         for i in range(self.n_feet)},
         }
         # Early touchdown: a swinging foot late in its swing that already touches the ground is
         # a stance foot for the QP (otherwise the swing task keeps pushing it into the ground).
@@ -406,7 +437,7 @@ class ReferenceController(Controller):
         return p, v
 
     def _solve_mpc(self, state: RobotState, command: Command, v_cmd: np.ndarray, contact: np.ndarray) -> None:
-        cfg = self.config.mpc
+        cfg = self.mpc_config
         dyn = self.dyn
         N, dt = cfg.horizon, cfg.dt
         rpy = state.rpy
@@ -415,6 +446,7 @@ class ReferenceController(Controller):
         vcom = state.base_lin_vel   # base velocity as the CoM's (single rigid body)
         x0 = np.r_[rpy, com, omega_w, vcom, -GRAVITY]
         x_ref = np.zeros((N, 13))
+        x_ref[:, 0:2] = self.home_roll_pitch
         yaw = self.yaw_des
         for k in range(N):
             tk = (k + 1) * dt
@@ -442,6 +474,7 @@ class ReferenceController(Controller):
         self.mpc_times.append(sol.solve_ms if sol is not None else 0.0)
         if sol is not None and sol.ok:
             self.force_plan = sol.force_plan
+            self.moment_plan = sol.moment_plan
             self.plan_age = 0
             self.consecutive_mpc_failures = 0
             return
