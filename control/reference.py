@@ -25,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from stridelab.models import Command, JointCommand, Robot, RobotState, UserError
+from stridelab.models.contact import ContactLimits
 from stridelab.mpc import (Contact, ConvexMPC, FootholdPlanner, GaitScheduler, MPCConfig, SwingTrajectory,
                            foot_roles, make_gait)
 from stridelab.mpc.support import inset_polygon_projection, stability_margin
@@ -57,6 +58,7 @@ class ReferenceConfig:
     crawl_max_hold_s: float = 0.3            # ... or after waiting this long for it
     crawl_reproject: bool = False
     sole_margin_share: float = 0.2           # CoP limits inset from the sole's edges (flat feet)
+    mu: float = 0.4                          # friction coefficient assumed by MPC and QP
     early_contact_after: float = 0.6         # swing progress after which measured contact = stance
     touchdown_depth_share: float = 0.02      # swings end this far (/ height) below the ground so
                                              # the foot really lands when its stance begins
@@ -139,13 +141,9 @@ class ReferenceController(Controller):
         self.scheduler = GaitScheduler(make_gait(gait, self.spec), self.roles)
         self.footholds = FootholdPlanner(self.foothold_nominal, self.h_nominal, cfg.reach_share * self.h_nominal,
                                          k_velocity=cfg.foothold_gain)
-        flat = [f for f in self.spec.feet if f.type == "flat"]
-        if flat:   # centre-of-pressure limits from the sole in the spec, with a margin
-            length, width = flat[0].size
-            share = 1.0 - cfg.sole_margin_share
-            for c in (cfg.mpc_biped, cfg.mpc, cfg.wbc):
-                c.toe = c.heel = share * length / 2
-                c.half_width = share * width / 2
+        # one contact model for plan and execution; sole limits from the spec
+        limits = ContactLimits.for_spec(self.spec, cfg.sole_margin_share, mu=cfg.mu)
+        cfg.mpc.contact = cfg.mpc_biped.contact = cfg.wbc.contact = limits
         self.mpc_config = cfg.mpc_biped if self.spec.kind == "biped" else cfg.mpc
         self.mpc = ConvexMPC(self.mass, self.mpc_config)
         self.tasks = [

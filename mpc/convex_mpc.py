@@ -26,6 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import qpsolvers
 
+from stridelab.models.contact import ContactLimits
+
 GRAVITY = 9.81
 
 
@@ -33,9 +35,7 @@ GRAVITY = 9.81
 class MPCConfig:
     horizon: int = 10
     dt: float = 0.025
-    mu: float = 0.4
-    fz_min_weight_share: float = 0.03     # stance feet keep pressing (see WBCConfig)
-    fz_max_weight_share: float = 1.5      # fz_max per foot, as a multiple of the robot's weight
+    contact: ContactLimits = field(default_factory=ContactLimits)
     # state weights on [rpy, p, omega, v] (Di Carlo et al.: Cheetah 3)
     q_weights: tuple = (0.25, 0.25, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.2, 0.2, 0.1)
     # force weight 4e-5 as in MIT's code for the 9 kg Mini Cheetah (88 N), scaled by
@@ -45,11 +45,6 @@ class MPCConfig:
     r_reference_weight: float = 88.0
     r_moment_factor: float = 10.0         # moment weight relative to the force weight (flat feet)
     solver: str = "proxqp"
-    # flat feet
-    toe: float = 0.10
-    heel: float = 0.08
-    half_width: float = 0.03
-    mu_z: float = 0.01
 
 
 @dataclass
@@ -84,8 +79,8 @@ class ConvexMPC:
     def __post_init__(self):
         c = self.config
         weight = self.mass * GRAVITY
-        self.fz_max = c.fz_max_weight_share * weight
-        self.fz_min = c.fz_min_weight_share * weight
+        self.fz_max = c.contact.fz_max_weight_share * weight
+        self.fz_min = c.contact.fz_min_weight_share * weight
         self.r_force = c.r_force * (c.r_reference_weight / weight) ** 2
         self.q_diag = np.tile(np.r_[c.q_weights, 0.0], c.horizon)
         self._warm: dict = {}
@@ -213,7 +208,7 @@ class ConvexMPC:
         return init
 
     def _constraints(self, blocks, contacts, nu):
-        c = self.config
+        c = self.config.contact
         rows = []
         big = 1e6
         lb = np.full(nu, -big)

@@ -124,7 +124,7 @@ def test_flat_foot_wrench_keeps_the_centre_of_pressure_on_the_sole():
     x0 = np.r_[0, 0, 0, 0.03, 0, 0.6, 0, 0, 0, 0, 0, 0, -9.81]    # CoM 3 cm ahead of the ankles
     sol = mpc.solve(x0, np.tile(x0, (10, 1)), feet, np.ones((10, 2), bool), x0[3:6], np.diag([1.0, 1.0, 0.3]))
     assert sol.ok
-    c = mpc.config
+    c = mpc.config.contact
     for f, m in zip(sol.forces, sol.moments):
         cop_x = -m[1] / f[2]
         assert -c.heel - 1e-6 <= cop_x <= c.toe + 1e-6

@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import proxsuite
 
+from stridelab.models.contact import ContactLimits
+
 from .contacts import flat_contact_rows, point_contact_rows
 from .dynamics import RobotDynamics
 from .tasks import Task, TaskContext
@@ -29,18 +31,10 @@ GRAVITY = 9.81
 
 @dataclass
 class WBCConfig:
-    mu: float = 0.4
-    # Every stance foot keeps pressing with at least this share of the weight: a planned stance
-    # foot left at zero force lifts off early and takes the support polygon with it.
-    fz_min_weight_share: float = 0.03
-    fz_max_weight_share: float = 1.5
+    contact: ContactLimits = field(default_factory=ContactLimits)
     regularization: float = 1e-6
     eps_abs: float = 1e-5
     max_iter: int = 200
-    toe: float = 0.10
-    heel: float = 0.08
-    half_width: float = 0.03
-    mu_z: float = 0.01
     # Stance feet stay put as a heavily weighted cost rather than an equality: with legs that
     # cannot move their feet in every direction (no abduction, Ji-Dog 8), several stance feet
     # over-determine the base motion and the equalities contradict each other as soon as anything
@@ -75,7 +69,7 @@ class WholeBodyQP:
 
     def _inequality_template(self, offsets, n, nv, nj, torque_limits):
         """Contact rows (friction, CoP, normal-force bounds) and room for the torque rows."""
-        c, dyn = self.config, self.dynamics
+        c, dyn = self.config.contact, self.dynamics
         fz_max = c.fz_max_weight_share * self.mass * GRAVITY
         fz_min = c.fz_min_weight_share * self.mass * GRAVITY
         blocks = []
