@@ -138,9 +138,14 @@ class ReferenceController(Controller):
         self.base_height_above_feet = float(-self.nominal_feet[:, 2].mean())
         self.roles = foot_roles(self.spec, self.nominal_feet)
         self.gait_name = gait
-        self.scheduler = GaitScheduler(make_gait(gait, self.spec), self.roles)
+        self.scheduler = GaitScheduler(make_gait(gait, self.spec), self.roles,
+                                       settle_before_first_lift=self.spec.kind == "biped")
+        # Bipeds place feet by the LIPM capture point: gain sqrt(z/g) on the velocity error and
+        # the commanded (not the swaying measured) velocity in the v T/2 term.
+        self.biped = self.spec.kind == "biped"
+        gain = np.sqrt(self.h_nominal / GRAVITY) if self.biped else cfg.foothold_gain
         self.footholds = FootholdPlanner(self.foothold_nominal, self.h_nominal, cfg.reach_share * self.h_nominal,
-                                         k_velocity=cfg.foothold_gain)
+                                         k_velocity=gain)
         # one contact model for plan and execution; sole limits from the spec
         limits = ContactLimits.for_spec(self.spec, cfg.sole_margin_share, mu=cfg.mu)
         cfg.mpc.contact = cfg.mpc_biped.contact = cfg.wbc.contact = limits
@@ -178,7 +183,9 @@ class ReferenceController(Controller):
         self.dyn.update(state)
         self.tick = 0
         self.t = 0.0
-        self.scheduler.phase = 0.0
+        gait = self.scheduler.gait
+        settle = self.scheduler.settle_before_first_lift and gait.duty < 1
+        self.scheduler.phase = self.scheduler.start_phase() if settle else 0.0
         self.yaw_des = state.yaw
         self.p_des = self.dyn.com.copy()
         self.p_des[2] = state.base_pos[2]
@@ -271,7 +278,7 @@ class ReferenceController(Controller):
         v_world = state.base_lin_vel
         targets = self.footholds.plan(com + self.com_offset * np.array([1, 1, 0]), state.yaw, v_world, v_cmd,
                                       command.yaw_rate, time_to_td, gait.stance_time, self._terrain_fn(),
-                                      static=gait.static)
+                                      static=gait.static or self.biped)
         swing_refs = {}
         for i in range(self.n_feet):
             if not contact[i]:
@@ -320,6 +327,7 @@ class ReferenceController(Controller):
             # the MPC's planned acceleration, executed by the QP; the PD only corrects around it
             "base_acceleration": np.clip(base_acc, -2 * GRAVITY, 2 * GRAVITY) * (cfg.static_mpc_feedforward if gait.static else cfg.mpc_feedforward),
             "swing": swing_refs,
+            "sole_rotation": _rz(self.yaw_des),       # flat soles swing level, heading with the body
             "posture": self.spec.home,
             # flat soles get the MPC's moment too (their QP block is a 6-D wrench)
             "wrenches": {i: (np.r_[f_ref[i], m_ref[i]] if self.dyn.flat[i] else f_ref[i])

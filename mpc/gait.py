@@ -8,7 +8,8 @@ for any robot whose spec lists its feet: `foot_roles` finds each foot's role fro
     foot i swings while ((phase - swing_start[i]) mod 1) < 1 - duty
 
 Gait changes requested at run time take effect at a safe phase: when every foot is on the ground,
-at a touchdown instant, or at once from `stand`; the new gait starts just before its first swing.
+at a touchdown instant, or at once from `stand`; the new gait starts just before its first swing
+(bipeds: at the start of the double support before it).
 """
 from __future__ import annotations
 
@@ -102,6 +103,9 @@ class GaitScheduler:
     phase: float = 0.0
     pending: Gait | None = None
     switches: list[tuple[float, str]] = field(default_factory=list)
+    # begin a new gait with its all-feet-down window (a biped shifts its weight first); off, the
+    # gait begins just before its first swing (the quadruped crawl measured better that way)
+    settle_before_first_lift: bool = False
 
     def offsets(self, gait: Gait | None = None) -> np.ndarray:
         g = gait or self.gait
@@ -118,10 +122,25 @@ class GaitScheduler:
         # Safe phases for a switch: every foot down, or a touchdown instant (the landing feet
         # and those about to lift are all on the ground; a trot has no other four-foot moment).
         if self.pending is not None and (self.gait.duty >= 1.0 or self.all_in_stance() or touchdown):
-            # Start the new gait at the phase where its first swing begins: every foot is down now.
+            # Start the new gait at the beginning of the all-feet-down window that precedes its
+            # first swing (none for a trot): a biped or a crawl shifts its weight before lifting.
             self.gait, self.pending = self.pending, None
-            self.phase = (min(self.offsets()) - 1e-9) % 1.0 if self.gait.duty < 1 else 0.0
+            self.phase = self.start_phase() if self.gait.duty < 1 else 0.0
             self.switches.append((t, self.gait.name))
+
+    def start_phase(self) -> float:
+        """The phase at which this gait should begin: just before its first swing, or with
+        `settle_before_first_lift` at the start of the all-feet-down window before it."""
+        first = (min(self.offsets()) - 1e-9) % 1.0
+        if not self.settle_before_first_lift:
+            return first
+        phase, step = first, 1.0 / 1000
+        for _ in range(999):
+            previous = (phase - step) % 1.0
+            if not np.all(self.contact(previous)):
+                break
+            phase = previous
+        return phase
 
     def swing_progress(self, phase: float | None = None) -> np.ndarray:
         """Per foot: progress through its swing in [0, 1), or -1 when in stance."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
 from .base import Objective, Task, TaskContext
 
@@ -20,6 +21,9 @@ class SwingFootTask(Task):
     kd: float = 40.0
     weight: float = 100.0
     leg_dofs: list = field(default_factory=list)   # per foot: velocity indices of its leg joints
+    # flat soles: also hold the sole level and heading with the body (flat touch-down)
+    orientation_kp: float = 300.0
+    orientation_kd: float = 35.0
 
     def objective(self, ctx: TaskContext) -> Objective | None:
         targets = ctx.references.get("swing", {})   # foot -> (p, v, a) in world
@@ -41,4 +45,11 @@ class SwingFootTask(Task):
                     A, b = U.T @ A, U.T @ b
             rows.append(A)
             rhs.append(b)
+            if dyn.flat[i] and "sole_rotation" in ctx.references:
+                Ja = dyn.J[i][3:6]
+                R = dyn.foot_rot[i]
+                err = pin.log3(ctx.references["sole_rotation"] @ R.T)    # world-frame error
+                alpha = self.orientation_kp * err - self.orientation_kd * (Ja @ dyn.v)
+                rows.append(Ja)
+                rhs.append(alpha - dyn.Jdot_v[i][3:6])
         return Objective(np.vstack(rows), np.concatenate(rhs), self.weight)
