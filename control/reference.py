@@ -59,6 +59,8 @@ class ReferenceConfig:
     crawl_reproject: bool = False
     sole_margin_share: float = 0.2           # CoP limits inset from the sole's edges (flat feet)
     mu: float = 0.4                          # friction coefficient assumed by MPC and QP
+    biped_sway_share: float = 0.8
+    biped_sway_tau: float = 0.08
     early_contact_after: float = 0.6         # swing progress after which measured contact = stance
     touchdown_depth_share: float = 0.02      # swings end this far (/ height) below the ground so
                                              # the foot really lands when its stance begins
@@ -148,6 +150,7 @@ class ReferenceController(Controller):
                                          k_velocity=gain)
         # one contact model for plan and execution; sole limits from the spec
         limits = ContactLimits.for_spec(self.spec, cfg.sole_margin_share, mu=cfg.mu)
+        self._limit_cop_by_torque(limits, q, data)
         cfg.mpc.contact = cfg.mpc_biped.contact = cfg.wbc.contact = limits
         self.mpc_config = cfg.mpc_biped if self.spec.kind == "biped" else cfg.mpc
         self.mpc = ConvexMPC(self.mass, self.mpc_config)
@@ -165,6 +168,27 @@ class ReferenceController(Controller):
         self.leg_joints = [np.array([self.spec.joint_names.index(j) for j in f.joints]) for f in self.spec.feet]
         self._logged: set[str] = set()
         self.reset_counters()
+
+    def _limit_cop_by_torque(self, limits, q, data) -> None:
+        """Flat soles: a centre of pressure is only reachable if the leg's motors can hold the
+        moment it needs with the whole weight on that foot. A sole moment M loads the leg joints
+        by J_angular^T M; the largest |My|, |Mx| the efforts allow, over the weight, bound the
+        toe/heel and side limits (the T1's 20 N m ankle under 310 N: 6.5 cm, not the sole's 9)."""
+        flat = [i for i, f in enumerate(self.spec.feet) if f.type == "flat"]
+        if not flat:
+            return
+        model = self.robot.pin_model
+        pin.computeJointJacobians(model, data, q)
+        weight = self.mass * GRAVITY
+        for i in flat:
+            J = pin.getFrameJacobian(model, data, self.robot.foot_frame_ids[i], pin.LOCAL)[3:6]
+            idx = 6 + np.array([self.spec.joint_names.index(j) for j in self.spec.feet[i].joints])
+            effort = self.spec.effort[idx - 6]
+            for axis, attr in ((1, ("toe", "heel")), (0, ("half_width",))):
+                load = np.abs(J[axis, idx])          # joint torque per N m of sole moment
+                reach = np.min(effort[load > 1e-6] / load[load > 1e-6]) / weight
+                for name in attr:
+                    setattr(limits, name, min(getattr(limits, name), (1.0 - self.config.sole_margin_share) * reach))
 
     def _posture_joint_weights(self) -> np.ndarray:
         in_leg = {j for f in self.spec.feet for j in f.joints}
@@ -204,6 +228,8 @@ class ReferenceController(Controller):
         self.crawl_holds = 0
         self.hold_s = 0.0
         self.fault_stand = False
+        self.sway = np.zeros(2)
+        self.sway_rate = np.zeros(2)
         self.crawl_target = self.dyn.com[:2].copy()
         self.crawl_ref = self.dyn.com[:2].copy()
         self.crawl_aim = self.dyn.com[:2].copy()
@@ -265,10 +291,12 @@ class ReferenceController(Controller):
         else:
             self.p_des[:2] += v_cmd[:2] * dt
             self.v_des = v_cmd.copy()
-        err = self.p_des[:2] - com[:2]
+        if self.biped:
+            self._biped_sway(contact, dt)
+        err = self.p_des[:2] + self.sway - com[:2]
         limit = cfg.max_position_error_share * self.h_nominal
         if np.linalg.norm(err) > limit:
-            self.p_des[:2] = com[:2] + err * (limit / np.linalg.norm(err))
+            self.p_des[:2] = com[:2] - self.sway + err * (limit / np.linalg.norm(err))
         self.p_des[2] = ground + height - self.com_offset[2]
         self.v_des[2] = 0.0
 
@@ -322,8 +350,8 @@ class ReferenceController(Controller):
         references = {
             "base_rotation": _rz(self.yaw_des) @ self.R_home_tilt,
             "base_omega": np.array([0.0, 0.0, command.yaw_rate]),
-            "base_position": self.p_des + self.com_offset,
-            "base_velocity": self.v_des,
+            "base_position": self.p_des + self.com_offset + np.r_[self.sway, 0.0],
+            "base_velocity": self.v_des + np.r_[self.sway_rate, 0.0],
             # the MPC's planned acceleration, executed by the QP; the PD only corrects around it
             "base_acceleration": np.clip(base_acc, -2 * GRAVITY, 2 * GRAVITY) * (cfg.static_mpc_feedforward if gait.static else cfg.mpc_feedforward),
             "swing": swing_refs,
@@ -382,6 +410,26 @@ class ReferenceController(Controller):
         if self.scheduler.gait.name != "stand":
             self._log_once("stand:" + reason, f"{reason}: switching to stand")
             self.scheduler.request(make_gait("stand", self.spec))
+
+    def _biped_sway(self, contact, dt: float) -> None:
+        """Bipeds: the body reference sways toward the foot that carries the robot through the
+        coming single support, `biped_sway_share` of the way, filtered with `biped_sway_tau`;
+        without it the MPC's position weight holds the CoM between the feet and the robot tips
+        over the lifted foot."""
+        cfg = self.config
+        sched = self.scheduler
+        if sched.gait.duty >= 1.0:
+            target = np.zeros(2)
+        else:
+            if contact.all():
+                ttl = sched.time_to_next_liftoff()
+                stance = int(np.argmax(ttl))          # the foot that stays down next
+            else:
+                stance = int(np.nonzero(contact)[0][0])
+            target = cfg.biped_sway_share * (self.stance_pos[stance, :2] - self.p_des[:2])
+        rate = (target - self.sway) / cfg.biped_sway_tau
+        self.sway = self.sway + rate * dt
+        self.sway_rate = rate
 
     def _ready_to_lift(self, state: RobotState, dt: float) -> bool:
         """Static gait: may the phase advance past the next lift-off? Only when the three feet
@@ -460,10 +508,10 @@ class ReferenceController(Controller):
             if self.scheduler.gait.static:
                 x_ref[k, 3:5] = self.p_des[:2] + self.v_des[:2] * min(tk, 0.05)
             else:
-                x_ref[k, 3:5] = self.p_des[:2] + v_cmd[:2] * tk
+                x_ref[k, 3:5] = self.p_des[:2] + self.sway + v_cmd[:2] * tk
             x_ref[k, 5] = self.p_des[2]
             x_ref[k, 8] = command.yaw_rate
-            x_ref[k, 9:11] = self.v_des[:2]
+            x_ref[k, 9:11] = self.v_des[:2] + self.sway_rate
             x_ref[k, 12] = -GRAVITY
         # unwrap yaw reference around the measured yaw
         x_ref[:, 2] = rpy[2] + (x_ref[:, 2] - rpy[2] + np.pi) % (2 * np.pi) - np.pi

@@ -32,3 +32,32 @@ def test_upper_body_holds_the_variants_arm_pose():
     run_controller(sim, controller, CommandSchedule.constant_command(Command(gait="stand")), RunOptions(seconds=1.0))
     arms = [i for i, n in enumerate(robot.spec.joint_names) if "shoulder" in n or "elbow" in n]
     np.testing.assert_allclose(sim.state().q[arms], robot.spec.home[arms], atol=0.05)
+
+
+def test_sole_limits_respect_the_motors():
+    """The CoP limits the MPC and QP use can be held by the leg motors with all the weight on one
+    foot: toe x weight <= the ankle-pitch effort (20 N m on the T1)."""
+    robot = load_robot("t1")
+    controller = ReferenceController(robot, "stand")
+    limits = controller.wbc.config.contact
+    weight = robot.mass * 9.81
+    ankle = robot.spec.effort[robot.spec.joint_names.index("L_ankle_pitch")]
+    assert limits.toe * weight <= ankle + 1e-9 and limits.heel * weight <= ankle + 1e-9
+    assert limits.toe < 0.9 * robot.spec.feet[0].size[0] / 2        # tighter than the sole itself
+    assert controller.mpc.config.contact is limits                   # plan and execution agree
+
+
+def test_biped_shifts_its_weight_before_the_first_lift():
+    robot = load_robot("t1")
+    sim = Simulator(robot)
+    controller = ReferenceController(robot, "step")
+    state = sim.state()
+    controller.reset(state)
+    y0 = sim.com()[1]
+    while controller.scheduler.contact().all():
+        sim.step(controller.act(state, Command(gait="step")))
+        state = sim.state()
+    lifting = int(np.nonzero(~controller.scheduler.contact())[0][0])
+    stance_y = sim.data.site_xpos[robot.foot_site_ids[1 - lifting]][1]
+    # the CoM has moved toward the foot that stays down
+    assert (sim.com()[1] - y0) * np.sign(stance_y - y0) > 0.02
