@@ -59,7 +59,10 @@ class ReferenceConfig:
     crawl_reproject: bool = False
     sole_margin_share: float = 0.2           # CoP limits inset from the sole's edges (flat feet)
     mu: float = 0.4                          # friction coefficient assumed by MPC and QP
-    biped_sway_share: float = 0.8
+    biped_sway_share: float = 0.6
+    # the T1's home pose has its CoM 5 cm ahead of the soles; with the CoP held at the toe by a
+    # 20 N m ankle the shift back over the soles takes ~0.6 s
+    biped_settle_s: float = 1.0
     biped_sway_tau: float = 0.08
     early_contact_after: float = 0.6         # swing progress after which measured contact = stance
     touchdown_depth_share: float = 0.02      # swings end this far (/ height) below the ground so
@@ -213,6 +216,10 @@ class ReferenceController(Controller):
         self.yaw_des = state.yaw
         self.p_des = self.dyn.com.copy()
         self.p_des[2] = state.base_pos[2]
+        if self.spec.kind == "biped":
+            # a biped balances over the middle of its soles: the T1's home pose leaves its CoM
+            # 5 cm ahead of them, at the edge of what one ankle can hold in single support
+            self.p_des[:2] = self.dyn.foot_pos[:, :2].mean(axis=0)
         self.com_offset = state.base_pos - self.dyn.com
         self.v_des = np.zeros(3)
         self.prev_contact = np.ones(self.n_feet, dtype=bool)
@@ -257,7 +264,9 @@ class ReferenceController(Controller):
         if not self.fault_stand and command.gait is not None and command.gait != self.scheduler.gait.name:
             if self.scheduler.pending is None or self.scheduler.pending.name != command.gait:
                 self.scheduler.request(make_gait(command.gait, self.spec))
-        if (self.scheduler.gait.static and self.hold_s < cfg.crawl_max_hold_s
+        if self.biped and self.t < cfg.biped_settle_s:
+            pass   # bipeds first settle their weight over the soles, in double support
+        elif (self.scheduler.gait.static and self.hold_s < cfg.crawl_max_hold_s
                 and not self._ready_to_lift(state, dt)):
             self.crawl_holds += 1          # static gait: wait for the CoM before the next lift
             self.hold_s += dt
