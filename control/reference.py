@@ -376,6 +376,10 @@ class ReferenceController(Controller):
         stance = contact | early
         for i in np.nonzero(early)[0]:
             references["swing"].pop(int(i), None)
+        down = np.nonzero(stance)[0]
+        if len(down) == 2 and not any(self.dyn.flat[i] for i in down):
+            line = self.dyn.foot_pos[down[1]] - self.dyn.foot_pos[down[0]]
+            references["support_axis"] = line / max(np.linalg.norm(line), 1e-9)
         position_led = gait.static or plan_lost
         self.tasks[0].weight = self.tasks[1].weight = cfg.static_base_weight if position_led else cfg.base_weight
         self.tasks[4].weight = cfg.static_force_weight if position_led else cfg.force_weight

@@ -14,6 +14,7 @@ solver object per contact pattern kept between ticks and warm-started from its l
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -27,6 +28,7 @@ from .dynamics import RobotDynamics
 from .tasks import Task, TaskContext
 
 GRAVITY = 9.81
+_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 
 
 @dataclass
@@ -147,7 +149,7 @@ class WholeBodyQP:
 
         # inequalities: contacts, then torque limits. The contact rows of point feet depend only
         # on the contact pattern: built once per pattern and kept.
-        key = (tuple(bool(s) for s in stance), torque_limits)
+        key = (np.asarray(stance, dtype=bool).tobytes(), torque_limits)
         nj = nv - 6
         template = self._templates.get(key)
         if template is None or any(dyn.flat):
@@ -177,13 +179,14 @@ class WholeBodyQP:
             else:
                 qp.update(H, g, A, b, C, lo, up)
             qp.solve()
-            solved = qp.results.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-            x = qp.results.x
+            results = qp.results
+            solved = results.info.status == _SOLVED
+            x = results.x
         except Exception as exc:  # a solver exception is a failed tick: the controller falls back
             solved, x, status = False, None, f"solver error: {exc}"
         else:
-            status = str(qp.results.info.status)
-        if not solved or x is None or not np.all(np.isfinite(x)):
+            status = "solved" if solved else str(results.info.status)
+        if not solved or x is None or not math.isfinite(float(x.sum())):
             if torque_limits:
                 self.failures += 1
             self._solvers.pop(key, None)   # never warm-start from a failed solve

@@ -9,6 +9,9 @@ import pinocchio as pin
 from .base import Objective, Task, TaskContext
 
 
+_EYE3 = np.eye(3)
+
+
 @dataclass
 class BaseOrientationTask(Task):
     kp: float = 150.0
@@ -24,4 +27,11 @@ class BaseOrientationTask(Task):
         alpha_world = self.kp * error + self.kd * (ref.get("base_omega", np.zeros(3)) - omega_world) \
             + ref.get("base_alpha", np.zeros(3))
         # qdd[3:6] is the body-frame angular acceleration
-        return Objective(np.eye(3), R.T @ alpha_world, self.weight, start=3)
+        axis = ref.get("support_axis")
+        if axis is None:
+            return Objective(_EYE3, R.T @ alpha_world, self.weight, start=3)
+        # Two point feet: no contact force makes a moment about the line through them, so the
+        # rotation about that line is not asked for (asked anyway, the QP drops the body rather
+        # than roll it: pace and bound fell at once). Rows in world axes: P R qdd_ang = P alpha.
+        P = _EYE3 - np.outer(axis, axis)
+        return Objective(P @ R, P @ alpha_world, self.weight, start=3)

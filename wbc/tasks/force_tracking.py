@@ -12,6 +12,9 @@ from .base import Objective, Task, TaskContext
 class ForceTrackingTask(Task):
     weight: float = 1e-2
 
+    def __post_init__(self):
+        self._eyes: dict[int, np.ndarray] = {}
+
     def objective(self, ctx: TaskContext) -> Objective | None:
         planned = ctx.references.get("wrenches")    # foot -> wrench (3 or 6)
         if not ctx.force_offsets or planned is None:
@@ -22,4 +25,7 @@ class ForceTrackingTask(Task):
         for i, off in ctx.force_offsets.items():
             w = planned[i]
             b[off - first:off - first + len(w)] = w
-        return Objective(np.eye(len(b)), b, self.weight, start=first)
+        eye = self._eyes.get(len(b))
+        if eye is None:
+            eye = self._eyes[len(b)] = np.eye(len(b))
+        return Objective(eye, b, self.weight, start=first)
