@@ -1,0 +1,229 @@
+"""PPO: clipped surrogate objective, generalised advantage estimation, value loss, entropy bonus,
+running observation normalisation, several epochs of minibatches per rollout.
+
+Read top to bottom: config -> setup (envs, actor-critic, optimiser, optional resume) -> the loop
+(collect a rollout, GAE, optimise, log, checkpoint). Asymmetric: the actor sees the "actor"
+observation, the value function the "critic" one (rl/common.py). Truncated episodes are bootstrapped
+with the value of their last observation; the reset steps of gymnasium's NEXT_STEP autoreset are
+left out of the loss.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+from gymnasium.vector import AutoresetMode
+
+from . import checkpoint as ckpt
+from .common import (History, autoreset_mode, check_finite, final_obs, make_vector_env, obs_spaces,
+                     resolve_device, restore_rng_state, rng_state, seed_everything, split_obs)
+from .networks import DeployedPolicy, GaussianActorCritic
+from .normalizer import IdentityNormalizer, RunningNormalizer
+
+
+@dataclass
+class PPOConfig:
+    envs: int = 4                      # parallel envs when train() is given an env factory or id
+    vectorization: str = "sync"        # "sync" | "async"
+    total_steps: int = 1_000_000       # env steps, all envs together
+    rollout_steps: int = 256           # steps per env per rollout
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    lr: float = 3e-4
+    update_epochs: int = 10
+    minibatches: int = 4
+    clip_coef: float = 0.2
+    vf_coef: float = 0.5
+    ent_coef: float = 0.0
+    max_grad_norm: float = 0.5
+    normalize_advantages: bool = True
+    normalize_obs: bool = True
+    hidden: tuple[int, ...] = (64, 64)
+    init_log_std: float = 0.0          # log std in units of half the action range
+    seed: int = 0
+    device: str = "auto"               # "auto": CUDA when available, else CPU
+    log_every: int = 1                 # rollouts between CSV rows
+    checkpoint_every: int = 10         # rollouts between checkpoints (and one at the end)
+    obs_names: dict[str, list[str]] | None = None
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+
+def train(env: Any, config: PPOConfig, out_dir: str | Path | None = None,
+          callback: Callable[[int, dict], bool | None] | None = None, resume: bool = False) -> History:
+    """Train PPO; arguments as rl.td3.train."""
+    cfg = config
+    device = resolve_device(cfg.device)
+    rng = seed_everything(cfg.seed)
+    envs = make_vector_env(env, cfg.envs, cfg.vectorization)
+    n_envs, T = envs.num_envs, cfg.rollout_steps
+    mode = autoreset_mode(envs)
+    actor_space, critic_space = obs_spaces(envs.single_observation_space)
+    act_space = envs.single_action_space
+    act_dim = int(np.prod(act_space.shape))
+    da, dc = actor_space.shape[0], critic_space.shape[0]
+    layout = ckpt.Layout.from_spaces(actor_space, critic_space, act_space, cfg.obs_names, cfg.metadata)
+
+    actor_kwargs = dict(obs_dim=da, act_dim=act_dim, low=act_space.low.tolist(), high=act_space.high.tolist(),
+                        hidden=tuple(cfg.hidden), init_log_std=cfg.init_log_std)
+    ac = GaussianActorCritic(da, dc, act_dim, act_space.low.tolist(), act_space.high.tolist(),
+                             tuple(cfg.hidden), cfg.init_log_std).to(device)
+    Norm = RunningNormalizer if cfg.normalize_obs else IdentityNormalizer
+    actor_norm, critic_norm = Norm(da).to(device), Norm(dc).to(device)
+    opt = torch.optim.Adam(ac.parameters(), lr=cfg.lr, eps=1e-5)
+
+    global_step, n_rollouts, wall_before = 0, 0, 0.0
+    recent_returns: list[float] = []
+    ckpt_path = Path(out_dir) / ckpt.CHECKPOINT_NAME if out_dir is not None else None
+    if resume and ckpt_path is not None and ckpt_path.exists():
+        s = ckpt.load(ckpt_path, expected_layout=layout, map_location=device)
+        if s.get("algo") != "ppo":
+            raise ValueError(f"{ckpt_path} is a {s.get('algo')} checkpoint, not ppo")
+        ac.actor.load_state_dict(s["actor"])
+        ac.critic.load_state_dict(s["critic"])
+        actor_norm.load_state_dict(s["actor_normalizer"])
+        critic_norm.load_state_dict(s["critic_normalizer"])
+        opt.load_state_dict(s["opt"])
+        global_step, n_rollouts, wall_before = s["global_step"], s["rollouts"], s["wall_s"]
+        recent_returns = list(s["recent_returns"])
+        restore_rng_state(rng, s["rng"])
+
+    def save_checkpoint(wall_s: float) -> None:
+        if ckpt_path is None:
+            return
+        ckpt.save(ckpt_path, {
+            "algo": "ppo", "config": asdict(cfg), "layout": layout.to_dict(), "actor_kwargs": actor_kwargs,
+            "global_step": global_step, "rollouts": n_rollouts, "wall_s": wall_s,
+            "actor": ac.actor.state_dict(), "critic": ac.critic.state_dict(),
+            "actor_normalizer": actor_norm.state_dict(), "critic_normalizer": critic_norm.state_dict(),
+            "opt": opt.state_dict(), "recent_returns": recent_returns[-20:], "rng": rng_state(rng)})
+
+    # rollout storage (normalised observations, as the networks saw them)
+    buf_a = torch.zeros((T, n_envs, da), device=device)
+    buf_c = torch.zeros((T, n_envs, dc), device=device)
+    buf_act = torch.zeros((T, n_envs, act_dim), device=device)
+    buf_logp = torch.zeros((T, n_envs), device=device)
+    buf_val = torch.zeros((T, n_envs), device=device)
+    buf_rew = torch.zeros((T, n_envs), device=device)
+    buf_done = torch.zeros((T, n_envs), device=device)
+    buf_valid = torch.zeros((T, n_envs), dtype=torch.bool, device=device)
+
+    history = History()
+    history.start_step = global_step
+    history.policy = DeployedPolicy(actor_norm, ac.actor)
+    obs, _ = envs.reset(seed=cfg.seed + global_step)
+    check_finite(global_step, observations=np.concatenate(split_obs(obs), -1))
+    episode_return = np.zeros(n_envs)
+    autoresetting = np.zeros(n_envs, dtype=bool)
+    t0 = time.perf_counter()
+    logger = ckpt.ScalarLogger(out_dir, ["return", "policy_loss", "value_loss", "entropy", "approx_kl"])
+    try:
+        while global_step < cfg.total_steps:
+            # 1. collect a rollout
+            for t in range(T):
+                a_obs, c_obs = (torch.as_tensor(x, device=device) for x in split_obs(obs))
+                valid = ~autoresetting
+                actor_norm.update(a_obs[torch.as_tensor(valid, device=device)])
+                critic_norm.update(c_obs[torch.as_tensor(valid, device=device)])
+                with torch.no_grad():
+                    na, nc = actor_norm(a_obs), critic_norm(c_obs)
+                    dist = ac.actor.distribution(na)
+                    action = dist.sample()
+                    buf_logp[t] = dist.log_prob(action).sum(-1)
+                    buf_val[t] = ac.critic(nc)
+                buf_a[t], buf_c[t], buf_act[t] = na, nc, action
+                env_action = np.clip(action.cpu().numpy(), act_space.low, act_space.high)
+                next_obs, rewards, terminated, truncated, infos = envs.step(
+                    env_action.reshape((n_envs,) + act_space.shape))
+                global_step += n_envs
+                check_finite(global_step, observations=np.concatenate(split_obs(next_obs), -1), rewards=rewards)
+                done = terminated | truncated
+                rewards = rewards.astype(np.float32)
+                episode_return[valid] += rewards[valid]
+                cut = truncated & ~terminated & valid
+                if cut.any():   # bootstrap a time limit with the value of the last observation
+                    _, last_c = final_obs(next_obs, infos, done, mode)
+                    with torch.no_grad():
+                        v_last = ac.critic(critic_norm(torch.as_tensor(last_c, device=device))).cpu().numpy()
+                    rewards = rewards + cfg.gamma * v_last * cut
+                buf_rew[t] = torch.as_tensor(rewards, device=device)
+                buf_done[t] = torch.as_tensor(done, dtype=torch.float32, device=device)
+                buf_valid[t] = torch.as_tensor(valid, device=device)
+                for i in np.flatnonzero(done & valid):
+                    recent_returns = (recent_returns + [float(episode_return[i])])[-20:]
+                    episode_return[i] = 0.0
+                autoresetting = done.copy() if mode == AutoresetMode.NEXT_STEP else np.zeros(n_envs, dtype=bool)
+                obs = next_obs
+
+            # 2. generalised advantage estimation
+            with torch.no_grad():
+                next_value = ac.critic(critic_norm(torch.as_tensor(split_obs(obs)[1], device=device)))
+                adv = torch.zeros_like(buf_rew)
+                last_gae = torch.zeros(n_envs, device=device)
+                for t in reversed(range(T)):
+                    not_done = 1.0 - buf_done[t]
+                    v_next = next_value if t == T - 1 else buf_val[t + 1]
+                    delta = buf_rew[t] + cfg.gamma * v_next * not_done - buf_val[t]
+                    last_gae = delta + cfg.gamma * cfg.gae_lambda * not_done * last_gae
+                    adv[t] = last_gae
+                returns = adv + buf_val
+
+            # 3. optimise: epochs of shuffled minibatches over the valid steps
+            keep = buf_valid.reshape(-1)
+            b_a, b_c = buf_a.reshape(-1, da)[keep], buf_c.reshape(-1, dc)[keep]
+            b_act, b_logp = buf_act.reshape(-1, act_dim)[keep], buf_logp.reshape(-1)[keep]
+            b_adv, b_ret = adv.reshape(-1)[keep], returns.reshape(-1)[keep]
+            n = b_a.shape[0]
+            mb = max(1, n // cfg.minibatches)
+            stats: dict[str, list[float]] = {"policy_loss": [], "value_loss": [], "entropy": [], "approx_kl": []}
+            for _ in range(cfg.update_epochs):
+                perm = torch.randperm(n, device=device)
+                for start in range(0, n, mb):
+                    idx = perm[start:start + mb]
+                    dist = ac.actor.distribution(b_a[idx])
+                    logp = dist.log_prob(b_act[idx]).sum(-1)
+                    entropy = dist.entropy().sum(-1).mean()
+                    log_ratio = logp - b_logp[idx]
+                    ratio = log_ratio.exp()
+                    a = b_adv[idx]
+                    if cfg.normalize_advantages and len(idx) > 1:
+                        a = (a - a.mean()) / (a.std() + 1e-8)
+                    policy_loss = torch.max(-a * ratio, -a * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)).mean()
+                    value_loss = 0.5 * (ac.critic(b_c[idx]) - b_ret[idx]).pow(2).mean()
+                    loss = policy_loss - cfg.ent_coef * entropy + cfg.vf_coef * value_loss
+                    check_finite(global_step, policy_loss=policy_loss, value_loss=value_loss)
+                    opt.zero_grad(set_to_none=True)
+                    loss.backward()
+                    torch.nn.utils.clip_grad_norm_(ac.parameters(), cfg.max_grad_norm)
+                    opt.step()
+                    with torch.no_grad():
+                        stats["approx_kl"].append(((ratio - 1) - log_ratio).mean().item())
+                    stats["policy_loss"].append(policy_loss.item())
+                    stats["value_loss"].append(value_loss.item())
+                    stats["entropy"].append(entropy.item())
+            n_rollouts += 1
+
+            # 4. log and checkpoint
+            wall_s = wall_before + time.perf_counter() - t0
+            scalars = {k: float(np.mean(v)) for k, v in stats.items()}
+            scalars["return"] = float(np.mean(recent_returns[-10:])) if recent_returns else float("nan")
+            stop = False
+            finished = global_step >= cfg.total_steps
+            if n_rollouts % cfg.log_every == 0 or finished:
+                history.append(steps=global_step, wall_s=wall_s, **scalars)
+                logger.log(global_step, wall_s, **scalars)
+                if callback is not None:
+                    stop = bool(callback(global_step, scalars))
+            if n_rollouts % cfg.checkpoint_every == 0 or finished or stop:
+                save_checkpoint(wall_s)
+            if stop:
+                break
+    finally:
+        logger.close()
+        envs.close()
+    history.final_step = global_step
+    history.checkpoint = str(ckpt_path) if ckpt_path is not None else None
+    return history

@@ -1,0 +1,223 @@
+"""TD3 in the FastTD3 manner: many parallel environments, clipped double Q, delayed actor updates,
+target policy smoothing, per-environment exploration noise, an actor that starts near zero.
+
+Read top to bottom: config -> setup (envs, networks, optimisers, buffer, optional resume) -> the loop
+(act, step, store, update, log, checkpoint). Works on any gymnasium vector env whose observation is a
+flat Box or a Dict with "actor" / "critic" keys (rl/common.py).
+"""
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from . import checkpoint as ckpt
+from gymnasium.vector import AutoresetMode
+
+from .common import (History, autoreset_mode, check_finite, final_obs, make_vector_env, obs_spaces,
+                     resolve_device, restore_rng_state, rng_state, seed_everything, split_obs)
+from .networks import Actor, DeployedPolicy, TwinQ
+from .normalizer import IdentityNormalizer, RunningNormalizer
+from .replay_buffer import ReplayBuffer
+
+
+@dataclass
+class TD3Config:
+    envs: int = 4                      # parallel envs when train() is given an env factory or id
+    vectorization: str = "sync"        # "sync" | "async" (gymnasium.vector)
+    total_steps: int = 100_000         # env steps, all envs together
+    batch_size: int = 256
+    buffer_size: int = 1_000_000
+    gamma: float = 0.99
+    tau: float = 0.005                 # target network Polyak rate
+    lr: float = 3e-4                   # actor and critic
+    policy_noise: float = 0.2          # target smoothing noise, in units of half the action range
+    noise_clip: float = 0.5
+    policy_delay: int = 2              # critic updates per actor update
+    noise_min: float = 0.001           # per-env exploration std sampled in [noise_min, noise_max]
+    noise_max: float = 0.4             # (FastTD3), in units of half the action range
+    learning_starts: int = 1_000       # env steps of uniform random actions before learning
+    updates_per_step: int = 1          # gradient updates per vector-env step
+    actor_hidden: tuple[int, ...] = (256, 256)
+    critic_hidden: tuple[int, ...] = (256, 256)
+    normalize_obs: bool = True
+    seed: int = 0
+    device: str = "auto"               # "auto": CUDA when available, else CPU
+    log_every: int = 1_000             # env steps between CSV rows
+    checkpoint_every: int = 10_000     # env steps between checkpoints (and one at the end)
+    save_buffer: bool = True           # put the replay buffer in checkpoints (exact resume)
+    obs_names: dict[str, list[str]] | None = None   # optional {"actor": [...], "critic": [...], "action": [...]}
+    metadata: dict[str, Any] = field(default_factory=dict)  # recorded in the layout, e.g. {"robot": ...}
+
+
+def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
+          callback: Callable[[int, dict], bool | None] | None = None, resume: bool = False) -> History:
+    """Train TD3. `env`: a gymnasium VectorEnv, a list of env factories, one factory or an env id.
+    `callback(step, scalars)` is called at each log row; returning True stops training.
+    `resume=True` continues from out_dir/checkpoint.pt when it exists (its layout must match)."""
+    cfg = config
+    device = resolve_device(cfg.device)
+    rng = seed_everything(cfg.seed)
+    envs = make_vector_env(env, cfg.envs, cfg.vectorization)
+    n_envs = envs.num_envs
+    mode = autoreset_mode(envs)
+    actor_space, critic_space = obs_spaces(envs.single_observation_space)
+    act_space = envs.single_action_space
+    act_dim = int(np.prod(act_space.shape))
+    layout = ckpt.Layout.from_spaces(actor_space, critic_space, act_space, cfg.obs_names, cfg.metadata)
+    low = torch.as_tensor(act_space.low, dtype=torch.float32, device=device)
+    high = torch.as_tensor(act_space.high, dtype=torch.float32, device=device)
+    scale = (high - low) / 2
+
+    # networks, targets, optimisers, buffer
+    actor_kwargs = dict(obs_dim=actor_space.shape[0], act_dim=act_dim, low=act_space.low.tolist(),
+                        high=act_space.high.tolist(), hidden=tuple(cfg.actor_hidden))
+    actor = Actor(**actor_kwargs).to(device)
+    critic = TwinQ(critic_space.shape[0], act_dim, tuple(cfg.critic_hidden)).to(device)
+    actor_target, critic_target = copy.deepcopy(actor), copy.deepcopy(critic)
+    Norm = RunningNormalizer if cfg.normalize_obs else IdentityNormalizer
+    actor_norm = Norm(actor_space.shape[0]).to(device)
+    critic_norm = Norm(critic_space.shape[0]).to(device)
+    actor_opt = torch.optim.Adam(actor.parameters(), lr=cfg.lr)
+    critic_opt = torch.optim.Adam(critic.parameters(), lr=cfg.lr)
+    buffer = ReplayBuffer(cfg.buffer_size, actor_space.shape[0], critic_space.shape[0], act_dim, device)
+    sigma = rng.uniform(cfg.noise_min, cfg.noise_max, n_envs)
+
+    global_step, n_updates, wall_before = 0, 0, 0.0
+    recent_returns: list[float] = []
+    ckpt_path = Path(out_dir) / ckpt.CHECKPOINT_NAME if out_dir is not None else None
+    if resume and ckpt_path is not None and ckpt_path.exists():
+        s = ckpt.load(ckpt_path, expected_layout=layout, map_location=device)
+        if s.get("algo") != "td3":
+            raise ValueError(f"{ckpt_path} is a {s.get('algo')} checkpoint, not td3")
+        for module, key in ((actor, "actor"), (critic, "critic"), (actor_target, "actor_target"),
+                            (critic_target, "critic_target"), (actor_norm, "actor_normalizer"),
+                            (critic_norm, "critic_normalizer"), (actor_opt, "actor_opt"), (critic_opt, "critic_opt")):
+            module.load_state_dict(s[key])
+        if s.get("buffer") is not None:
+            buffer.load_state_dict(s["buffer"])
+        global_step, n_updates, wall_before = s["global_step"], s["updates"], s["wall_s"]
+        recent_returns, sigma = list(s["recent_returns"]), np.asarray(s["noise_sigma"])
+        restore_rng_state(rng, s["rng"])
+
+    def save_checkpoint(wall_s: float) -> None:
+        if ckpt_path is None:
+            return
+        ckpt.save(ckpt_path, {
+            "algo": "td3", "config": asdict(cfg), "layout": layout.to_dict(), "actor_kwargs": actor_kwargs,
+            "global_step": global_step, "updates": n_updates, "wall_s": wall_s,
+            "actor": actor.state_dict(), "critic": critic.state_dict(),
+            "actor_target": actor_target.state_dict(), "critic_target": critic_target.state_dict(),
+            "actor_normalizer": actor_norm.state_dict(), "critic_normalizer": critic_norm.state_dict(),
+            "actor_opt": actor_opt.state_dict(), "critic_opt": critic_opt.state_dict(),
+            "buffer": buffer.state_dict() if cfg.save_buffer else None,
+            "recent_returns": recent_returns[-20:], "noise_sigma": sigma.tolist(), "rng": rng_state(rng)})
+
+    def update() -> dict:
+        nonlocal n_updates
+        b = buffer.sample(cfg.batch_size)
+        with torch.no_grad():
+            next_action = actor_target(actor_norm(b.next_actor_obs))
+            noise = (torch.randn_like(next_action) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
+            next_action = torch.max(torch.min(next_action + noise * scale, high), low)
+            q1_t, q2_t = critic_target(critic_norm(b.next_critic_obs), next_action)
+            target = b.rewards + cfg.gamma * (1.0 - b.terminated) * torch.min(q1_t, q2_t)
+            c_obs = critic_norm(b.critic_obs)
+            a_obs = actor_norm(b.actor_obs)
+        q1, q2 = critic(c_obs, b.actions)
+        critic_loss = F.mse_loss(q1, target) + F.mse_loss(q2, target)
+        check_finite(global_step, critic_loss=critic_loss)
+        critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        critic_opt.step()
+        n_updates += 1
+        out = {"critic_loss": critic_loss.item()}
+        if n_updates % cfg.policy_delay == 0:
+            actor_loss = -critic(c_obs, actor(a_obs))[0].mean()
+            check_finite(global_step, actor_loss=actor_loss)
+            actor_opt.zero_grad(set_to_none=True)
+            actor_loss.backward()
+            actor_opt.step()
+            with torch.no_grad():
+                for net, target_net in ((actor, actor_target), (critic, critic_target)):
+                    for p, p_t in zip(net.parameters(), target_net.parameters()):
+                        p_t.lerp_(p, cfg.tau)
+            out["actor_loss"] = actor_loss.item()
+        return out
+
+    history = History()
+    history.start_step = global_step
+    history.policy = DeployedPolicy(actor_norm, actor)
+    obs, _ = envs.reset(seed=cfg.seed + global_step)
+    check_finite(global_step, observations=np.concatenate(split_obs(obs), -1))
+    episode_return = np.zeros(n_envs)
+    autoresetting = np.zeros(n_envs, dtype=bool)   # NEXT_STEP: this step only resets these envs
+    losses: dict[str, float] = {}
+    t0 = time.perf_counter()
+    last_log, last_ckpt = global_step, global_step
+
+    logger = ckpt.ScalarLogger(out_dir, ["return", "critic_loss", "actor_loss"])
+    try:
+        while global_step < cfg.total_steps:
+            a_obs, c_obs = split_obs(obs)
+            # act: uniform random at first, then the actor plus per-env Gaussian noise
+            if global_step < cfg.learning_starts:
+                actions = rng.uniform(act_space.low, act_space.high, (n_envs, act_dim)).astype(np.float32)
+            else:
+                with torch.no_grad():
+                    a = actor(actor_norm(torch.as_tensor(a_obs, device=device)))
+                    eps = torch.as_tensor(rng.standard_normal((n_envs, act_dim)) * sigma[:, None],
+                                          dtype=torch.float32, device=device)
+                    actions = torch.max(torch.min(a + eps * scale, high), low).cpu().numpy()
+            next_obs, rewards, terminated, truncated, infos = envs.step(actions.reshape((n_envs,) + act_space.shape))
+            global_step += n_envs
+            check_finite(global_step, observations=np.concatenate(split_obs(next_obs), -1), rewards=rewards)
+            done = terminated | truncated
+
+            # store the real transitions (not the NEXT_STEP reset steps)
+            valid = ~autoresetting
+            real_next_a, real_next_c = final_obs(next_obs, infos, done, mode)
+            buffer.add(actor_obs=a_obs[valid], critic_obs=c_obs[valid], actions=actions[valid],
+                       rewards=rewards[valid], next_actor_obs=real_next_a[valid],
+                       next_critic_obs=real_next_c[valid], terminated=terminated[valid].astype(np.float32))
+            actor_norm.update(torch.as_tensor(a_obs[valid], device=device))
+            critic_norm.update(torch.as_tensor(c_obs[valid], device=device))
+            episode_return[valid] += rewards[valid]
+            for i in np.flatnonzero(done & valid):
+                recent_returns = (recent_returns + [float(episode_return[i])])[-20:]
+                episode_return[i] = 0.0
+                sigma[i] = rng.uniform(cfg.noise_min, cfg.noise_max)
+            autoresetting = done.copy() if mode == AutoresetMode.NEXT_STEP else np.zeros(n_envs, dtype=bool)
+            obs = next_obs
+
+            if global_step >= cfg.learning_starts and buffer.size >= cfg.batch_size:
+                for _ in range(cfg.updates_per_step):
+                    losses.update(update())
+
+            wall_s = wall_before + time.perf_counter() - t0
+            stop = False
+            if global_step - last_log >= cfg.log_every or global_step >= cfg.total_steps:
+                last_log = global_step
+                ret = float(np.mean(recent_returns[-10:])) if recent_returns else float("nan")
+                history.append(steps=global_step, wall_s=wall_s, **{"return": ret}, **losses)
+                logger.log(global_step, wall_s, **{"return": ret}, **losses)
+                if callback is not None:
+                    stop = bool(callback(global_step, {"return": ret, **losses}))
+            if global_step - last_ckpt >= cfg.checkpoint_every or global_step >= cfg.total_steps or stop:
+                last_ckpt = global_step
+                save_checkpoint(wall_s)
+            if stop:
+                break
+    finally:
+        logger.close()
+        envs.close()
+    history.final_step = global_step
+    history.checkpoint = str(ckpt_path) if ckpt_path is not None else None
+    actor.eval()
+    return history

@@ -1,0 +1,248 @@
+"""The algorithm layer of issue 5 (rl/): TD3 and PPO on gymnasium's Pendulum-v1, checkpoints,
+resume after a kill, layout checks, NaN stops and TorchScript export. Tiny networks and budgets."""
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from stridelab.rl import Layout, NonFiniteError, evaluate, export, load
+from stridelab.rl import ppo, td3
+
+torch.set_num_threads(1)
+# TorchScript is what issue 5 asks for; torch 2.13 marks torch.jit deprecated
+pytestmark = pytest.mark.filterwarnings("ignore:`torch.jit:DeprecationWarning")
+PENDULUM = lambda: gym.make("Pendulum-v1")  # noqa: E731
+EVAL_SEEDS = 10_000
+
+
+def tiny_td3(**kw) -> td3.TD3Config:
+    base = dict(envs=2, total_steps=400, batch_size=32, buffer_size=5_000, learning_starts=200,
+                actor_hidden=(16, 16), critic_hidden=(16, 16), log_every=100, checkpoint_every=200,
+                seed=3, device="cpu")
+    base.update(kw)
+    return td3.TD3Config(**base)
+
+
+def random_return(episodes: int = 5) -> float:
+    env, total = PENDULUM(), 0.0
+    for ep in range(episodes):
+        env.reset(seed=EVAL_SEEDS + ep)
+        env.action_space.seed(ep)
+        done = False
+        while not done:
+            _, r, term, trunc, _ = env.step(env.action_space.sample())
+            total += r
+            done = term or trunc
+    return total / episodes
+
+
+@pytest.fixture(scope="module")
+def trained_td3(tmp_path_factory):
+    """TD3 on 4 Pendulum envs for 10k env steps (~15 s on one core)."""
+    out = tmp_path_factory.mktemp("td3")
+    cfg = td3.TD3Config(envs=4, total_steps=10_000, batch_size=128, buffer_size=50_000, learning_starts=1_000,
+                        updates_per_step=2, actor_hidden=(64, 64), critic_hidden=(64, 64), lr=1e-3, gamma=0.98,
+                        log_every=1_000, checkpoint_every=5_000, seed=0, device="cpu")
+    envs = gym.vector.SyncVectorEnv([PENDULUM] * 4)
+    history = td3.train(envs, cfg, out)
+    return history, out
+
+
+def test_td3_learns_pendulum(trained_td3):
+    history, out = trained_td3
+    learned = evaluate(history.policy, PENDULUM, episodes=5, seed=EVAL_SEEDS)
+    baseline = random_return()
+    print(f"TD3 Pendulum: random {baseline:.0f}, learned {learned:.0f}, training returns {history['return']}")
+    # Pendulum returns: about -1200..-1500 for random torques (the pole never swings up); a policy that
+    # swings up and balances from most starts earns -150..-400. -700 means it swings up most episodes.
+    assert baseline < -1000
+    assert learned > -700 and learned > baseline + 400
+    assert history["steps"][-1] == 10_000 and history.final_step == 10_000
+    rows = (out / "scalars.csv").read_text().splitlines()
+    assert rows[0].startswith("step,wall_s,return") and len(rows) == 1 + len(history["steps"])
+
+
+def test_exported_td3_actor_matches_in_memory(trained_td3, tmp_path):
+    history, out = trained_td3
+    path = export(out / "checkpoint.pt", tmp_path / "policy.pt")
+    scripted = torch.jit.load(str(path))
+    obs = torch.randn(64, 3) * torch.tensor([1.0, 1.0, 4.0])
+    with torch.no_grad():
+        assert torch.allclose(scripted(obs), history.policy(obs), atol=1e-6)
+    assert '"action_shape": [1]' in scripted.layout_json
+    # the exported file is standalone: a fresh interpreter without stridelab on the path loads it
+    code = f"import torch; m = torch.jit.load({str(path)!r}); print(m(torch.zeros(1, 3)).shape)"
+    res = subprocess.run([sys.executable, "-I", "-c", code], capture_output=True, text=True, timeout=60,
+                         cwd=tmp_path)
+    assert res.returncode == 0 and "torch.Size([1, 1])" in res.stdout, res.stderr
+
+
+def test_ppo_runs_end_to_end_with_finite_losses(tmp_path):
+    cfg = ppo.PPOConfig(envs=4, total_steps=4096, rollout_steps=128, update_epochs=4, seed=1, device="cpu",
+                        checkpoint_every=4)
+    history = ppo.train([PENDULUM] * 4, cfg, tmp_path)
+    assert history["steps"][-1] == 4096
+    for key in ("policy_loss", "value_loss", "entropy", "approx_kl"):
+        assert len(history[key]) == 8 and np.all(np.isfinite(history[key])), key
+    assert np.isfinite(history["return"][-1])
+    state = load(tmp_path / "checkpoint.pt")
+    assert state["algo"] == "ppo" and state["global_step"] == 4096
+    scripted = torch.jit.load(str(export(tmp_path / "checkpoint.pt", tmp_path / "ppo.pt")))
+    obs = torch.randn(16, 3)
+    with torch.no_grad():
+        assert torch.allclose(scripted(obs), history.policy(obs), atol=1e-6)
+        assert torch.all(scripted(obs * 100).abs() <= 2.0)
+
+
+class DictPendulum(gym.ObservationWrapper):
+    """Asymmetric observations: the actor sees (cos, sin) only, the critic also the angular velocity."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        box = env.observation_space
+        self.observation_space = gym.spaces.Dict({
+            "actor": gym.spaces.Box(box.low[:2], box.high[:2], dtype=np.float32),
+            "critic": box})
+
+    def observation(self, obs):
+        return {"actor": obs[:2].astype(np.float32), "critic": obs.astype(np.float32)}
+
+
+@pytest.mark.parametrize("algo", ["td3", "ppo"])
+def test_asymmetric_dict_observations(algo, tmp_path):
+    make = lambda: DictPendulum(PENDULUM())  # noqa: E731
+    if algo == "td3":
+        history = td3.train([make] * 2, tiny_td3(), tmp_path)
+    else:
+        history = ppo.train([make] * 2, ppo.PPOConfig(envs=2, total_steps=512, rollout_steps=128, seed=0,
+                                                      device="cpu"), tmp_path)
+    layout = Layout.from_dict(load(tmp_path / "checkpoint.pt")["layout"])
+    assert layout.actor_obs_shape == (2,) and layout.critic_obs_shape == (3,)
+    scripted = torch.jit.load(str(export(tmp_path / "checkpoint.pt", tmp_path / "p.pt")))
+    obs = torch.randn(8, 2)
+    with torch.no_grad():
+        assert torch.allclose(scripted(obs), history.policy(obs), atol=1e-6)
+
+
+def _params(state: dict) -> dict:
+    return {f"{net}.{k}": v for net in ("actor", "critic", "actor_target", "critic_target", "actor_normalizer")
+            for k, v in state[net].items()}
+
+
+def test_checkpoint_save_load_resume(tmp_path):
+    first = tmp_path / "a"
+    td3.train([PENDULUM] * 2, tiny_td3(total_steps=400), first)
+    saved = load(first / "checkpoint.pt")
+    assert saved["global_step"] == 400 and saved["buffer"]["size"] == 400  # 2 x 200 steps: one episode each
+    # resuming with nothing left to do restores the networks exactly
+    same = td3.train([PENDULUM] * 2, tiny_td3(total_steps=400), first, resume=True)
+    assert same.start_step == 400 and same.final_step == 400
+    for k, v in saved["actor"].items():
+        assert torch.equal(same.policy.actor.state_dict()[k], v), k
+    for k, v in saved["actor_normalizer"].items():
+        assert torch.equal(same.policy.normalizer.state_dict()[k], v), k
+
+    # resuming continues the step counter, and two resumes from one checkpoint reach the same state
+    second = tmp_path / "b"
+    shutil.copytree(first, second)
+    runs = [td3.train([PENDULUM] * 2, tiny_td3(total_steps=800), d, resume=True) for d in (first, second)]
+    assert all(r.start_step == 400 and r["steps"][0] == 500 and r.final_step == 800 for r in runs)
+    a, b = load(first / "checkpoint.pt"), load(second / "checkpoint.pt")
+    assert a["global_step"] == 800 and a["updates"] > saved["updates"]
+    pa, pb = _params(a), _params(b)
+    assert all(torch.equal(pa[k], pb[k]) for k in pa)
+    assert any(not torch.equal(pa[f"actor.{k}"], v) for k, v in saved["actor"].items())  # it trained on
+    assert a["critic_opt"]["state"][0]["step"] > saved["critic_opt"]["state"][0]["step"]
+    steps = [int(line.split(",")[0]) for line in (first / "scalars.csv").read_text().splitlines()[1:]]
+    assert steps == sorted(steps) and steps[-1] == 800
+
+
+KILLED_SCRIPT = """
+import gymnasium as gym, torch
+from stridelab.rl import td3
+torch.set_num_threads(1)
+cfg = td3.TD3Config(envs=2, total_steps=10**7, batch_size=32, buffer_size=5000, learning_starts=200,
+                    actor_hidden=(16, 16), critic_hidden=(16, 16), log_every=20, checkpoint_every=200,
+                    seed=5, device="cpu")
+td3.train([lambda: gym.make("Pendulum-v1")] * 2, cfg, {out!r})
+"""
+
+
+def test_killed_training_resumes_from_last_checkpoint(tmp_path):
+    script = tmp_path / "train.py"
+    script.write_text(textwrap.dedent(KILLED_SCRIPT.format(out=str(tmp_path / "run"))))
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    csv_path = tmp_path / "run" / "scalars.csv"
+    deadline = time.time() + 40
+    try:
+        while time.time() < deadline:
+            lines = csv_path.read_text().splitlines() if csv_path.exists() else []
+            if len(lines) > 1 and int(lines[-1].split(",")[0]) >= 1_130:  # mid-way between checkpoints
+                break
+            assert proc.poll() is None, proc.stderr.read().decode()
+            time.sleep(0.05)
+        else:
+            pytest.fail("the training subprocess made no progress")
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    progress = int(csv_path.read_text().splitlines()[-1].split(",")[0])
+    state = load(tmp_path / "run" / "checkpoint.pt")   # intact despite the kill
+    lost = progress - state["global_step"]
+    assert 0 <= lost <= 200, (progress, state["global_step"])
+    resumed = td3.train([PENDULUM] * 2, td3.TD3Config(**{**state["config"], "total_steps": state["global_step"] + 200}),
+                        tmp_path / "run", resume=True)
+    assert resumed.start_step == state["global_step"]
+    assert resumed.final_step == state["global_step"] + 200
+
+
+def test_mismatching_layout_is_refused(tmp_path):
+    td3.train([PENDULUM] * 2, tiny_td3(total_steps=200, metadata={"robot": "pendulum"}), tmp_path)
+    car = lambda: gym.make("MountainCarContinuous-v0")  # noqa: E731  obs (2,), action (1,) in [-1, 1]
+    with pytest.raises(ValueError, match=r"actor_obs_shape: checkpoint \(3,\) vs expected \(2,\)") as err:
+        td3.train([car] * 2, tiny_td3(total_steps=400), tmp_path, resume=True)
+    assert "action_high" in str(err.value)
+    expected = Layout.from_dict({**load(tmp_path / "checkpoint.pt")["layout"], "metadata": {"robot": "littledog"}})
+    with pytest.raises(ValueError, match="metadata\\['robot'\\]: checkpoint 'pendulum' vs expected 'littledog'"):
+        load(tmp_path / "checkpoint.pt", expected_layout=expected)
+    with pytest.raises(ValueError, match="td3 checkpoint, not ppo"):
+        ppo.train([PENDULUM] * 2, ppo.PPOConfig(envs=2, total_steps=512, device="cpu"), tmp_path, resume=True)
+
+
+class NaNAfter(gym.Wrapper):
+    """Returns a NaN observation at its `at`-th step."""
+
+    def __init__(self, env, at):
+        super().__init__(env)
+        self.at, self.count = at, 0
+
+    def step(self, action):
+        obs, r, term, trunc, info = self.env.step(action)
+        self.count += 1
+        if self.count == self.at:
+            obs = np.full_like(obs, np.nan)
+        return obs, r, term, trunc, info
+
+
+@pytest.mark.parametrize("algo", ["td3", "ppo"])
+def test_nan_in_observations_stops_training_naming_the_step(algo, tmp_path):
+    fns = [lambda: NaNAfter(PENDULUM(), 150), PENDULUM]
+    if algo == "td3":
+        run = lambda: td3.train(fns, tiny_td3(total_steps=1_000, checkpoint_every=100), tmp_path)  # noqa: E731
+    else:
+        run = lambda: ppo.train(fns, ppo.PPOConfig(envs=2, total_steps=1_000, rollout_steps=32, checkpoint_every=1,
+                                                   device="cpu"), tmp_path)  # noqa: E731
+    with pytest.raises(NonFiniteError, match="non-finite observations at env step 300"):
+        run()
+    good = load(tmp_path / "checkpoint.pt")       # the last good checkpoint is kept
+    assert 0 < good["global_step"] < 300
+    assert all(torch.isfinite(v).all() for v in good["actor"].values())
