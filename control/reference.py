@@ -41,33 +41,46 @@ GRAVITY = 9.81
 
 @dataclass
 class ReferenceConfig:
-    control_dt: float = 0.002
+    """Every number of the reference controller. Lengths are shares of the robot's nominal base
+    height where they scale with the robot; the comments say what each was measured against."""
+
+    # --- rates ---------------------------------------------------------------------------------
+    control_dt: float = 0.002                # the QP runs every control tick (500 Hz)
     mpc_every: int = 12                      # control ticks per MPC solve (24 ms at 500 Hz)
+
+    # --- MPC (quadrupeds; bipeds use mpc_biped) ---------------------------------------------------
     mpc: MPCConfig = field(default_factory=MPCConfig)
     # bipeds: the hardware-tuned weights of the force-and-moment biped MPC (FACTS.md, Hector);
     # Cheetah's soft position weights let a humanoid's CoM drift over its toes and tip
     mpc_biped: MPCConfig = field(default_factory=lambda: MPCConfig(
         q_weights=(150.0, 150.0, 250.0, 100.0, 100.0, 500.0, 1.0, 1.0, 5.0, 10.0, 10.0, 1.0)))
     wbc: WBCConfig = field(default_factory=WBCConfig)
-    swing_height_share: float = 0.2          # swing apex as a share of the base height
-    reach_share: float = 0.45                # foothold clamp radius as a share of the base height
-    foothold_gain: float = 0.03
-    max_position_error_share: float = 0.15   # the integrated position reference stays this close
-    crawl_margin_share: float = 0.12         # crawl CoM margin inside the support triangle / height
-    crawl_ready_share: float = 0.5           # lift only once this share of the margin is reached
-    crawl_max_hold_s: float = 0.3            # ... or after waiting this long for it
-    crawl_reproject: bool = False
-    sole_margin_share: float = 0.2           # CoP limits inset from the sole's edges (flat feet)
     mu: float = 0.4                          # friction coefficient assumed by MPC and QP
-    biped_sway_share: float = 0.6
-    # the T1's home pose has its CoM 5 cm ahead of the soles; with the CoP held at the toe by a
-    # 20 N m ankle the shift back over the soles takes ~0.6 s
-    biped_settle_s: float = 1.0
-    biped_sway_tau: float = 0.08
+    sole_margin_share: float = 0.2           # CoP limits inset from the sole's edges (flat feet)
+
+    # --- footholds and swing ------------------------------------------------------------------
+    swing_height_share: float = 0.2          # swing apex / base height (a gait may set its own)
+    reach_share: float = 0.45                # foothold clamp radius / base height
+    foothold_gain: float = 0.03              # Raibert gain on the velocity error (quadrupeds, s)
     early_contact_after: float = 0.6         # swing progress after which measured contact = stance
     touchdown_depth_share: float = 0.02      # swings end this far (/ height) below the ground so
                                              # the foot really lands when its stance begins
-    # task gains and weights
+    # --- body reference -----------------------------------------------------------------------
+    max_position_error_share: float = 0.15   # the integrated position reference stays this close
+
+    # --- static crawl (the LittleDog seed's stance control) ------------------------------------
+    crawl_margin_share: float = 0.12         # CoM margin inside the support triangle / height
+    crawl_ready_share: float = 0.5           # lift only once this share of the margin is reached
+    crawl_max_hold_s: float = 0.3            # ... or after waiting this long for it
+
+    # --- bipeds ---------------------------------------------------------------------------------
+    biped_sway_share: float = 0.6            # body reference moves this far toward the stance foot
+    biped_sway_tau: float = 0.08             # ... filtered with this time constant (s)
+    # the T1's home pose has its CoM 5 cm ahead of the soles; with the CoP held at the toe by a
+    # 20 N m ankle the shift back over the soles takes ~0.6 s
+    biped_settle_s: float = 1.0
+
+    # --- QP task gains and weights ----------------------------------------------------------
     base_kp: float = 100.0
     base_kd: float = 20.0
     orientation_kp: float = 150.0
@@ -80,22 +93,25 @@ class ReferenceConfig:
     # pitched the base and pushed backward against the MPC's plan. Static gaits (crawl) are a
     # CoM-placement problem: there the base position task leads.
     base_weight: float = 1.0
+    force_weight: float = 1.0
+    mpc_feedforward: float = 1.0             # share of the MPC's planned base acceleration fed forward
     static_base_weight: float = 10.0
     static_force_weight: float = 1e-2
-    mpc_feedforward: float = 1.0             # share of the MPC's planned base acceleration fed forward
-    static_mpc_feedforward: float = 0.0      # ... in static gaits, where the base task leads
+    static_mpc_feedforward: float = 0.0
     # A weak posture pull: it also penalises joint accelerations, and a strong one makes the QP
     # heave the whole base to lend a swinging foot its acceleration (seen as hopping).
     posture_weight: float = 1e-5
     posture_kp: float = 20.0
     # joints that belong to no leg (arms, waist, head) hold the variant's pose this much harder
     upper_body_posture_factor: float = 1e5
-    force_weight: float = 1.0
-    # joint-level gains around the QP's integrated targets, as shares of the spec's gains
+
+    # --- joint-level gains around the QP's integrated targets (shares of the spec's gains) ------
     stance_kp_share: float = 0.0
     stance_kd_share: float = 0.3
     swing_kp_share: float = 0.5
     swing_kd_share: float = 0.5
+
+    # --- faults -----------------------------------------------------------------------------------
     max_consecutive_mpc_failures: int = 5
     max_consecutive_wbc_failures: int = 25
 
@@ -493,9 +509,6 @@ class ReferenceController(Controller):
             self.crawl_aim = self.crawl_ref + v_cmd[:2] * lead
             self.crawl_start = self.p_des[:2].copy()
             self.crawl_window = (self.t, max(window if window is not None else 1e-6, 1e-6))
-            self._crawl_project(contact, nxt)
-        if self.config.crawl_reproject:
-            # re-projected every tick on the feet as they are now (a landed foot may settle)
             self._crawl_project(contact, nxt)
         t0, dur = self.crawl_window
         s, ds = _min_jerk((self.t - t0) / dur)
