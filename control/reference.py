@@ -590,7 +590,6 @@ class ReferenceController(Controller):
         for i in range(self.n_feet):
             if contact[i]:
                 tau -= dyn.J[i][:3, 6:].T @ f_ref[i]
-        tau += dyn.h[6:] * 0.0
         last = self.last_cmd
         kp, kd = self.spec.kp.copy(), self.spec.kd.copy()
         for i in range(self.n_feet):
