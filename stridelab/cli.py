@@ -307,10 +307,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", default=None, metavar="FILE.png")
     p.add_argument("--json", default=None, metavar="FILE")
     p.set_defaults(func=cmd_walk)
+
+    sub.add_parser("bridge", help="run the simulator as a robot on LowState/LowCmd (see `stridelab bridge -h`)",
+                   add_help=False)
+    sub.add_parser("deploy", help="run a controller through LowState/LowCmd (see `stridelab deploy -h`)",
+                   add_help=False)
     return parser
 
 
+# Commands whose parsers live with their layer (the SDK's bridge and deploy runner also run as
+# `python -m stridelab.sdk.bridge` / `... .deploy`, which is how tests start them as processes).
+DELEGATED = {"bridge": "stridelab.sdk.bridge", "deploy": "stridelab.sdk.deploy"}
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in DELEGATED:
+        import importlib
+        try:
+            return int(importlib.import_module(DELEGATED[argv[0]]).main(argv[1:]) or 0)
+        except UserError as exc:
+            print(f"stridelab: error: {exc}", file=sys.stderr)
+            return EXIT_USER_ERROR
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -1,0 +1,561 @@
+"""The deploy runner: a robot's LowState in, LowCmd out, in Booster's modes (issue 6).
+
+    config = load_deploy_config("sdk/configs/littledog.yaml")
+    runner = DeployRunner(config, make_channel_factory("dds", domain_id=37))
+    summary = runner.run(seconds=10)      # realtime, 500 Hz; or runner.tick(now) from your own loop
+    runner.save_log("run.npz")
+
+Modes (robot-mode numbers of the Booster SDK, messages.MODE_*):
+- DAMPING: zero stiffness, the config's damping gains. The runner starts here and ends here.
+- PREPARE: on the first LowState, a linear ramp from the measured joint pose to the config's prepare
+  pose (by default the default pose) over `prepare.duration_s`, with the prepare gains.
+- CUSTOM: the controller, called every round(control_dt / command dt) command ticks; the newest
+  JointCommand is published every command tick (500 Hz). Where the controller is a policy
+  (`controller.filter_targets`), its joint targets are low-passed, 0.8 old + 0.2 new.
+- DAMPING again on exit, or on a safety trip (latched: the runner never leaves it by itself).
+
+Safety trips, each recorded as {time_s, reason, mode, state_age_s} in `safety_trips`:
+|roll| or |pitch| above the limit (1 rad), a LowState older than `safety.stale_s` (50 ms: no new
+message, or messages whose stamp no longer advances), a NaN / undecodable LowState, a joint outside its
+MJCF range by more than `safety.joint_limit_margin_rad` (0.1 rad), a controller error.
+
+Effort limits: before publishing, every command is made safe for the measured state: tau_ff is clipped
+to +-effort, and when tau_ff + kp (q* - q) + kd (dq* - dq) at the newest measured q, dq would exceed the
+effort limit, q* is pulled towards q (or kd lowered where kp is 0) so that it does not; every such
+change is counted in `clip_events` (per joint) and flagged per row of the log.
+
+What the controller sees: robot_state_from_low_state of the newest LowState. A robot reports no base
+position, base linear velocity or foot contacts, so those are zeros / empty (a controller needing them
+must estimate them; the "stand" controller here does not).
+
+The log holds one row per published command: the LowState it was computed from and the LowCmd
+(packed arrays, messages.py layouts), the runner's clock, the mode and whether anything was clipped.
+
+Config files (sdk/configs/*.yaml) mirror Booster's T1.yaml; see load_deploy_config for the fields.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from stridelab.control.base import Controller
+from stridelab.models import Command, JointCommand, UserError, load_robot
+
+from .channels import DEFAULT_DOMAIN_ID, TOPIC_JOINT_CTRL, TOPIC_LOW_STATE, TRANSPORTS, make_channel_factory
+from .messages import (MODE_CUSTOM, MODE_DAMPING, MODE_PREPARE, LowCmd, LowState, low_cmd_from_joint_command,
+                       robot_state_from_low_state)
+
+CONFIG_DIR = Path(__file__).resolve().parent / "configs"
+CONTROLLERS = ("stand", "reference", "policy", "residual")
+MODE_NAMES = {MODE_DAMPING: "damping", MODE_PREPARE: "prepare", MODE_CUSTOM: "custom"}
+
+
+# --------------------------------------------------------------------------------------------
+# config
+
+
+@dataclass
+class DeployConfig:
+    """A validated deploy config; every per-joint array is in the robot spec's joint order."""
+
+    path: str
+    robot_name: str
+    variant: str | None
+    robot: object
+    command_dt: float
+    stiffness: np.ndarray
+    damping: np.ndarray
+    default_qpos: np.ndarray
+    prepare_duration_s: float
+    prepare_stiffness: np.ndarray
+    prepare_damping: np.ndarray
+    prepare_qpos: np.ndarray
+    damping_kd: np.ndarray
+    controller: str
+    control_dt: float
+    filter_targets: bool
+    policy_path: str | None
+    max_roll_rad: float = 1.0
+    max_pitch_rad: float = 1.0
+    stale_s: float = 0.05
+    joint_limit_margin_rad: float = 0.1
+    extra: dict = field(default_factory=dict)
+
+
+def _read_config_file(path: Path) -> dict:
+    text = path.read_text()
+    if path.suffix in (".yaml", ".yml"):
+        try:
+            import yaml
+        except ImportError:
+            raise UserError(f"{path}: reading YAML configs needs PyYAML (pip install pyyaml)") from None
+        try:
+            raw = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise UserError(f"{path}: not valid YAML ({exc})") from None
+    elif path.suffix == ".toml":
+        import tomllib
+        try:
+            raw = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise UserError(f"{path}: not valid TOML ({exc})") from None
+    else:
+        raise UserError(f"{path}: a deploy config is a .yaml (or .toml) file")
+    if not isinstance(raw, dict):
+        raise UserError(f"{path}: the config must be a mapping of sections (robot, joints, common, ...)")
+    return raw
+
+
+def resolve_config_path(name_or_path: str | Path) -> Path:
+    """A path, or the name of a ready config in sdk/configs (e.g. "littledog")."""
+    p = Path(name_or_path)
+    if p.exists():
+        return p
+    for suffix in (".yaml", ".toml"):
+        candidate = CONFIG_DIR / f"{name_or_path}{suffix}"
+        if candidate.exists():
+            return candidate
+    ready = sorted(c.stem for c in CONFIG_DIR.glob("*.yaml"))
+    raise UserError(f"deploy config {str(name_or_path)!r} not found; give a path or one of: {', '.join(ready)}")
+
+
+def load_deploy_config(source, base_dir: Path | None = None) -> DeployConfig:
+    """Read and validate a deploy config (a path / ready-config name, or an already parsed dict).
+
+    Fields:
+      robot: NAME, variant: V (optional)
+      joints: [names]                     every joint of the robot once, any order; the arrays below follow it
+      common: {dt, stiffness[], damping[], default_qpos[]}      dt = command period (0.002: 500 Hz)
+      prepare: {duration_s, stiffness[], damping[], default_qpos[] (optional: the default pose)}
+      damping_mode: {damping[]}            (optional: common.damping)
+      controller: {name: stand | reference | policy | residual, control_dt, policy_path, filter_targets}
+      safety: {max_roll_rad, max_pitch_rad, stale_s, joint_limit_margin_rad}   (optional)
+    """
+    if isinstance(source, dict):
+        raw, where = source, "config"
+        base = base_dir or Path.cwd()
+    else:
+        path = resolve_config_path(source)
+        raw, where = _read_config_file(path), str(path)
+        base = path.parent
+    sections = {"robot", "variant", "joints", "common", "prepare", "damping_mode", "controller", "safety"}
+    unknown = sorted(set(raw) - sections)
+    if unknown:
+        raise UserError(f"{where}: unknown section(s) {', '.join(unknown)}; known: {', '.join(sorted(sections))}")
+    if "robot" not in raw:
+        raise UserError(f"{where}: missing 'robot' (the robot's name, e.g. littledog)")
+    robot = load_robot(str(raw["robot"]), raw.get("variant"))
+    spec = robot.spec
+    names = raw.get("joints")
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise UserError(f"{where}: 'joints' must be a list of joint names (the order of every per-joint list)")
+    missing_in_robot = [n for n in names if n not in spec.joint_names]
+    if missing_in_robot:
+        raise UserError(f"{where}: joints {', '.join(missing_in_robot)} are not joints of {spec.label}; "
+                        f"its joints are: {', '.join(spec.joint_names)}")
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise UserError(f"{where}: joints listed twice: {', '.join(dup)}")
+    not_listed = [n for n in spec.joint_names if n not in names]
+    if not_listed:
+        raise UserError(f"{where}: 'joints' must list every joint of {spec.label}; missing: {', '.join(not_listed)}")
+    order = np.array([names.index(n) for n in spec.joint_names])  # config index of each spec joint
+
+    def section(name: str, required: bool = True) -> dict:
+        value = raw.get(name)
+        if value is None and not required:
+            return {}
+        if not isinstance(value, dict):
+            raise UserError(f"{where}: missing section '{name}' (a mapping)")
+        return value
+
+    def number(sec: dict, sname: str, key: str, default=None, positive: bool = True) -> float:
+        value = sec.get(key, default)
+        if value is None:
+            raise UserError(f"{where}: missing {sname}.{key}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) \
+                or (positive and value <= 0):
+            raise UserError(f"{where}: {sname}.{key} must be a {'positive ' if positive else ''}number; given {value!r}")
+        return float(value)
+
+    def per_joint(sec: dict, sname: str, key: str, default=None, nonneg: bool = False) -> np.ndarray:
+        value = sec.get(key, default)
+        if value is None:
+            raise UserError(f"{where}: missing {sname}.{key} (one number per joint, {len(names)} in all)")
+        if isinstance(value, np.ndarray):
+            return value
+        if not isinstance(value, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            raise UserError(f"{where}: {sname}.{key} must be a list of {len(names)} numbers")
+        if len(value) != len(names):
+            raise UserError(f"{where}: {sname}.{key} has {len(value)} values but 'joints' names {len(names)} "
+                            f"(expected {len(names)}, given {len(value)}); give one per joint in that order")
+        arr = np.array(value, dtype=float)
+        if not np.all(np.isfinite(arr)) or (nonneg and np.any(arr < 0)):
+            raise UserError(f"{where}: {sname}.{key} must be finite{' and >= 0' if nonneg else ''}")
+        return arr[order]
+
+    common, prepare = section("common"), section("prepare")
+    damping_mode, ctrl, safety = section("damping_mode", False), section("controller"), section("safety", False)
+    stiffness = per_joint(common, "common", "stiffness", nonneg=True)
+    damping = per_joint(common, "common", "damping", nonneg=True)
+    default_qpos = per_joint(common, "common", "default_qpos")
+    prepare_qpos = per_joint(prepare, "prepare", "default_qpos") if "default_qpos" in prepare else default_qpos.copy()
+    cfg_name = str(ctrl.get("name", ""))
+    if cfg_name not in CONTROLLERS:
+        raise UserError(f"{where}: controller.name is {cfg_name!r}; choose one of {', '.join(CONTROLLERS)}")
+    policy_path = ctrl.get("policy_path")
+    if cfg_name in ("policy", "residual"):
+        if not policy_path:
+            raise UserError(f"{where}: controller {cfg_name!r} needs controller.policy_path (a TorchScript file)")
+        p = Path(policy_path)
+        if not p.is_absolute():
+            p = base / p
+        if not p.is_file():
+            raise UserError(f"{where}: policy file {str(p)!r} not found (controller.policy_path)")
+        policy_path = str(p)
+    command_dt = number(common, "common", "dt", 0.002)
+    control_dt = number(ctrl, "controller", "control_dt", 0.02 if cfg_name == "policy" else command_dt)
+    if control_dt < command_dt - 1e-12:
+        raise UserError(f"{where}: controller.control_dt {control_dt} is shorter than the command period {command_dt}")
+    return DeployConfig(
+        path=where, robot_name=spec.name, variant=raw.get("variant"), robot=robot, command_dt=command_dt,
+        stiffness=stiffness, damping=damping, default_qpos=default_qpos,
+        prepare_duration_s=number(prepare, "prepare", "duration_s"),
+        prepare_stiffness=per_joint(prepare, "prepare", "stiffness", nonneg=True),
+        prepare_damping=per_joint(prepare, "prepare", "damping", nonneg=True),
+        prepare_qpos=prepare_qpos,
+        damping_kd=per_joint(damping_mode, "damping_mode", "damping", default=damping, nonneg=True),
+        controller=cfg_name, control_dt=control_dt,
+        filter_targets=bool(ctrl.get("filter_targets", cfg_name == "policy")), policy_path=policy_path,
+        max_roll_rad=number(safety, "safety", "max_roll_rad", 1.0),
+        max_pitch_rad=number(safety, "safety", "max_pitch_rad", 1.0),
+        stale_s=number(safety, "safety", "stale_s", 0.05),
+        joint_limit_margin_rad=number(safety, "safety", "joint_limit_margin_rad", 0.1, positive=False),
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# controllers
+
+
+class StandController(Controller):
+    """PD hold of the config's default pose with its stiffness and damping."""
+
+    def __init__(self, q_des: np.ndarray, kp: np.ndarray, kd: np.ndarray, control_dt: float = 0.002):
+        self.q_des, self.kp, self.kd = np.asarray(q_des, float), np.asarray(kp, float), np.asarray(kd, float)
+        self.control_dt = control_dt
+
+    def act(self, state, command) -> JointCommand:
+        return JointCommand.hold(self.q_des, self.kp, self.kd)
+
+
+def make_controller(config: DeployConfig) -> Controller:
+    if config.controller == "stand":
+        return StandController(config.default_qpos, config.stiffness, config.damping, config.control_dt)
+    raise UserError(f"controller {config.controller!r} is not available yet in the deploy runner "
+                    "(only 'stand' is); pass a Controller object to DeployRunner to run your own")
+
+
+# --------------------------------------------------------------------------------------------
+# runner
+
+
+class DeployRunner:
+    def __init__(self, config: DeployConfig, factory, controller: Controller | None = None,
+                 command: Command | None = None, clock=None, log: bool = True):
+        self.config = config
+        self.robot = config.robot
+        spec = self.robot.spec
+        self.n = spec.n_joints
+        self.controller = controller if controller is not None else make_controller(config)
+        self.command = command or Command()
+        self.clock = clock or time.monotonic
+        self.effort = spec.effort.astype(float)
+        m = self.robot.mj_model
+        rng = np.array([m.joint(nm).range for nm in spec.joint_names], dtype=float)
+        limited = np.array([bool(m.jnt_limited[m.joint(nm).id]) for nm in spec.joint_names])
+        self.q_low = np.where(limited, rng[:, 0], -np.inf)
+        self.q_high = np.where(limited, rng[:, 1], np.inf)
+        self.state_sub = factory.subscriber(TOPIC_LOW_STATE, LowState)
+        self.cmd_pub = factory.publisher(TOPIC_JOINT_CTRL, LowCmd)
+        self.decimation = max(1, int(round(self.controller.control_dt / config.command_dt)))
+        self.mode = MODE_DAMPING
+        self.safety_trips: list[dict] = []
+        self.clip_events = np.zeros(self.n, dtype=int)
+        self.ticks = 0
+        self._log_on = log
+        self._log: dict[str, list] = {"t": [], "mode": [], "clipped": [], "low_state": [], "low_cmd": [],
+                                      "state_age": []}
+        self._t0: float | None = None
+        self._seen = 0
+        self._low: LowState | None = None
+        self._low_arr: np.ndarray | None = None
+        self._last_stamp = None
+        self._fresh_at = -np.inf      # runner clock when the stamp last advanced
+        self._prepare_t0 = 0.0
+        self._q0 = None
+        self._custom_ticks = 0
+        self._ctrl_cmd: JointCommand | None = None
+        self._bad_decode: str | None = None
+
+    # --- helpers -----------------------------------------------------------------------------
+    def _rel(self, now: float) -> float:
+        return now - (self._t0 if self._t0 is not None else now)
+
+    def _read_state(self, now: float) -> None:
+        count = self.state_sub.count
+        if count == self._seen:
+            return
+        self._seen = count
+        try:
+            low = self.state_sub.read_latest()
+            arr = low.to_array()
+        except (ValueError, UserError) as exc:  # a NaN in an integer field cannot even be decoded
+            self._bad_decode = f"NaN or invalid LowState ({exc})"
+            return
+        if self._last_stamp is None or low.stamp != self._last_stamp:
+            self._last_stamp = low.stamp
+            self._fresh_at = now
+        self._low, self._low_arr = low, arr
+
+    def state_age(self, now: float | None = None) -> float:
+        """Seconds (runner clock) since a LowState with a new stamp arrived."""
+        return (self.clock() if now is None else now) - self._fresh_at
+
+    def _check(self, now: float) -> str | None:
+        cfg = self.config
+        if self._bad_decode:
+            return self._bad_decode
+        age = now - self._fresh_at
+        if age > cfg.stale_s:
+            return f"stale LowState: the newest is {age * 1000:.0f} ms old (limit {cfg.stale_s * 1000:.0f} ms)"
+        a = self._low_arr
+        if not np.all(np.isfinite(a)):
+            return f"NaN in LowState ({int(np.sum(~np.isfinite(a)))} values not finite)"
+        low = self._low
+        if len(low.motor_state_serial) != self.n:
+            return f"LowState has {len(low.motor_state_serial)} motors; {self.robot.spec.label} has {self.n}"
+        roll, pitch, _ = low.imu_state.rpy
+        if abs(roll) > cfg.max_roll_rad:
+            return f"|roll| {abs(roll):.2f} rad above {cfg.max_roll_rad} rad"
+        if abs(pitch) > cfg.max_pitch_rad:
+            return f"|pitch| {abs(pitch):.2f} rad above {cfg.max_pitch_rad} rad"
+        q = low.q()
+        margin = cfg.joint_limit_margin_rad
+        out = np.flatnonzero((q < self.q_low - margin) | (q > self.q_high + margin))
+        if out.size:
+            j = int(out[0])
+            return (f"joint {self.robot.spec.joint_names[j]} at {q[j]:.3f} rad outside its limits "
+                    f"[{self.q_low[j]:.3f}, {self.q_high[j]:.3f}] by more than {margin} rad")
+        return None
+
+    def trip(self, now: float, reason: str) -> None:
+        self.safety_trips.append({"time_s": round(self._rel(now), 6), "reason": reason,
+                                  "mode": MODE_NAMES.get(self.mode, str(self.mode)),
+                                  "state_age_s": round(now - self._fresh_at, 6)})
+        self.mode = MODE_DAMPING
+        print(f"deploy: SAFETY TRIP at {self._rel(now):.3f} s: {reason} -> damping", file=sys.stderr, flush=True)
+
+    def damping_command(self) -> JointCommand:
+        return JointCommand.damping(self.n, self.config.damping_kd)
+
+    def make_safe(self, cmd: JointCommand) -> tuple[JointCommand, bool]:
+        """Clip a command so that neither tau_ff nor the joint law at the measured state exceeds the
+        effort limits (see the module docstring). Returns (command, whether anything changed)."""
+        eff = self.effort
+        q_des, dq_des, tau, kp, kd = (np.array(getattr(cmd, k), dtype=float)
+                                      for k in ("q_des", "dq_des", "tau_ff", "kp", "kd"))
+        kp, kd = np.maximum(kp, 0.0), np.maximum(kd, 0.0)
+        changed = np.zeros(self.n, dtype=bool)
+        over = np.abs(tau) > eff
+        tau = np.clip(tau, -eff, eff)
+        changed |= over
+        if self._low is not None and np.all(np.isfinite(self._low_arr)):
+            q = self._low.q()
+            dq = np.array([m.dq for m in self._low.motor_state_serial])
+            pred = tau + kp * (q_des - q) + kd * (dq_des - dq)
+            bad = np.abs(pred) > eff * (1 - 1e-9)
+            if bad.any():
+                target = np.clip(pred, -eff * 0.999, eff * 0.999)
+                damp = kd * (dq_des - dq)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    use_kp = bad & (kp > 0)
+                    q_des = np.where(use_kp, q + (target - tau - damp) / np.where(kp > 0, kp, 1.0), q_des)
+                    rest = bad & ~use_kp  # kp = 0: lower kd until the damping torque fits
+                    need = np.abs(target - tau) / np.maximum(np.abs(dq_des - dq), 1e-12)
+                    kd = np.where(rest, np.minimum(kd, need), kd)
+                changed |= bad
+        self.clip_events += changed
+        return JointCommand(q_des, dq_des, tau, kp, kd), bool(changed.any())
+
+    # --- one command tick --------------------------------------------------------------------
+    def tick(self, now: float | None = None) -> JointCommand:
+        now = self.clock() if now is None else now
+        if self._t0 is None:
+            self._t0 = now
+        self._read_state(now)
+        cfg = self.config
+        if self.mode in (MODE_PREPARE, MODE_CUSTOM):
+            reason = self._check(now)
+            if reason:
+                self.trip(now, reason)
+        elif not self.safety_trips and self._low is not None and self._check(now) is None:
+            # initial damping with a good, fresh state: start the prepare ramp
+            self.mode = MODE_PREPARE
+            self._prepare_t0 = now
+            self._q0 = self._low.q()
+
+        if self.mode == MODE_PREPARE:
+            alpha = min(1.0, (now - self._prepare_t0) / cfg.prepare_duration_s)
+            q_des = (1 - alpha) * self._q0 + alpha * cfg.prepare_qpos
+            cmd = JointCommand.hold(q_des, cfg.prepare_stiffness, cfg.prepare_damping)
+            if alpha >= 1.0:
+                self.mode = MODE_CUSTOM
+                self._custom_ticks = 0
+                self._ctrl_cmd = None
+                self.controller.reset(robot_state_from_low_state(self._low, robot=self.robot))
+        if self.mode == MODE_CUSTOM:
+            if self._custom_ticks % self.decimation == 0:
+                state = robot_state_from_low_state(self._low, robot=self.robot)
+                try:
+                    new = self.controller.act(state, self.command)
+                    if new.n != self.n or not new.is_finite():
+                        raise ValueError("the controller's JointCommand does not fit the robot or is not finite")
+                except Exception as exc:  # any controller failure stops the robot, never the process
+                    self.trip(now, f"controller error: {exc}")
+                    new = None
+                if new is not None:
+                    if cfg.filter_targets and self._ctrl_cmd is not None:
+                        q_f = 0.8 * self._ctrl_cmd.q_des + 0.2 * new.q_des
+                        new = JointCommand(q_f, new.dq_des, new.tau_ff, new.kp, new.kd)
+                    self._ctrl_cmd = new
+            self._custom_ticks += 1
+            if self.mode == MODE_CUSTOM:
+                cmd = self._ctrl_cmd
+        if self.mode == MODE_DAMPING:
+            cmd = self.damping_command()
+        cmd, clipped = self.make_safe(cmd)
+        self.publish(cmd, now, clipped)
+        self.ticks += 1
+        return cmd
+
+    def publish(self, cmd: JointCommand, now: float, clipped: bool = False) -> None:
+        low_cmd = low_cmd_from_joint_command(cmd, self.robot, stamp=now, mode=self.mode)
+        self.cmd_pub.write(low_cmd)
+        if self._log_on:
+            lg = self._log
+            lg["t"].append(self._rel(now))
+            lg["mode"].append(self.mode)
+            lg["clipped"].append(clipped)
+            lg["state_age"].append(now - self._fresh_at)
+            n_state = 12 + 7 * self.n
+            lg["low_state"].append(self._low_arr if self._low_arr is not None else np.full(n_state, np.nan))
+            lg["low_cmd"].append(low_cmd.to_array())
+
+    # --- loop --------------------------------------------------------------------------------
+    def wait_for_state(self, timeout: float) -> None:
+        if not self.state_sub.wait_for_message(timeout):
+            raise UserError(f"no LowState on {TOPIC_LOW_STATE} within {timeout} s: is the robot (or "
+                            "`stridelab bridge`) running on the same transport and domain?")
+
+    def run(self, seconds: float, first_state_timeout: float = 10.0, stop_after_trip_s: float | None = None,
+            stop=None) -> dict:
+        """Realtime loop at the command rate for `seconds` (from the first LowState); returns a summary.
+        With `stop_after_trip_s`, it returns that long after a safety trip (still sending damping)."""
+        self.wait_for_state(first_state_timeout)
+        period = self.config.command_dt
+        start = self.clock()
+        deadline = start
+        try:
+            while self.clock() - start < seconds and not (stop is not None and stop.is_set()):
+                now = self.clock()
+                self.tick(now)
+                if self.safety_trips and stop_after_trip_s is not None and \
+                        now - (self._t0 + self.safety_trips[0]["time_s"]) >= stop_after_trip_s:
+                    break
+                deadline += period
+                lag = deadline - self.clock()
+                if lag > 0:
+                    time.sleep(lag)
+                elif lag < -0.05:
+                    deadline = self.clock()
+        finally:
+            self.shutdown()
+        return self.summary(self.clock() - start)
+
+    def shutdown(self) -> None:
+        """Back to damping: a few damping commands, so a robot that drops one still gets it."""
+        self.mode = MODE_DAMPING
+        now = self.clock()
+        for _ in range(3):
+            self.publish(self.make_safe(self.damping_command())[0], now)
+
+    def summary(self, wall_s: float | None = None) -> dict:
+        rpy = np.array([row[3:6] for row in self._log["low_state"]]) if self._log["low_state"] else np.zeros((0, 3))
+        tilt = np.nanmax(np.abs(rpy[:, :2])) if len(rpy) and np.isfinite(rpy).any() else 0.0
+        return {"robot": self.robot.spec.label, "ticks": self.ticks, "wall_s": wall_s,
+                "command_rate_hz": (self.ticks / wall_s) if wall_s else None,
+                "fell": bool(tilt > 1.0), "max_tilt_rad": float(tilt), "mode": MODE_NAMES[self.mode],
+                "safety_trips": list(self.safety_trips), "clip_events": int(self.clip_events.sum()),
+                "low_states_received": self.state_sub.count}
+
+    def log_arrays(self) -> dict[str, np.ndarray]:
+        lg = self._log
+        out = {k: np.array(lg[k]) for k in ("t", "mode", "clipped", "state_age")}
+        out["low_state"] = np.array(lg["low_state"]) if lg["low_state"] else np.zeros((0, 12 + 7 * self.n))
+        out["low_cmd"] = np.array(lg["low_cmd"]) if lg["low_cmd"] else np.zeros((0, 3 + 7 * self.n))
+        out["effort"] = self.effort.copy()
+        out["joint_names"] = np.array(self.robot.spec.joint_names)
+        out["safety_trips"] = np.array(json.dumps(self.safety_trips))
+        return out
+
+    def save_log(self, path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path, **self.log_arrays())
+        return path
+
+    def close(self) -> None:
+        self.state_sub.close()
+        self.cmd_pub.close()
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="stridelab deploy", description="Run a controller on a robot (or "
+                                "`stridelab bridge`) through LowState / LowCmd.")
+    p.add_argument("--config", required=True, help="a deploy config (.yaml) or a ready one's name")
+    p.add_argument("--transport", choices=TRANSPORTS, default="dds")
+    p.add_argument("--domain", type=int, default=DEFAULT_DOMAIN_ID)
+    p.add_argument("--interface", default="lo")
+    p.add_argument("--seconds", type=float, default=10.0)
+    p.add_argument("--vx", type=float, default=0.0)
+    p.add_argument("--vy", type=float, default=0.0)
+    p.add_argument("--yaw-rate", type=float, default=0.0)
+    p.add_argument("--log", default=None, help="save every LowState/LowCmd pair to this .npz")
+    p.add_argument("--json", default=None, help="write the summary here")
+    args = p.parse_args(argv)
+    try:
+        config = load_deploy_config(args.config)
+        runner = DeployRunner(config, make_channel_factory(args.transport, args.domain, args.interface),
+                              command=Command(args.vx, args.vy, args.yaw_rate))
+        summary = runner.run(args.seconds)
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.log:
+        runner.save_log(args.log)
+    text = json.dumps(summary, indent=2)
+    if args.json:
+        Path(args.json).write_text(text)
+    print(text)
+    return 1 if summary["safety_trips"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,237 @@
+"""The deploy runner and the simulator bridge (issue 6): modes, safety trips, effort limits, configs.
+
+In-process tests step the bridge and the runner alternately on simulated time (deterministic);
+DDS tests run the bridge as a real process on a random domain over loopback, the runner here.
+"""
+import random
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from stridelab.control.base import Controller
+from stridelab.models import JointCommand, UserError
+from stridelab.sdk.bridge import Bridge
+from stridelab.sdk.channels import make_channel_factory
+from stridelab.sdk.deploy import MODE_CUSTOM, MODE_DAMPING, DeployRunner, load_deploy_config
+
+N_MOTOR = 7
+
+
+def lockstep(config, seconds, controller=None):
+    factory = make_channel_factory("inprocess")
+    bridge = Bridge(config.robot, factory)
+    runner = DeployRunner(config, factory, controller=controller, clock=lambda: bridge.sim.t)
+    try:
+        bridge.publish_initial()
+        while bridge.sim.t < seconds:
+            runner.tick()
+            bridge.tick()
+    finally:
+        runner.close()
+        bridge.close()
+    return bridge, runner
+
+
+def check_effort(log):
+    """Every logged LowCmd within the effort limits at the LowState it was computed from."""
+    eff = log["effort"]
+    n = len(eff)
+    cmds = log["low_cmd"][:, 3:].reshape(-1, n, N_MOTOR)
+    states = log["low_state"][:, 12:12 + N_MOTOR * n].reshape(-1, n, N_MOTOR)
+    q_des, dq_des, tau, kp, kd = (cmds[:, :, i] for i in (1, 2, 3, 4, 5))
+    q, dq = states[:, :, 1], states[:, :, 2]
+    assert np.all(np.abs(tau) <= eff + 1e-9)
+    assert np.all(kp >= 0) and np.all(kd >= 0)
+    pred = tau + kp * (q_des - q) + kd * (dq_des - dq)
+    ok = np.isfinite(pred)
+    assert np.all(np.abs(pred[ok]) <= eff[None].repeat(len(pred), 0)[ok] + 1e-6)
+
+
+@pytest.mark.parametrize("name", ["littledog", "t1_retracted"])
+def test_prepare_then_stand_in_custom_mode(name):
+    config = load_deploy_config(name)
+    bridge, runner = lockstep(config, config.prepare_duration_s + 2.0)
+    log = runner.log_arrays()
+    assert runner.safety_trips == []
+    assert runner.mode == MODE_CUSTOM
+    assert bridge.sim.fell() is None
+    custom = log["mode"] == MODE_CUSTOM
+    assert custom.sum() * config.command_dt >= 1.9          # about 2 s standing in custom mode
+    q_end = bridge.sim.state().q
+    assert np.max(np.abs(q_end - config.default_qpos)) < 0.1  # the ramp reached the default pose
+    rpy = log["low_state"][custom][:, 3:5]
+    assert np.max(np.abs(rpy)) < 0.3                          # fall status from the IMU, as a robot would
+    check_effort(log)
+
+
+class Greedy(Controller):
+    """Asks for far more torque than the motors have."""
+
+    control_dt = 0.002
+
+    def __init__(self, q, n):
+        self.q, self.n = q, n
+
+    def act(self, state, command):
+        return JointCommand.hold(self.q + 2.0, np.full(self.n, 500.0), np.full(self.n, 5.0), np.full(self.n, 50.0))
+
+
+def test_commands_are_clipped_to_the_effort_limits(tmp_path):
+    config = load_deploy_config("littledog")
+    greedy = Greedy(config.default_qpos, config.robot.spec.n_joints)
+    _, runner = lockstep(config, config.prepare_duration_s + 0.1, controller=greedy)
+    assert runner.clip_events.sum() > 0
+    path = runner.save_log(tmp_path / "log.npz")
+    log = dict(np.load(path))
+    assert log["clipped"].any()
+    check_effort(log)
+
+
+def base_config():
+    import yaml
+    from stridelab.sdk.deploy import CONFIG_DIR
+    return yaml.safe_load((CONFIG_DIR / "littledog.yaml").read_text())
+
+
+def test_config_errors_are_clear(tmp_path):
+    raw = base_config()
+    raw["joints"] = ["FL_hip_roll_x"] + raw["joints"][1:]
+    with pytest.raises(UserError, match="FL_hip_roll_x are not joints of littledog"):
+        load_deploy_config(raw)
+    raw = base_config()
+    raw["common"]["stiffness"] = raw["common"]["stiffness"][:-1]
+    with pytest.raises(UserError, match=r"common.stiffness has 11 values .*expected 12, given 11"):
+        load_deploy_config(raw)
+    raw = base_config()
+    raw["prepare"]["damping"] = raw["prepare"]["damping"] + [0.1]
+    with pytest.raises(UserError, match="prepare.damping has 13 values"):
+        load_deploy_config(raw)
+    raw = base_config()
+    raw["controller"] = {"name": "policy", "policy_path": str(tmp_path / "nope.pt")}
+    with pytest.raises(UserError, match="policy file .*nope.pt.* not found"):
+        load_deploy_config(raw)
+    raw["controller"] = {"name": "policy"}
+    with pytest.raises(UserError, match="needs controller.policy_path"):
+        load_deploy_config(raw)
+    raw["controller"] = {"name": "reference"}
+    config = load_deploy_config(raw)
+    with pytest.raises(UserError, match="'reference' is not available yet"):
+        DeployRunner(config, make_channel_factory("inprocess"))
+    raw["controller"] = {"name": "mpc9000"}
+    with pytest.raises(UserError, match="controller.name is 'mpc9000'"):
+        load_deploy_config(raw)
+    with pytest.raises(UserError, match="not found"):
+        load_deploy_config(tmp_path / "missing.yaml")
+
+
+# --------------------------------------------------------------------------------------------
+# DDS: the bridge as a real process
+
+
+def start_bridge(domain, *extra):
+    cmd = [sys.executable, "-m", "stridelab.sdk.bridge", "--robot", "littledog", "--transport", "dds",
+           "--domain", str(domain), "--realtime", "--seconds", "20", *extra]
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def stop(proc):
+    if proc.poll() is None:
+        proc.kill()
+    try:
+        proc.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        pass
+
+
+def dds_runner():
+    pytest.importorskip("cyclonedds")
+    domain = random.randint(20, 200)
+    return domain, DeployRunner(load_deploy_config("littledog"), make_channel_factory("dds", domain_id=domain))
+
+
+def test_dds_killed_bridge_trips_stale_and_commands_stay_in_limits():
+    domain, runner = dds_runner()
+    proc = start_bridge(domain)
+    killed = {}
+
+    def kill():
+        killed["t"] = time.monotonic()
+        proc.send_signal(signal.SIGKILL)
+
+    timer = threading.Timer(0, kill)
+    try:
+        runner.wait_for_state(15.0)
+        timer = threading.Timer(1.5, kill)
+        timer.start()
+        summary = runner.run(5.0, stop_after_trip_s=0.2)
+    finally:
+        timer.cancel()
+        stop(proc)
+        runner.close()
+    trips = summary["safety_trips"]
+    assert len(trips) == 1 and "stale" in trips[0]["reason"], trips
+    assert trips[0]["state_age_s"] < 0.1
+    trip_abs = runner._t0 + trips[0]["time_s"]
+    print(f"kill -> trip {1000 * (trip_abs - killed['t']):.1f} ms; last LowState -> trip "
+          f"{1000 * trips[0]['state_age_s']:.1f} ms")
+    assert trip_abs - killed["t"] < 0.1
+    log = runner.log_arrays()
+    after = log["t"] >= trips[0]["time_s"]
+    assert np.all(log["mode"][after] == MODE_DAMPING)
+    assert trips[0]["mode"] == "custom"
+    # the bridge applied the runner's LowCmds over DDS: the last state before the kill stands at the default pose
+    last = log["low_state"][after][0, 12:].reshape(-1, N_MOTOR)[:, 1]
+    assert np.max(np.abs(last - runner.config.default_qpos)) < 0.1
+    check_effort(log)
+
+
+@pytest.mark.parametrize("flag, reason", [("--freeze-after", "stale"), ("--nan-after", "NaN")])
+def test_dds_frozen_or_nan_low_state_trips(flag, reason):
+    domain, runner = dds_runner()
+    proc = start_bridge(domain, flag, "600")   # 1.2 s of good LowStates first
+    try:
+        runner.wait_for_state(15.0)
+        summary = runner.run(5.0, stop_after_trip_s=0.1)
+    finally:
+        stop(proc)
+        runner.close()
+    trips = summary["safety_trips"]
+    assert len(trips) == 1 and reason in trips[0]["reason"], trips
+    print(f"{flag}: last fresh LowState -> trip {1000 * trips[0]['state_age_s']:.1f} ms")
+    assert trips[0]["state_age_s"] < 0.1
+    check_effort(runner.log_arrays())
+
+
+@pytest.mark.parametrize("fault, reason", [("stop", "stale"), ("nan", "NaN")])
+def test_inprocess_threads_trip_like_dds(fault, reason):
+    """The same fault checks without DDS: the bridge in its own thread at wall-clock pace."""
+    config = load_deploy_config("littledog")
+    factory = make_channel_factory("inprocess")
+    bridge = Bridge(config.robot, factory, realtime=True, nan_after=400 if fault == "nan" else None)
+    runner = DeployRunner(config, factory)
+    halt = threading.Event()
+    thread = threading.Thread(target=bridge.run, kwargs={"seconds": 10.0, "stop": halt}, daemon=True)
+    timer = threading.Timer(0.8, halt.set) if fault == "stop" else None
+    try:
+        thread.start()
+        runner.wait_for_state(5.0)
+        if timer:
+            timer.start()
+        summary = runner.run(3.0, stop_after_trip_s=0.1)
+    finally:
+        if timer:
+            timer.cancel()
+        halt.set()
+        thread.join(timeout=5)
+        runner.close()
+        bridge.close()
+    trips = summary["safety_trips"]
+    assert len(trips) == 1 and reason in trips[0]["reason"], trips
+    assert trips[0]["state_age_s"] < 0.1
+    assert bridge.commands_applied > 0
+    check_effort(runner.log_arrays())
