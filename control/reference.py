@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from stridelab.models import Command, JointCommand, Robot, RobotState, UserError
+from stridelab.models import Command, JointCommand, Robot, RobotState
 from stridelab.models.contact import ContactLimits
 from stridelab.mpc import (Contact, ConvexMPC, FootholdPlanner, GaitScheduler, MPCConfig, SwingTrajectory,
                            foot_roles, make_gait)
@@ -158,7 +158,6 @@ class ReferenceController(Controller):
             self.foothold_nominal[i, 0] = base.actInv(data.oMi[first]).translation[0]
         self.base_height_above_feet = float(-self.nominal_feet[:, 2].mean())
         self.roles = foot_roles(self.spec, self.nominal_feet)
-        self.gait_name = gait
         self.scheduler = GaitScheduler(make_gait(gait, self.spec), self.roles,
                                        settle_before_first_lift=self.spec.kind == "biped")
         # Bipeds place feet by the LIPM capture point: gain sqrt(z/g) on the velocity error and
@@ -309,7 +308,7 @@ class ReferenceController(Controller):
         v_cmd = Rz @ np.array([command.vx, command.vy, 0.0])
         com = dyn.com
         height = self.h_nominal if command.body_height is None else command.body_height
-        ground = self._ground_height(state)
+        ground = self._ground_height()
         if gait.static:
             p_xy, v_xy = self._crawl_reference(state, contact, v_cmd)
             self.p_des[:2], self.v_des[:2] = p_xy, v_xy
@@ -329,9 +328,11 @@ class ReferenceController(Controller):
         swing_height = gait.swing_height if gait.swing_height is not None else cfg.swing_height_share * self.h_nominal
         time_to_td = np.where(swing_u >= 0, (1 - swing_u) * gait.swing_time, gait.swing_time)
         v_world = state.base_lin_vel
-        targets = self.footholds.plan(com + self.com_offset * np.array([1, 1, 0]), state.yaw, v_world, v_cmd,
-                                      command.yaw_rate, time_to_td, gait.stance_time, self._terrain_fn(),
-                                      static=gait.static or self.biped)
+        targets = None
+        if not contact.all():   # footholds matter only for the feet in the air
+            targets = self.footholds.plan(com + self.com_offset * np.array([1, 1, 0]), state.yaw, v_world, v_cmd,
+                                          command.yaw_rate, time_to_td, gait.stance_time, self._terrain_fn(),
+                                          static=gait.static or self.biped)
         swing_refs = {}
         for i in range(self.n_feet):
             if not contact[i]:
@@ -429,7 +430,7 @@ class ReferenceController(Controller):
     def _terrain_fn(self):
         return None if self.terrain is None else self.terrain.height
 
-    def _ground_height(self, state: RobotState) -> float:
+    def _ground_height(self) -> float:
         if self.terrain is None:
             return 0.0
         return float(np.mean([self.terrain.height(p[0], p[1]) for p in self.stance_pos]))

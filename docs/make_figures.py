@@ -17,7 +17,7 @@ def main() -> int:
 
     from stridelab.control import make_reference_controller
     from stridelab.envs import Simulator
-    from stridelab.envs.render import SceneRenderer, save_image
+    from stridelab.envs.render import save_image
     from stridelab.models import Command, load_robot
     from stridelab.studies import CommandSchedule, RunOptions, run_controller
 

@@ -18,7 +18,6 @@ import mujoco
 import numpy as np
 
 from stridelab.models import JointCommand, Robot, RobotState, UserError
-from stridelab.models.types import quat_to_rotmat
 
 from .terrain import Terrain
 
@@ -52,12 +51,11 @@ class Simulator:
         self._base = m.body(robot.spec.base_body).id
         self._ground = np.array([m.geom(n).id for n in ground_names])
         self._foot_geoms = np.array([m.geom(f.geom).id for f in robot.spec.feet])
-        allowed = [m.geom(n).id for n in robot.spec.allowed_contact_geoms]
-        self._allowed = np.array(allowed + list(self._foot_geoms), dtype=int)
+        allowed = [m.geom(n).id for n in robot.spec.allowed_contact_geoms] + list(self._foot_geoms)
         self._is_ground = np.zeros(m.ngeom, dtype=bool)
         self._is_ground[self._ground] = True
         self._is_allowed = np.zeros(m.ngeom, dtype=bool)
-        self._is_allowed[self._allowed] = True
+        self._is_allowed[allowed] = True
         self._cos_tilt_fall = float(np.cos(TILT_FALL_RAD))
         self._gyro_adr = m.sensor_adr[m.sensor("imu_gyro").id]
         self._acc_adr = m.sensor_adr[m.sensor("imu_acc").id]

@@ -65,6 +65,7 @@ class MPCSolution:
     ok: bool
     status: str = ""
     force_plan: np.ndarray | None = None   # (horizon, n_feet, 3) planned forces per step
+    moment_plan: np.ndarray | None = None  # (horizon, n_feet, 3) planned sole moments (flat feet)
 
 
 def skew(r: np.ndarray) -> np.ndarray:

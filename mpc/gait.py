@@ -109,7 +109,9 @@ class GaitScheduler:
 
     def offsets(self, gait: Gait | None = None) -> np.ndarray:
         g = gait or self.gait
-        return np.array([g.swing_start[r] for r in self.roles])
+        if g is not getattr(self, "_offsets_gait", None):   # asked several times a tick: keep it
+            self._offsets_gait, self._offsets = g, np.array([g.swing_start[r] for r in self.roles])
+        return self._offsets
 
     def request(self, gait: Gait) -> None:
         if gait.name != self.gait.name or gait != self.gait:

@@ -70,6 +70,17 @@ class _Latest:
             return self._data, self._arrived
 
 
+
+def _wait_until(done, timeout: float, poll: float) -> bool:
+    """Poll `done()` every `poll` s (sleeping: a spinning loop starves DDS's listener thread) for at
+    most `timeout` s."""
+    deadline = time.monotonic() + timeout
+    while not done():
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(poll)
+    return True
+
 class Subscriber:
     """Reads the newest message of one topic. Thread-safe; `count` is the number of messages received."""
 
@@ -94,12 +105,7 @@ class Subscriber:
 
     def wait_for_message(self, timeout: float, min_count: int = 1) -> bool:
         """Wait (polling every 1 ms, at most `timeout` s) until `min_count` messages have arrived."""
-        deadline = time.monotonic() + timeout
-        while self.count < min_count:
-            if time.monotonic() >= deadline:
-                return False
-            time.sleep(0.001)
-        return True
+        return _wait_until(lambda: self.count >= min_count, timeout, poll=0.001)
 
     def close(self) -> None:
         if self._closer is not None:
@@ -128,12 +134,7 @@ class Publisher:
     def wait_for_subscribers(self, count: int = 1, timeout: float = 5.0) -> bool:
         """Wait (at most `timeout` s) until `count` subscribers are connected (DDS discovery takes
         some milliseconds; messages written before it completes are lost, as on a robot)."""
-        deadline = time.monotonic() + timeout
-        while self._matched() < count:
-            if time.monotonic() >= deadline:
-                return False
-            time.sleep(0.002)
-        return True
+        return _wait_until(lambda: self._matched() >= count, timeout, poll=0.002)
 
     def close(self) -> None:
         if self._closer is not None:

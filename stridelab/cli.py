@@ -17,24 +17,27 @@ EXIT_USER_ERROR = 2
 
 
 # --- argument types: bad values are refused by argparse with exit code 2 -------------------------
-def positive_float(text: str) -> float:
+def _parse(text: str, kind, check, requirement: str):
+    """One argparse type for every numeric flag: parse, then check, with one clear message."""
     try:
-        value = float(text)
+        value = kind(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not value > 0 or value != value or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"'{text}' must be a positive number")
+        raise argparse.ArgumentTypeError(f"'{text}' is not a {'whole ' if kind is int else ''}number") from None
+    if not check(value):
+        raise argparse.ArgumentTypeError(f"'{text}' must be {requirement}")
     return value
+
+
+def positive_float(text: str) -> float:
+    return _parse(text, float, lambda v: 0 < v < float("inf"), "a positive number")
 
 
 def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"'{text}' must be a positive whole number")
-    return value
+    return _parse(text, int, lambda v: v > 0, "a positive whole number")
+
+
+def _finite(text: str) -> float:
+    return _parse(text, float, lambda v: abs(v) < float("inf"), "finite")
 
 
 def write_json(path: str | None, payload: dict) -> None:
@@ -148,16 +151,6 @@ def _vector2(text: str) -> tuple[float, float]:
     return values
 
 
-def _finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if value != value or abs(value) == float("inf"):
-        raise argparse.ArgumentTypeError(f"'{text}' must be finite")
-    return value
-
-
 WALK_KEYS = ("robot", "variant", "gait", "vx", "vy", "yaw_rate", "seconds", "commands", "push_at", "push_vel",
              "video", "plot", "json", "terrain")
 
@@ -197,7 +190,7 @@ def cmd_walk(args) -> int:
         raise UserError("walk needs --robot NAME (or 'robot' in --config)")
     robot = load_robot(args.robot, args.variant)
     spec = robot.spec
-    gait_name = args.gait or "trot" if spec.kind == "quadruped" else args.gait or "walk"
+    gait_name = args.gait or ("trot" if spec.kind == "quadruped" else "walk")
     gait = make_gait(gait_name, spec)
     vx = gait.nominal_vx if args.vx is None else float(args.vx)
     command = Command(vx=vx, vy=float(args.vy or 0.0), yaw_rate=float(args.yaw_rate or 0.0), gait=gait_name)

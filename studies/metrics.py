@@ -26,6 +26,7 @@ class MetricsRecorder:
     margin: list = field(default_factory=list)    # stability margin (nan when < 3 feet down)
     feet_down: list = field(default_factory=list)
     height: list = field(default_factory=list)
+    scored: list = field(default_factory=list)    # sample outside every settle window
     settle_until: float = SETTLE_AFTER_START_S
     end_xy: np.ndarray | None = None
 
@@ -34,8 +35,6 @@ class MetricsRecorder:
             self.settle_until = max(self.settle_until, t + SETTLE_AFTER_GAIT_S)
         if velocity_changed:
             self.settle_until = max(self.settle_until, t + SETTLE_AFTER_VELOCITY_S)
-        self._scored_from = getattr(self, "_scored_from", [])
-        self._scored_from.append(self.settle_until)
 
     def record(self, t: float, state, command, com_xy: np.ndarray, support_points: np.ndarray,
                cop_xy: np.ndarray | None = None) -> None:
@@ -49,12 +48,11 @@ class MetricsRecorder:
         enough = len(support_points) >= 3
         self.margin.append(stability_margin(point, support_points) if enough else np.nan)
         self.end_xy = np.asarray(state.base_pos[:2], dtype=float)
-        self._scored = getattr(self, "_scored", [])
-        self._scored.append(t >= self.settle_until)
+        self.scored.append(t >= self.settle_until)
 
     def summary(self, constant_command: tuple | None) -> dict:
         t = np.array(self.t)
-        scored = np.array(getattr(self, "_scored", []), dtype=bool)
+        scored = np.array(self.scored, dtype=bool)
         out = {
             "distance_m": float(np.linalg.norm(self.end_xy - self.start_xy)) if self.end_xy is not None else 0.0,
         }
