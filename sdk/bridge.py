@@ -174,7 +174,7 @@ def main(argv=None) -> int:
               + f", LowState every {bridge.tick_dt * 1000:.1f} ms", flush=True)
         summary = bridge.run(args.seconds)
     except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"stridelab bridge: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

@@ -546,7 +546,7 @@ def main(argv=None) -> int:
                               command=Command(args.vx, args.vy, args.yaw_rate))
         summary = runner.run(args.seconds)
     except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"stridelab deploy: error: {exc}", file=sys.stderr)
         return 2
     if args.log:
         runner.save_log(args.log)
