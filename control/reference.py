@@ -222,6 +222,8 @@ class ReferenceController(Controller):
         self.wbc_times: list[float] = []
 
     def reset(self, state: RobotState) -> None:
+        self.mpc.reset()
+        self.wbc.reset()
         self.dyn.update(state)
         self.tick = 0
         self.t = 0.0

@@ -1,6 +1,11 @@
-"""MuJoCo: the Simulator (joint law, terrains, pushes, contacts, falls) and rendering.
-Gymnasium environments for residual and pure-RL training arrive with issue 5."""
+"""MuJoCo: the Simulator (joint law, terrains, pushes, contacts, falls), rendering, and the gymnasium
+environments for residual and pure-RL training (`make`, ids stridelab/<Robot>-<Mode>-v0)."""
+from .locomotion_env import EnvConfig, LocomotionEnv
+from .registry import ROBOT_IDS, env_ids, make, make_vector, register_all
 from .simulator import Simulator
 from .terrain import TERRAIN_KINDS, Terrain
 
-__all__ = ["Simulator", "Terrain", "TERRAIN_KINDS"]
+register_all()
+
+__all__ = ["EnvConfig", "LocomotionEnv", "ROBOT_IDS", "Simulator", "TERRAIN_KINDS", "Terrain", "env_ids", "make",
+           "make_vector", "register_all"]

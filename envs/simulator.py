@@ -93,6 +93,8 @@ class Simulator:
         if command.n != len(self._qadr):
             raise ValueError(f"command has {command.n} joints, robot has {len(self._qadr)}")
         d, m = self.data, self.model
+        if getattr(self, "_servo", False):
+            self._torque_mode()
         for _ in range(n):
             if self.delay_steps:
                 self._pending.append(command)
@@ -110,6 +112,45 @@ class Simulator:
                 self._impulse_until = -1.0
             mujoco.mj_step(m, d)
             self._update_fall()
+
+    def step_servo(self, q_des: np.ndarray, kp: np.ndarray, kd: np.ndarray, n: int, check_every: int = 1) -> None:
+        """The fast path for a pure PD command (tau_ff = 0, dq* = 0; what a direct position policy
+        sends): the same joint law, tau = kp (q* - q) - kd dq clipped to the effort limit, evaluated
+        inside MuJoCo's step as a position servo, so n physics steps cost one call per `check_every`
+        steps. Falls are checked every `check_every` steps (a body contact is counted as lasting
+        those steps). No command delay on this path."""
+        if self.delay_steps:
+            raise ValueError("step_servo has no command delay; use step()")
+        m, d = self.model, self.data
+        if not getattr(self, "_servo", False):
+            self._torque_actuators = (m.actuator_gainprm.copy(), m.actuator_biasprm.copy(), m.actuator_biastype.copy(),
+                                      m.actuator_ctrllimited.copy(), m.actuator_forcelimited.copy(),
+                                      m.actuator_forcerange.copy())
+            m.actuator_biastype[:] = mujoco.mjtBias.mjBIAS_AFFINE
+            m.actuator_ctrllimited[:] = 0
+            m.actuator_forcelimited[:] = 1
+            m.actuator_forcerange[:] = np.c_[-self._effort, self._effort]
+            self._servo = True
+        m.actuator_gainprm[:, 0] = kp
+        m.actuator_biasprm[:, 0] = 0.0
+        m.actuator_biasprm[:, 1] = -kp
+        m.actuator_biasprm[:, 2] = -kd
+        d.ctrl[:] = q_des
+        k = max(1, int(check_every))
+        done = 0
+        while done < n:
+            steps = min(k, n - done)
+            mujoco.mj_step(m, d, steps)
+            done += steps
+            self._update_fall(steps)
+        self.last_tau = d.actuator_force.copy()
+
+    def _torque_mode(self) -> None:
+        """Back to plain torque motors after step_servo."""
+        m = self.model
+        (m.actuator_gainprm[:], m.actuator_biasprm[:], m.actuator_biastype[:], m.actuator_ctrllimited[:],
+         m.actuator_forcelimited[:], m.actuator_forcerange[:]) = self._torque_actuators
+        self._servo = False
 
     def push(self, velocity: tuple[float, float] | None = None, impulse: tuple[float, float, float] | None = None,
              duration: float = 0.1) -> None:
@@ -201,7 +242,7 @@ class Simulator:
         """None while upright, else the reason the run counts as a fall (METRICS.md)."""
         return self._fall_reason
 
-    def _update_fall(self) -> None:
+    def _update_fall(self, steps: int = 1) -> None:
         if self._fall_reason is not None:
             return
         d = self.data
@@ -221,7 +262,7 @@ class Simulator:
             ground1, ground2 = self._is_ground[g1], self._is_ground[g2]
             bad = (ground1 & ~self._is_allowed[g2]) | (ground2 & ~self._is_allowed[g1])
             touching = bool(bad.any())
-        self._body_contact_s = self._body_contact_s + self.dt if touching else 0.0
+        self._body_contact_s = self._body_contact_s + steps * self.dt if touching else 0.0
         if self._body_contact_s > BODY_CONTACT_FALL_S:
             self._fall_reason = f"a non-foot body touched the ground for more than {BODY_CONTACT_FALL_S} s"
 

@@ -88,6 +88,10 @@ class ConvexMPC:
         self.solve_times: list[float] = []
         self.failures = 0
 
+    def reset(self) -> None:
+        """Forget the warm start, so a new run does not depend on the one before."""
+        self._warm = {}
+
     # --- model ---------------------------------------------------------------------------------
     def _continuous_A(self, yaw: float) -> np.ndarray:
         A = np.zeros((13, 13))

@@ -69,6 +69,10 @@ class WholeBodyQP:
         self.failures = 0
         self.solve_times: list[float] = []
 
+    def reset(self) -> None:
+        """Forget the solvers' warm starts, so a new run does not depend on the one before."""
+        self._solvers.clear()
+
     def _inequality_template(self, offsets, n, nv, nj, torque_limits):
         """Contact rows (friction, CoP, normal-force bounds) and room for the torque rows."""
         c, dyn = self.config.contact, self.dynamics

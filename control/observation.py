@@ -1,0 +1,50 @@
+"""The actor observation of a learned policy, built from what a robot reports (a RobotState).
+
+It lives here, not in envs/, because both sides need the same numbers: the training environment
+(envs/locomotion_env.py) and the deploy path (control/policy.py inside sdk/deploy.py). Anything
+only a simulator knows (base linear velocity, height, push force, ...) belongs to the privileged
+critic group, which envs/ builds.
+
+Groups, in order (names from `actor_names`):
+    gravity (3)     unit gravity direction in the body frame (IMU attitude)
+    gyro (3)        body angular velocity (rad/s)
+    command (3)     vx, vy, yaw_rate (velocity task) or goal dx, dy in the heading frame and
+                    distance (goal task)
+    phase (2)       cos, sin of the gait phase (the reference's scheduler, or a clock)
+    q (n)           joint positions minus the home pose (rad)
+    dq (n)          joint velocities (rad/s)
+    last_action (m) the previous action, in [-1, 1]
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from stridelab.models import RobotState
+
+
+def actor_names(joint_names: list[str], action_dim: int) -> list[str]:
+    names = ["gravity_x", "gravity_y", "gravity_z", "gyro_x", "gyro_y", "gyro_z",
+             "cmd_0", "cmd_1", "cmd_2", "phase_cos", "phase_sin"]
+    names += [f"q_{j}" for j in joint_names] + [f"dq_{j}" for j in joint_names]
+    names += [f"last_action_{i}" for i in range(action_dim)]
+    return names
+
+
+def actor_observation(state: RobotState, home_q: np.ndarray, command_vec: np.ndarray, phase: float,
+                      last_action: np.ndarray) -> np.ndarray:
+    """Float32 vector in the order of `actor_names`."""
+    two_pi_phase = 2.0 * np.pi * phase
+    return np.concatenate([
+        state.gravity_body, state.imu_gyro if state.imu_gyro.any() else state.base_ang_vel,
+        command_vec, (np.cos(two_pi_phase), np.sin(two_pi_phase)),
+        state.q - home_q, state.dq, last_action,
+    ]).astype(np.float32)
+
+
+def controller_phase(controller) -> float | None:
+    """The gait phase in [0, 1) of a reference controller (MPC scheduler or joint gait), else None."""
+    scheduler = getattr(controller, "scheduler", None)
+    if scheduler is not None:
+        return float(scheduler.phase)
+    phase = getattr(controller, "phase", None)
+    return None if phase is None else float(phase)

@@ -1,0 +1,211 @@
+"""Learned controllers: `PolicyController` (pure RL) and `ResidualController` (reference + policy).
+
+Both turn an action in [-1, 1]^m into what drives the robot, through one `ActionMap` that training
+(envs/locomotion_env.py) and deployment (sdk/deploy.py) share, so a policy acts the same in both:
+
+direct mode (the Ji-Dog proposal's three action stages)
+    position   q* = home + scale a,        kp, kd from the spec           (legged_gym style)
+    velocity   dq* = scale a,              kp = 0, kd from the spec
+    torque     tau_ff = scale a effort,    kp = kd = 0
+residual mode (the ReferenceController acts; the policy adds a bounded correction)
+    joint_targets   q* += scale a (rad) on the reference's own joint targets and gains
+    torques         tau_ff += scale a effort
+    reference       the reference's command: vx += sv a0, vy += sv a1, yaw_rate += sw a2 and body
+                    height = nominal + sh a3 (the MPC then plans for the corrected command)
+
+A policy is called every `policy_dt` (50 Hz); between calls its action is held while the controller
+runs at its own rate (500 Hz), as on the robot.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+
+from stridelab.models import Command, JointCommand, RobotState, UserError
+
+from .base import Controller
+from .observation import actor_observation, controller_phase
+
+DIRECT_ACTIONS = ("position", "velocity", "torque")
+RESIDUAL_ACTIONS = ("joint_targets", "torques", "reference")
+
+
+@dataclass
+class ActionConfig:
+    mode: str = "residual"                 # "residual" | "direct"
+    kind: str | None = None                # None: "torques" for residual, "position" for direct
+    scale: float | None = None             # None: the kind's default below
+    # reference-kind scales: velocity (m/s), yaw rate (rad/s), body height (share of nominal)
+    reference_scales: tuple[float, float, float, float] = (0.15, 0.1, 0.3, 0.1)
+
+    DEFAULT_SCALE = {"position": 0.4, "velocity": 4.0, "torque": 0.5,
+                     "joint_targets": 0.1, "torques": 0.15, "reference": 1.0}
+
+    def resolved(self) -> "ActionConfig":
+        if self.mode not in ("residual", "direct"):
+            raise UserError(f"mode must be 'residual' or 'direct', got {self.mode!r}")
+        allowed = RESIDUAL_ACTIONS if self.mode == "residual" else DIRECT_ACTIONS
+        kind = self.kind or allowed[1 if self.mode == "residual" else 0]
+        if kind not in allowed:
+            raise UserError(f"{self.mode} action kind must be one of {', '.join(allowed)}; got {kind!r}")
+        scale = self.DEFAULT_SCALE[kind] if self.scale is None else float(self.scale)
+        return replace(self, kind=kind, scale=scale, reference_scales=tuple(self.reference_scales))
+
+    def dim(self, n_joints: int) -> int:
+        return 4 if self.kind == "reference" else n_joints
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class ActionMap:
+    """Applies an action of an (already resolved) ActionConfig."""
+
+    def __init__(self, config: ActionConfig, spec):
+        self.config = config.resolved()
+        self.spec = spec
+        self.home = np.asarray(spec.home, dtype=float)
+        self.effort = np.asarray(spec.effort, dtype=float)
+        self.kp = np.asarray(spec.kp, dtype=float)
+        self.kd = np.asarray(spec.kd, dtype=float)
+        self.dim = self.config.dim(len(self.home))
+
+    def direct(self, action: np.ndarray) -> JointCommand:
+        c, a, n = self.config, np.clip(action, -1.0, 1.0), len(self.home)
+        if c.kind == "position":
+            return JointCommand(self.home + c.scale * a, np.zeros(n), np.zeros(n), self.kp.copy(), self.kd.copy())
+        if c.kind == "velocity":
+            return JointCommand(self.home.copy(), c.scale * a, np.zeros(n), np.zeros(n), self.kd.copy())
+        return JointCommand(self.home.copy(), np.zeros(n), c.scale * a * self.effort, np.zeros(n), np.zeros(n))
+
+    def command(self, command: Command, action: np.ndarray) -> Command:
+        """The reference kind: the corrected command the reference controller is given."""
+        if self.config.kind != "reference":
+            return command
+        a = np.clip(action, -1.0, 1.0)
+        sv, svy, sw, sh = self.config.reference_scales
+        return replace(command, vx=command.vx + sv * a[0], vy=command.vy + svy * a[1],
+                       yaw_rate=command.yaw_rate + sw * a[2],
+                       body_height=self.spec.nominal_base_height * (1.0 + sh * a[3]))
+
+    def residual(self, cmd: JointCommand, action: np.ndarray) -> JointCommand:
+        """The joint_targets and torques kinds: the corrected JointCommand."""
+        kind = self.config.kind
+        if kind == "reference":
+            return cmd
+        a = np.clip(action, -1.0, 1.0)
+        if kind == "joint_targets":
+            return replace(cmd, q_des=cmd.q_des + self.config.scale * a)
+        return replace(cmd, tau_ff=cmd.tau_ff + self.config.scale * a * self.effort)
+
+
+class _PolicyClock:
+    """Runs a policy (obs tensor -> action tensor, e.g. a TorchScript export) every policy_dt."""
+
+    def __init__(self, policy, policy_dt: float, control_dt: float, action_dim: int):
+        import torch  # deploy-time only; training drives set_action() directly
+        self.torch = torch
+        self.policy = policy
+        self.every = max(1, int(round(policy_dt / control_dt)))
+        self.action = np.zeros(action_dim)
+        self.tick = 0
+
+    def reset(self) -> None:
+        self.action[:] = 0.0
+        self.tick = 0
+
+    def due(self) -> bool:
+        due = self.tick % self.every == 0
+        self.tick += 1
+        return due
+
+    def evaluate(self, obs: np.ndarray) -> np.ndarray:
+        with self.torch.no_grad():
+            out = self.policy(self.torch.as_tensor(obs, dtype=self.torch.float32).unsqueeze(0))
+        action = np.asarray(out.squeeze(0).cpu().numpy(), dtype=float)
+        if not np.all(np.isfinite(action)):
+            raise FloatingPointError("the policy returned a non-finite action")
+        self.action = np.clip(action, -1.0, 1.0)
+        return self.action
+
+
+class PolicyController(Controller):
+    """Pure RL: the policy's action is the joint command (ActionMap.direct). Phase: a clock with
+    `phase_period` (the gait period the policy was trained with)."""
+
+    filter_targets = True     # deploy low-passes its joint targets (sdk/deploy.py)
+
+    def __init__(self, robot, action: ActionConfig, policy=None, policy_dt: float = 0.02,
+                 control_dt: float = 0.002, phase_period: float = 0.5):
+        self.robot, self.spec = robot, robot.spec
+        self.map = ActionMap(replace(action, mode="direct"), robot.spec)
+        self.control_dt = control_dt
+        self.phase_period = phase_period
+        self.clock = _PolicyClock(policy, policy_dt, control_dt, self.map.dim) if policy is not None else None
+        self.action = np.zeros(self.map.dim)
+        self.last_action = np.zeros(self.map.dim)
+        self.phase = 0.0
+
+    def reset(self, state: RobotState) -> None:
+        self.action[:] = 0.0
+        self.last_action[:] = 0.0
+        self.phase = 0.0
+        if self.clock is not None:
+            self.clock.reset()
+
+    def set_action(self, action: np.ndarray) -> None:
+        self.last_action = self.action.copy()
+        self.action = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+
+    def act(self, state: RobotState, command: Command) -> JointCommand:
+        if self.clock is not None and self.clock.due():
+            obs = actor_observation(state, self.map.home, command_vector(command), self.phase, self.action)
+            self.set_action(self.clock.evaluate(obs))
+        self.phase = (self.phase + self.control_dt / self.phase_period) % 1.0
+        return self.map.direct(self.action)
+
+
+class ResidualController(Controller):
+    """The reference controller plus a bounded learned correction (ActionMap, residual mode)."""
+
+    def __init__(self, reference: Controller, action: ActionConfig, policy=None, policy_dt: float = 0.02):
+        self.reference = reference
+        self.robot, self.spec = reference.robot, reference.robot.spec
+        self.map = ActionMap(replace(action, mode="residual"), self.spec)
+        self.control_dt = reference.control_dt
+        self.clock = (_PolicyClock(policy, policy_dt, self.control_dt, self.map.dim)
+                      if policy is not None else None)
+        self.action = np.zeros(self.map.dim)
+        self.last_action = np.zeros(self.map.dim)
+        self.last_reference: JointCommand | None = None
+
+    @property
+    def phase(self) -> float:
+        return controller_phase(self.reference) or 0.0
+
+    def reset(self, state: RobotState) -> None:
+        self.reference.reset(state)
+        self.action[:] = 0.0
+        self.last_action[:] = 0.0
+        if self.clock is not None:
+            self.clock.reset()
+
+    def set_action(self, action: np.ndarray) -> None:
+        self.last_action = self.action.copy()
+        self.action = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+
+    def act(self, state: RobotState, command: Command) -> JointCommand:
+        if self.clock is not None and self.clock.due():
+            obs = actor_observation(state, self.map.home, command_vector(command), self.phase, self.action)
+            self.set_action(self.clock.evaluate(obs))
+        cmd = self.reference.act(state, self.map.command(command, self.action))
+        self.last_reference = cmd
+        return self.map.residual(cmd, self.action)
+
+    def stats(self) -> dict:
+        return self.reference.stats()
+
+
+def command_vector(command: Command) -> np.ndarray:
+    return np.array([command.vx, command.vy, command.yaw_rate])
