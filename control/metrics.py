@@ -1,5 +1,6 @@
-"""The numbers of ../shared/METRICS.md, computed from what the simulator records (never from the
-controller's own beliefs): one recorder per run, one key name per number."""
+"""The numbers of ../shared/METRICS.md, one key name per number, computed from whatever state the caller
+records: the simulator's ground truth in `stridelab walk` and the bridge, the estimator on a robot
+(`stridelab deploy`, which says so in its JSON). One recorder per run."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field

@@ -15,8 +15,18 @@ states). When no LowCmd has arrived yet, when the newest is older than `command_
 does not fit the robot / is not finite, the bridge holds a damping command (zero stiffness, the spec's
 kd) instead, as a motor driver does when its controller goes silent.
 
+`hold_until_command` (`--hold-until-command`): until the first LowCmd arrives the bridge holds the
+robot's home pose with the spec's gains instead of damping, as a Booster robot stands in its own
+Prepare mode before a deploy program takes over (a T1 left in damping falls before the runner starts).
+
 Only LowState is published: the Booster message has no fields for the ground-truth base pose, so the
 deploy side works from what a real robot reports. A test that wants the truth reads `bridge.sim`.
+
+Ground truth (`ground_truth()`, `--json FILE`): the bridge measures the walk keys of METRICS.md
+(fell, distance_m, mean_vx, ..., min_stability_margin_m) from the simulator over the ticks whose
+applied LowCmd is in Custom mode (MotorCmd.mode 3): the honest measure of a deploy run, to compare
+with `stridelab walk`. The velocity command is not on the wire, so velocity_rmse and
+vx_tracking_error are left to the deploy JSON.
 
 Clocks: with `realtime` the bridge sleeps to the wall clock (time.monotonic) and ages LowCmds on it;
 without, it runs as fast as it can and ages LowCmds on simulated time (so lock-step tests, which call
@@ -29,16 +39,19 @@ LowState unchanged (same stamp) from then on, as a robot whose state stream has 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
+from stridelab.control.metrics import MetricsRecorder
 from stridelab.envs.simulator import Simulator
-from stridelab.models import JointCommand, UserError, load_robot
+from stridelab.models import Command, JointCommand, UserError, load_robot
 
 from .channels import DEFAULT_DOMAIN_ID, TOPIC_JOINT_CTRL, TOPIC_LOW_STATE, TRANSPORTS, make_channel_factory
-from .messages import LowCmd, LowState, joint_command_from_low_cmd, low_state_from_robot_state
+from .messages import MODE_CUSTOM, LowCmd, LowState, joint_command_from_low_cmd, low_state_from_robot_state
 
 PUBLISH_DT = 0.002  # 500 Hz, the Booster / Unitree low-level rate
 
@@ -46,7 +59,7 @@ PUBLISH_DT = 0.002  # 500 Hz, the Booster / Unitree low-level rate
 class Bridge:
     def __init__(self, robot, factory, terrain: str = "flat", command_timeout: float = 0.1,
                  latency: float = 0.0, freeze_after: int | None = None, nan_after: int | None = None,
-                 realtime: bool = False, clock=None):
+                 realtime: bool = False, clock=None, hold_until_command: bool = False):
         if command_timeout <= 0:
             raise UserError(f"command timeout must be > 0 s; given {command_timeout}")
         self.robot = robot
@@ -60,6 +73,13 @@ class Bridge:
         self.state_pub = factory.publisher(TOPIC_LOW_STATE, LowState)
         self.cmd_sub = factory.subscriber(TOPIC_JOINT_CTRL, LowCmd)
         self.damping = JointCommand.damping(robot.spec.n_joints, robot.spec.kd)
+        self.hold_until_command = hold_until_command
+        self.stand = JointCommand.hold(robot.spec.home, robot.spec.kp, robot.spec.kd)
+        self._cmd_mode = None          # robot mode of the newest applied LowCmd
+        self._recorder: MetricsRecorder | None = None
+        self._custom_t0: float | None = None
+        self._custom_fall: str | None = None
+        self._custom_done = False
         self.published = 0          # LowStates written
         self.commands_applied = 0   # ticks that applied a received LowCmd (others held damping)
         self.rejected = 0           # LowCmds that did not fit the robot or were not finite
@@ -79,14 +99,50 @@ class Bridge:
             try:
                 cmd = joint_command_from_low_cmd(low, self.robot)
                 self._cmd = cmd if cmd.is_finite() else None
+                self._cmd_mode = low.motor_cmd[0].mode if low.motor_cmd else None
             except (UserError, ValueError):
                 self._cmd = None
             if self._cmd is None:
                 self.rejected += 1
+        if self._cmd is None and self._seen == 0 and self.hold_until_command:
+            return self.stand
         if self._cmd is None or now - self._cmd_arrived > self.command_timeout:
+            self._cmd_mode = None
             return self.damping
         self.commands_applied += 1
         return self._cmd
+
+    def _record_truth(self) -> None:
+        """Ground-truth metrics over the Custom-mode window (the first one)."""
+        custom = self._cmd_mode == MODE_CUSTOM
+        if self._custom_done or not (custom or self._recorder is not None):
+            return
+        sim = self.sim
+        if not custom:                      # the window ended (damping / exit)
+            self._custom_done = True
+            return
+        state = sim.state()
+        if self._recorder is None:
+            self._recorder = MetricsRecorder(len(self.robot.spec.feet), state.base_pos[:2].copy())
+            self._custom_t0 = sim.t
+        cop = sim.center_of_pressure() if self.robot.spec.kind == "biped" else None
+        self._recorder.record(sim.t - self._custom_t0, state, Command(), sim.com()[:2], sim.support_points(), cop)
+        self._custom_fall = sim.fell()
+
+    def ground_truth(self) -> dict:
+        """The walk keys of the Custom-mode window, from the simulator (see the module docstring)."""
+        rec = self._recorder
+        out = {"robot": self.robot.spec.name, "variant": self.robot.spec.variant,
+               "metrics_source": "simulator ground truth over the Custom-mode window",
+               "seconds": round(rec.t[-1], 4) if rec is not None and rec.t else 0.0,
+               "fell": self._custom_fall is not None, "fall_reason": self._custom_fall}
+        if rec is None or not rec.t:
+            out["distance_m"] = 0.0
+            return out
+        summary = rec.summary(None)
+        summary.pop("velocity_rmse", None)   # the command is not on the wire
+        out.update(summary)
+        return out
 
     def make_low_state(self) -> LowState:
         low = low_state_from_robot_state(self.sim.state(), self.robot)
@@ -104,6 +160,7 @@ class Bridge:
         """Apply the current command for one publish period of physics, then publish a LowState."""
         now = self.clock() if now is None else now
         self.sim.step(self.current_command(now), self.steps_per_tick)
+        self._record_truth()
         low = self.make_low_state()
         self.state_pub.write(low)
         self.published += 1
@@ -135,7 +192,8 @@ class Bridge:
                     deadline = time.monotonic()
         wall = time.monotonic() - wall0
         return {"sim_s": self.sim.t - start_sim, "wall_s": wall, "published": self.published,
-                "commands_applied": self.commands_applied, "rejected": self.rejected, "fell": self.sim.fell()}
+                "commands_applied": self.commands_applied, "rejected": self.rejected,
+                "fell_any_time": self.sim.fell()}
 
     def close(self) -> None:
         self.state_pub.close()
@@ -156,6 +214,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--latency", type=float, default=0.0, help="command latency in seconds")
     p.add_argument("--command-timeout", type=float, default=0.1,
                    help="hold damping when the newest LowCmd is older than this (s)")
+    p.add_argument("--hold-until-command", action="store_true",
+                   help="stand in the home pose (spec gains) until the first LowCmd, as a robot in Prepare mode")
+    p.add_argument("--json", default=None, metavar="FILE",
+                   help="write the ground-truth walk metrics of the Custom-mode window here at exit")
     p.add_argument("--freeze-after", type=int, default=None, help=argparse.SUPPRESS)  # test flag
     p.add_argument("--nan-after", type=int, default=None, help=argparse.SUPPRESS)     # test flag
     return p
@@ -168,18 +230,43 @@ def main(argv=None) -> int:
         factory = make_channel_factory(args.transport, args.domain, args.interface)
         bridge = Bridge(robot, factory, terrain=args.terrain, command_timeout=args.command_timeout,
                         latency=args.latency, freeze_after=args.freeze_after, nan_after=args.nan_after,
-                        realtime=args.realtime)
+                        realtime=args.realtime, hold_until_command=args.hold_until_command)
         print(f"bridge: {robot.spec.label} on {args.transport}"
               + (f" domain {args.domain}" if args.transport == "dds" else "")
               + f", LowState every {bridge.tick_dt * 1000:.1f} ms", flush=True)
-        summary = bridge.run(args.seconds)
+        stop = _stop_on_sigterm()
+        try:
+            summary = bridge.run(args.seconds, stop=stop)
+        except KeyboardInterrupt:
+            summary = {"interrupted": True}
+        truth = bridge.ground_truth()
+        if args.json:
+            try:
+                Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+                Path(args.json).write_text(json.dumps(truth, indent=2) + "\n")
+            except OSError as exc:
+                raise UserError(f"cannot write '{args.json}': {exc.strerror}; choose a writable path") from None
     except UserError as exc:
         print(f"stridelab bridge: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        return 130
     print(f"bridge: done {summary}", flush=True)
+    print(f"bridge: ground truth {json.dumps(truth)}", flush=True)
     return 0
+
+
+def _stop_on_sigterm():
+    """A threading.Event set by SIGTERM / SIGINT, so `kill PID` still writes the --json."""
+    import signal
+    import threading
+
+    stop = threading.Event()
+
+    def handler(signum, frame):
+        stop.set()
+
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, handler)
+    return stop
 
 
 if __name__ == "__main__":

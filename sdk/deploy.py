@@ -45,6 +45,8 @@ from pathlib import Path
 import numpy as np
 
 from stridelab.control.base import Controller
+from stridelab.control.commands import CommandSchedule, check_command, load_commands
+from stridelab.control.metrics import MetricsRecorder
 from stridelab.models import Command, JointCommand, UserError, load_robot
 
 from .channels import DEFAULT_DOMAIN_ID, TOPIC_JOINT_CTRL, TOPIC_LOW_STATE, TRANSPORTS, make_channel_factory
@@ -81,6 +83,8 @@ class DeployConfig:
     control_dt: float
     filter_targets: bool
     policy_path: str | None
+    gait: str | None = None
+    command: Command = field(default_factory=Command)
     max_roll_rad: float = 1.0
     max_pitch_rad: float = 1.0
     stale_s: float = 0.05
@@ -134,7 +138,9 @@ def load_deploy_config(source, base_dir: Path | None = None) -> DeployConfig:
       common: {dt, stiffness[], damping[], default_qpos[]}      dt = command period (0.002: 500 Hz)
       prepare: {duration_s, stiffness[], damping[], default_qpos[] (optional: the default pose)}
       damping_mode: {damping[]}            (optional: common.damping)
-      controller: {name: stand | reference | policy | residual, control_dt, policy_path, filter_targets}
+      controller: {name: stand | reference | policy | residual, control_dt, policy_path, filter_targets,
+                   gait (reference: the gait it starts with; default trot for quadrupeds, stand for bipeds)}
+      command: {vx, vy, yaw_rate}         (optional: the velocity command when no flag / file gives one)
       safety: {max_roll_rad, max_pitch_rad, stale_s, joint_limit_margin_rad}   (optional)
     """
     if isinstance(source, dict):
@@ -144,7 +150,7 @@ def load_deploy_config(source, base_dir: Path | None = None) -> DeployConfig:
         path = resolve_config_path(source)
         raw, where = _read_config_file(path), str(path)
         base = path.parent
-    sections = {"robot", "variant", "joints", "common", "prepare", "damping_mode", "controller", "safety"}
+    sections = {"robot", "variant", "joints", "common", "prepare", "damping_mode", "controller", "command", "safety"}
     unknown = sorted(set(raw) - sections)
     if unknown:
         raise UserError(f"{where}: unknown section(s) {', '.join(unknown)}; known: {', '.join(sorted(sections))}")
@@ -219,6 +225,24 @@ def load_deploy_config(source, base_dir: Path | None = None) -> DeployConfig:
         if not p.is_file():
             raise UserError(f"{where}: policy file {str(p)!r} not found (controller.policy_path)")
         policy_path = str(p)
+    gait = None
+    if cfg_name == "reference":
+        from stridelab.mpc import make_gait
+        gait = str(ctrl.get("gait") or ("trot" if spec.kind == "quadruped" else "stand"))
+        try:
+            make_gait(gait, spec)
+        except UserError as exc:
+            raise UserError(f"{where}: controller.gait: {exc}") from None
+    elif ctrl.get("gait") is not None:
+        raise UserError(f"{where}: controller.gait applies to the 'reference' controller only; "
+                        f"remove it or set controller.name: reference")
+    cmd_sec = section("command", False)
+    unknown_cmd = sorted(set(cmd_sec) - {"vx", "vy", "yaw_rate"})
+    if unknown_cmd:
+        raise UserError(f"{where}: unknown key(s) in command: {', '.join(unknown_cmd)}; known: vx, vy, yaw_rate")
+    command = Command(*(number(cmd_sec, "command", k, 0.0, positive=False) for k in ("vx", "vy", "yaw_rate")),
+                      gait=gait)
+    check_command(command, spec, f"{where}: command")
     command_dt = number(common, "common", "dt", 0.002)
     control_dt = number(ctrl, "controller", "control_dt", 0.02 if cfg_name == "policy" else command_dt)
     if control_dt < command_dt - 1e-12:
@@ -233,6 +257,7 @@ def load_deploy_config(source, base_dir: Path | None = None) -> DeployConfig:
         damping_kd=per_joint(damping_mode, "damping_mode", "damping", default=damping, nonneg=True),
         controller=cfg_name, control_dt=control_dt,
         filter_targets=bool(ctrl.get("filter_targets", cfg_name == "policy")), policy_path=policy_path,
+        gait=gait, command=command,
         max_roll_rad=number(safety, "safety", "max_roll_rad", 1.0),
         max_pitch_rad=number(safety, "safety", "max_pitch_rad", 1.0),
         stale_s=number(safety, "safety", "stale_s", 0.05),
@@ -256,25 +281,123 @@ class StandController(Controller):
 
 
 def make_controller(config: DeployConfig) -> Controller:
+    """The config's controller, ready for what a robot reports. `reference` (gait -> MPC -> WBC,
+    unchanged) runs behind the linear Kalman filter (IMU + leg kinematics), which supplies the
+    base position, base velocity and contacts a robot does not report."""
     if config.controller == "stand":
         return StandController(config.default_qpos, config.stiffness, config.damping, config.control_dt)
+    if config.controller == "reference":
+        from stridelab.control.estimated import EstimatedController
+        from stridelab.control.factory import make_reference_controller
+        from stridelab.estimation.kalman import LegKinematicsKF
+
+        inner = make_reference_controller(config.robot, config.gait)
+        if abs(inner.control_dt - config.control_dt) > 1e-12:
+            raise UserError(f"{config.path}: controller.control_dt is {config.control_dt} s but the reference "
+                            f"controller ticks every {inner.control_dt} s; set controller.control_dt: {inner.control_dt}")
+        return EstimatedController(LegKinematicsKF(config.robot, dt=inner.control_dt), inner)
     raise UserError(f"controller {config.controller!r} is not available yet in the deploy runner "
-                    "(only 'stand' is); pass a Controller object to DeployRunner to run your own")
+                    "(it needs the RL observation layout, being built); use 'stand' or 'reference', "
+                    "or pass a Controller object to DeployRunner to run your own")
 
 
 # --------------------------------------------------------------------------------------------
 # runner
 
 
+class KeyboardCommands:
+    """Velocity commands typed on stdin, one line at a time (Enter sends it), read by a thread:
+
+        w / s   vx +- 0.05 m/s        a / d   vy +- 0.05 m/s        q / e   yaw rate +- 0.1 rad/s
+        x or 0  stop (all zero)       three numbers "VX VY YAW"  set them     (several keys per line add up)
+
+    A command beyond the robot's limits is refused with a message and the previous one kept."""
+
+    STEPS = {"w": (0.05, 0, 0), "s": (-0.05, 0, 0), "a": (0, 0.05, 0), "d": (0, -0.05, 0),
+             "q": (0, 0, 0.1), "e": (0, 0, -0.1)}
+
+    def __init__(self, spec, start: Command, stream=None, echo=None):
+        import threading
+
+        self.spec = spec
+        self.current = start
+        self._stream = stream if stream is not None else sys.stdin
+        self._echo = echo or (lambda text: print(text, file=sys.stderr, flush=True))
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def apply(self, line: str) -> Command:
+        """The command after one typed line (also what the reader thread does with each line)."""
+        from dataclasses import replace
+
+        text = line.strip().lower()
+        if not text:
+            return self.current
+        c = self.current
+        parts = text.replace(",", " ").split()
+        try:
+            if len(parts) == 3:
+                new = replace(c, vx=float(parts[0]), vy=float(parts[1]), yaw_rate=float(parts[2]))
+            else:
+                raise ValueError
+        except ValueError:
+            vx, vy, wz = c.vx, c.vy, c.yaw_rate
+            for ch in text.replace(" ", ""):
+                if ch in ("x", "0"):
+                    vx = vy = wz = 0.0
+                elif ch in self.STEPS:
+                    dx, dy, dw = self.STEPS[ch]
+                    vx, vy, wz = vx + dx, vy + dy, wz + dw
+                else:
+                    self._echo(f"deploy: keyboard: unknown key {ch!r} (w/s a/d q/e x, or 'VX VY YAW')")
+                    return self.current
+            new = replace(c, vx=round(vx, 6), vy=round(vy, 6), yaw_rate=round(wz, 6))
+        try:
+            check_command(new, self.spec, "keyboard")
+        except UserError as exc:
+            self._echo(f"deploy: {exc}; keeping vx {c.vx}, vy {c.vy}, yaw rate {c.yaw_rate}")
+            return self.current
+        self.current = new
+        self._echo(f"deploy: command vx {new.vx:+.2f} m/s, vy {new.vy:+.2f} m/s, yaw rate {new.yaw_rate:+.2f} rad/s")
+        return new
+
+    def _read(self) -> None:
+        for line in self._stream:
+            self.apply(line)
+
+    def __call__(self, t: float) -> Command:
+        return self.current
+
+
+def _command_source(command):
+    """Command | CommandSchedule | callable(t) -> Command  as a callable of custom-mode time."""
+    if command is None:
+        command = Command()
+    if isinstance(command, Command):
+        return lambda t, c=command: c, (command.vx, command.vy, command.yaw_rate)
+    if isinstance(command, CommandSchedule):
+        return command.at, command.constant
+    if callable(command):
+        return command, None
+    raise UserError(f"DeployRunner command must be a Command, a CommandSchedule or a callable; given {command!r}")
+
+
 class DeployRunner:
     def __init__(self, config: DeployConfig, factory, controller: Controller | None = None,
-                 command: Command | None = None, clock=None, log: bool = True):
+                 command=None, clock=None, log: bool = True):
+        """`command`: a Command, a CommandSchedule (times from the start of custom mode) or a
+        callable(t) -> Command (e.g. KeyboardCommands); default the config's command."""
         self.config = config
         self.robot = config.robot
         spec = self.robot.spec
         self.n = spec.n_joints
         self.controller = controller if controller is not None else make_controller(config)
-        self.command = command or Command()
+        self.command_at, self._constant = _command_source(config.command if command is None else command)
+        self.command = self.command_at(0.0)
+        self._recorder: MetricsRecorder | None = None
+        self._custom_t0: float | None = None
+        self._custom_end: float | None = None
+        self._est_fall: str | None = None
         self.clock = clock or time.monotonic
         self.effort = spec.effort.astype(float)
         m = self.robot.mj_model
@@ -419,18 +542,31 @@ class DeployRunner:
                 self.mode = MODE_CUSTOM
                 self._custom_ticks = 0
                 self._ctrl_cmd = None
+                self._custom_t0 = now
                 self.controller.reset(robot_state_from_low_state(self._low, robot=self.robot))
+                est = getattr(self.controller, "last_estimate", None)
+                if est is not None:
+                    self._recorder = MetricsRecorder(len(self.robot.spec.feet), est.base_pos[:2].copy())
         if self.mode == MODE_CUSTOM:
             if self._custom_ticks % self.decimation == 0:
                 state = robot_state_from_low_state(self._low, robot=self.robot)
+                t_custom = now - self._custom_t0
+                command = self.command_at(t_custom)
+                if command != self.command and self._recorder is not None:
+                    old = self.command
+                    self._recorder.command_changed(t_custom, command.gait != old.gait,
+                                                   (command.vx, command.vy, command.yaw_rate) !=
+                                                   (old.vx, old.vy, old.yaw_rate))
+                self.command = command
                 try:
-                    new = self.controller.act(state, self.command)
+                    new = self.controller.act(state, command)
                     if new.n != self.n or not new.is_finite():
                         raise ValueError("the controller's JointCommand does not fit the robot or is not finite")
                 except Exception as exc:  # any controller failure stops the robot, never the process
                     self.trip(now, f"controller error: {exc}")
                     new = None
                 if new is not None:
+                    self._record_metrics(t_custom, command)
                     if cfg.filter_targets and self._ctrl_cmd is not None:
                         q_f = 0.8 * self._ctrl_cmd.q_des + 0.2 * new.q_des
                         new = JointCommand(q_f, new.dq_des, new.tau_ff, new.kp, new.kd)
@@ -444,6 +580,21 @@ class DeployRunner:
         self.publish(cmd, now, clipped)
         self.ticks += 1
         return cmd
+
+    def _record_metrics(self, t: float, command: Command) -> None:
+        """The walk metrics from the estimator's state (what a robot knows about itself)."""
+        est = getattr(self.controller, "last_estimate", None)
+        if self._recorder is None or est is None:
+            return
+        self._recorder.record(t, est, command, est.base_pos[:2], np.zeros((0, 3)))
+        self._custom_end = t
+        if self._est_fall is None:
+            estimator = getattr(self.controller, "estimator", None)
+            ground = getattr(getattr(estimator, "config", None), "ground_height", 0.0)
+            height = float(est.base_pos[2]) - ground
+            if height < self.robot.spec.fall_height:
+                self._est_fall = (f"estimated base height {height:.3f} m below fall height "
+                                  f"{self.robot.spec.fall_height} m")
 
     def publish(self, cmd: JointCommand, now: float, clipped: bool = False) -> None:
         low_cmd = low_cmd_from_joint_command(cmd, self.robot, stamp=now, mode=self.mode)
@@ -499,11 +650,23 @@ class DeployRunner:
     def summary(self, wall_s: float | None = None) -> dict:
         rpy = np.array([row[3:6] for row in self._log["low_state"]]) if self._log["low_state"] else np.zeros((0, 3))
         tilt = np.nanmax(np.abs(rpy[:, :2])) if len(rpy) and np.isfinite(rpy).any() else 0.0
-        return {"robot": self.robot.spec.label, "ticks": self.ticks, "wall_s": wall_s,
-                "command_rate_hz": (self.ticks / wall_s) if wall_s else None,
-                "fell": bool(tilt > 1.0), "max_tilt_rad": float(tilt), "mode": MODE_NAMES[self.mode],
-                "safety_trips": list(self.safety_trips), "clip_events": int(self.clip_events.sum()),
-                "low_states_received": self.state_sub.count}
+        fall_reason = f"IMU tilt {tilt:.2f} rad above 1 rad" if tilt > 1.0 else self._est_fall
+        out = {"robot": self.robot.spec.name, "variant": self.robot.spec.variant,
+               "controller": self.config.controller, "gait": self.config.gait,
+               "seconds": round(self._custom_end, 4) if self._custom_end is not None else 0.0,
+               "fell": fall_reason is not None, "fall_reason": fall_reason}
+        if self._recorder is not None and self._recorder.t:
+            out["metrics_source"] = ("estimator: IMU + leg kinematics Kalman filter over custom mode "
+                                     "(the bridge's --json has the ground truth)")
+            out.update(self._recorder.summary(self._constant))
+            out["min_stability_margin_m"] = None   # needs the true contact polygon: the bridge reports it
+            out.pop("min_stability_margin_leg_up_m", None)
+        out.update(self.controller.stats())
+        out.update({"ticks": self.ticks, "wall_s": wall_s,
+                    "command_rate_hz": (self.ticks / wall_s) if wall_s else None, "max_tilt_rad": float(tilt),
+                    "mode": MODE_NAMES[self.mode], "safety_trips": list(self.safety_trips),
+                    "clip_events": int(self.clip_events.sum()), "low_states_received": self.state_sub.count})
+        return out
 
     def log_arrays(self) -> dict[str, np.ndarray]:
         lg = self._log
@@ -526,35 +689,81 @@ class DeployRunner:
         self.cmd_pub.close()
 
 
-def main(argv=None) -> int:
+def _finite_number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"'{text}' must be finite")
+    return value
+
+
+def _positive_number(text: str) -> float:
+    value = _finite_number(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"'{text}' must be a positive number")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="stridelab deploy", description="Run a controller on a robot (or "
                                 "`stridelab bridge`) through LowState / LowCmd.")
     p.add_argument("--config", required=True, help="a deploy config (.yaml) or a ready one's name")
     p.add_argument("--transport", choices=TRANSPORTS, default="dds")
     p.add_argument("--domain", type=int, default=DEFAULT_DOMAIN_ID)
     p.add_argument("--interface", default="lo")
-    p.add_argument("--seconds", type=float, default=10.0)
-    p.add_argument("--vx", type=float, default=0.0)
-    p.add_argument("--vy", type=float, default=0.0)
-    p.add_argument("--yaw-rate", type=float, default=0.0)
+    p.add_argument("--seconds", type=_positive_number, default=10.0,
+                   help="run this long from the first LowState (the prepare ramp included)")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--commands", default=None, metavar="FILE.toml",
+                     help="timed [[command]] tables (as `stridelab walk --commands`), times from the start of custom mode")
+    src.add_argument("--keyboard", action="store_true",
+                     help="type commands on stdin: w/s vx, a/d vy, q/e yaw rate, x stop, or 'VX VY YAW' (Enter sends)")
+    p.add_argument("--vx", type=_finite_number, default=None, help="forward speed (m/s); default the config's command")
+    p.add_argument("--vy", type=_finite_number, default=None, help="lateral speed (m/s)")
+    p.add_argument("--yaw-rate", type=_finite_number, default=None, help="yaw rate (rad/s)")
     p.add_argument("--log", default=None, help="save every LowState/LowCmd pair to this .npz")
     p.add_argument("--json", default=None, help="write the summary here")
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
     try:
+        if args.log and not str(args.log).endswith(".npz"):
+            raise UserError(f"--log '{args.log}' must end in .npz")
         config = load_deploy_config(args.config)
+        base = config.command
+        given = {k: v for k, v in (("vx", args.vx), ("vy", args.vy), ("yaw_rate", args.yaw_rate)) if v is not None}
+        if given and args.commands:
+            raise UserError("give either --commands FILE or --vx/--vy/--yaw-rate, not both")
+        from dataclasses import replace
+        start = replace(base, **given)
+        check_command(start, config.robot.spec, "command")
+        if args.commands:
+            command = load_commands(args.commands, config.robot.spec, start)
+        elif args.keyboard:
+            command = KeyboardCommands(config.robot.spec, start)
+        else:
+            command = start
         runner = DeployRunner(config, make_channel_factory(args.transport, args.domain, args.interface),
-                              command=Command(args.vx, args.vy, args.yaw_rate))
+                              command=command)
         summary = runner.run(args.seconds)
+        if args.log:
+            runner.save_log(args.log)
+        text = json.dumps(summary, indent=2)
+        if args.json:
+            try:
+                Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+                Path(args.json).write_text(text + "\n")
+            except OSError as exc:
+                raise UserError(f"cannot write '{args.json}': {exc.strerror}; choose a writable path") from None
     except UserError as exc:
         print(f"stridelab deploy: error: {exc}", file=sys.stderr)
         return 2
-    if args.log:
-        runner.save_log(args.log)
-    text = json.dumps(summary, indent=2)
-    if args.json:
-        Path(args.json).write_text(text)
     print(text)
-    return 1 if summary["safety_trips"] else 0
+    return 1 if summary["safety_trips"] or summary["fell"] else 0
 
 
 if __name__ == "__main__":

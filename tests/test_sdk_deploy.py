@@ -52,9 +52,20 @@ def check_effort(log):
     assert np.all(np.abs(pred[ok]) <= eff[None].repeat(len(pred), 0)[ok] + 1e-6)
 
 
+def stand_config(name="littledog"):
+    """A ready config with the `stand` controller (PD hold of the default pose): the mode and fault
+    tests need a controller that cannot itself be the reason for a trip."""
+    import yaml
+    from stridelab.sdk.deploy import CONFIG_DIR
+    raw = yaml.safe_load((CONFIG_DIR / f"{name}.yaml").read_text())
+    raw["controller"] = {"name": "stand", "control_dt": raw["common"]["dt"]}
+    raw.pop("command", None)
+    return load_deploy_config(raw)
+
+
 @pytest.mark.parametrize("name", ["littledog", "t1_retracted"])
 def test_prepare_then_stand_in_custom_mode(name):
-    config = load_deploy_config(name)
+    config = stand_config(name)
     bridge, runner = lockstep(config, config.prepare_duration_s + 2.0)
     log = runner.log_arrays()
     assert runner.safety_trips == []
@@ -82,7 +93,7 @@ class Greedy(Controller):
 
 
 def test_commands_are_clipped_to_the_effort_limits(tmp_path):
-    config = load_deploy_config("littledog")
+    config = stand_config()
     greedy = Greedy(config.default_qpos, config.robot.spec.n_joints)
     _, runner = lockstep(config, config.prepare_duration_s + 0.1, controller=greedy)
     assert runner.clip_events.sum() > 0
@@ -118,10 +129,15 @@ def test_config_errors_are_clear(tmp_path):
     raw["controller"] = {"name": "policy"}
     with pytest.raises(UserError, match="needs controller.policy_path"):
         load_deploy_config(raw)
-    raw["controller"] = {"name": "reference"}
+    policy = tmp_path / "policy.pt"
+    policy.write_bytes(b"not yet loadable")
+    raw["controller"] = {"name": "residual", "policy_path": str(policy)}
     config = load_deploy_config(raw)
-    with pytest.raises(UserError, match="'reference' is not available yet"):
+    with pytest.raises(UserError, match="'residual' is not available yet"):
         DeployRunner(config, make_channel_factory("inprocess"))
+    raw["controller"] = {"name": "reference", "gait": "gallop"}
+    with pytest.raises(UserError, match="controller.gait: unknown gait 'gallop'"):
+        load_deploy_config(raw)
     raw["controller"] = {"name": "mpc9000"}
     with pytest.raises(UserError, match="controller.name is 'mpc9000'"):
         load_deploy_config(raw)
@@ -151,7 +167,7 @@ def stop(proc):
 def dds_runner():
     pytest.importorskip("cyclonedds")
     domain = random.randint(20, 200)
-    return domain, DeployRunner(load_deploy_config("littledog"), make_channel_factory("dds", domain_id=domain))
+    return domain, DeployRunner(stand_config(), make_channel_factory("dds", domain_id=domain))
 
 
 def test_dds_killed_bridge_trips_stale_and_commands_stay_in_limits():
@@ -210,7 +226,7 @@ def test_dds_frozen_or_nan_low_state_trips(flag, reason):
 @pytest.mark.parametrize("fault, reason", [("stop", "stale"), ("nan", "NaN")])
 def test_inprocess_threads_trip_like_dds(fault, reason):
     """The same fault checks without DDS: the bridge in its own thread at wall-clock pace."""
-    config = load_deploy_config("littledog")
+    config = stand_config()
     factory = make_channel_factory("inprocess")
     bridge = Bridge(config.robot, factory, realtime=True, nan_after=400 if fault == "nan" else None)
     runner = DeployRunner(config, factory)

@@ -20,10 +20,17 @@ damping_mode:               # zero stiffness, these damping gains (start, exit, 
   damping: [0.15, 0.15, 0.15, 0.15, 0.15, 0.15, 0.15, 0.15, 0.15, 0.15, 0.15, 0.15]
 
 controller:
-  name: stand               # stand (PD hold of default_qpos); reference / policy / residual: not available yet
-  control_dt: 0.002         # a policy would run at 0.02 (50 Hz) with filter_targets: true
+  name: reference           # stand (PD hold of default_qpos) | reference (gait -> MPC -> WBC behind the
+                            # IMU + leg-kinematics Kalman filter) | policy / residual (not available yet)
+  gait: trot                # the reference controller's gait (stand, crawl, walk, trot, pace, bound)
+  control_dt: 0.002         # the reference controller ticks with the 500 Hz commands; a policy runs at 0.02
   policy_path: null
-  filter_targets: false     # low-pass joint targets 0.8 old + 0.2 new
+  filter_targets: false     # low-pass joint targets 0.8 old + 0.2 new (policies)
+
+command:                    # the velocity command unless --vx/--vy/--yaw-rate, --commands or --keyboard
+  vx: 0.3                   # m/s, the trot's benchmark speed (benchmarks/controller_quadruped.py)
+  vy: 0.0
+  yaw_rate: 0.0
 
 safety:
   max_roll_rad: 1.0

@@ -1,0 +1,64 @@
+"""EstimatedController: a controller that needs base position, base velocity and contacts, run on
+what a robot reports (IMU + joints), with a state estimator filling in the rest.
+
+    ctrl = EstimatedController(LegKinematicsKF(robot), make_reference_controller(robot, "trot"))
+    ctrl.reset(state); cmd = ctrl.act(state, command)    # state: robot_state_from_low_state(...)
+
+Each tick: the estimator predicts with the IMU, corrects with leg kinematics on the feet the inner
+controller has planned to be in stance, and the inner controller acts on the estimated state,
+unchanged. The planned stance is read from the inner controller's gait scheduler (its public
+`scheduler`: `contact()` and `stance_progress()`), the schedule it executes, so the estimator
+anchors exactly the feet the controller is pushing with. Trust is lowered over the first and last
+`trust_window` share of each stance (touchdown and lift-off timing is where plan and reality
+differ). A controller without a scheduler (e.g. the joint-space gait) counts every foot as planted.
+
+`last_estimate` is the state the inner controller saw on the last tick (for logs and metrics).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from stridelab.models import Command, JointCommand, RobotState
+
+from .base import Controller
+
+
+def planned_contact(controller, n_feet: int, trust_window: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+    """(contact, trust) per foot from a controller's gait scheduler, or all planted with full trust."""
+    sched = getattr(controller, "scheduler", None)
+    if sched is None:
+        return np.ones(n_feet, dtype=bool), np.ones(n_feet)
+    contact = np.asarray(sched.contact(), dtype=bool)
+    if sched.gait.duty >= 1.0:
+        return contact, np.ones(n_feet)
+    s = np.asarray(sched.stance_progress(), dtype=float)
+    w = max(trust_window, 1e-6)
+    trust = np.where(contact, np.clip(np.minimum(s / w, (1.0 - s) / w), 0.0, 1.0), 0.0)
+    return contact, trust
+
+
+class EstimatedController(Controller):
+    def __init__(self, estimator, controller: Controller, trust_window: float = 0.2):
+        self.estimator = estimator
+        self.inner = controller
+        self.control_dt = controller.control_dt
+        self.trust_window = trust_window
+        self.n_feet = estimator.n_feet
+        self.last_estimate: RobotState | None = None
+        self.last_contact = np.ones(self.n_feet, dtype=bool)
+
+    def reset(self, state: RobotState) -> None:
+        self.estimator.reset(state)
+        est = self.estimator.estimate(state)
+        self.inner.reset(est)
+        self.last_estimate = est
+
+    def act(self, state: RobotState, command: Command) -> JointCommand:
+        contact, trust = planned_contact(self.inner, self.n_feet, self.trust_window)
+        est = self.estimator.update(state, contact, trust)
+        self.last_estimate = est
+        self.last_contact = contact
+        return self.inner.act(est, command)
+
+    def stats(self) -> dict:
+        return self.inner.stats()
