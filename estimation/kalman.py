@@ -58,6 +58,12 @@ class KalmanConfig:
     ground_height: float = 0.0               # flat ground at this height (world z)
 
 
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b_i for one 3-vector a and each row of b (np.cross costs ~60 us a call at this size)."""
+    return np.stack((a[1] * b[:, 2] - a[2] * b[:, 1], a[2] * b[:, 0] - a[0] * b[:, 2],
+                     a[0] * b[:, 1] - a[1] * b[:, 0]), axis=1)
+
+
 class LegKinematics:
     """Foot positions and velocities relative to the base, in the base frame, from joint angles
     and rates (Pinocchio, the robot's MJCF; the base pinned at the origin)."""
@@ -103,8 +109,6 @@ class LegKinematicsKF:
         # height of each foot frame above the ground when planted: a point foot's centre sits one
         # radius up, a flat sole's frame is on the sole
         self.foot_height = np.array([f.radius if f.type == "point" else 0.0 for f in robot.spec.feet])
-        self._roll_arm = np.zeros((self.n_feet, 3))
-        self._roll_arm[:, 2] = self.foot_height
 
         # constant model matrices
         dt = self.dt
@@ -193,10 +197,11 @@ class LegKinematicsKF:
         r_body, v_body, w_body = self.kin.compute(state.q, state.dq)
         omega = np.asarray(state.base_ang_vel, dtype=float)
         r = r_body @ R.T
-        v_rel = (np.cross(omega, r_body) + v_body) @ R.T   # each foot frame's velocity relative to the base, world
+        v_rel = (_cross_rows(omega, r_body) + v_body) @ R.T   # each foot frame's velocity relative to the base, world
         # a round foot rolls: its contact point stays, its centre moves by w_foot x (0, 0, radius)
         w_foot = (omega[None, :] + w_body) @ R.T
-        v_roll = np.cross(w_foot, self._roll_arm)
+        rho = self.foot_height
+        v_roll = np.stack((w_foot[:, 1] * rho, -w_foot[:, 0] * rho, np.zeros(nf)), axis=1)
         v_pred = x[3:6]
         y = np.empty(self.m)
         y[:3 * nf] = (-r).reshape(-1)

@@ -55,15 +55,21 @@ class _Latest:
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
+        self._cond = threading.Condition(self._lock)
         self._data: np.ndarray | None = None
         self._arrived = -np.inf
         self.count = 0
 
     def put(self, data: np.ndarray) -> None:
         now = time.monotonic()
-        with self._lock:
+        with self._cond:
             self._data, self._arrived = data, now
             self.count += 1
+            self._cond.notify_all()
+
+    def wait_newer(self, seen: int, timeout: float) -> bool:
+        with self._cond:
+            return self._cond.wait_for(lambda: self.count > seen, timeout)
 
     def get(self) -> tuple[np.ndarray | None, float]:
         with self._lock:
@@ -102,6 +108,11 @@ class Subscriber:
         """Seconds since the newest message arrived; inf if none has."""
         _, arrived = self._latest.get()
         return time.monotonic() - arrived
+
+    def wait_newer(self, seen: int, timeout: float) -> bool:
+        """Block (no polling) until more than `seen` messages have arrived, at most `timeout` s:
+        a loop that runs once per message of a 500 Hz stream."""
+        return self._latest.wait_newer(seen, timeout)
 
     def wait_for_message(self, timeout: float, min_count: int = 1) -> bool:
         """Wait (polling every 1 ms, at most `timeout` s) until `min_count` messages have arrived."""

@@ -85,6 +85,7 @@ class DeployConfig:
     policy_path: str | None
     gait: str | None = None
     command: Command = field(default_factory=Command)
+    sync_to_state: bool = True
     max_roll_rad: float = 1.0
     max_pitch_rad: float = 1.0
     stale_s: float = 0.05
@@ -129,13 +130,22 @@ def resolve_config_path(name_or_path: str | Path) -> Path:
     raise UserError(f"deploy config {str(name_or_path)!r} not found; give a path or one of: {', '.join(ready)}")
 
 
+def _flag(sec: dict, key: str, default: bool, where: str) -> bool:
+    value = sec.get(key, default)
+    if not isinstance(value, bool):
+        raise UserError(f"{where}: {key} must be true or false; given {value!r}")
+    return value
+
+
 def load_deploy_config(source, base_dir: Path | None = None) -> DeployConfig:
     """Read and validate a deploy config (a path / ready-config name, or an already parsed dict).
 
     Fields:
       robot: NAME, variant: V (optional)
       joints: [names]                     every joint of the robot once, any order; the arrays below follow it
-      common: {dt, stiffness[], damping[], default_qpos[]}      dt = command period (0.002: 500 Hz)
+      common: {dt, stiffness[], damping[], default_qpos[], sync_to_state}
+                                           dt = command period (0.002: 500 Hz); sync_to_state (default
+                                           true): tick on each new LowState (see DeployRunner.run)
       prepare: {duration_s, stiffness[], damping[], default_qpos[] (optional: the default pose)}
       damping_mode: {damping[]}            (optional: common.damping)
       controller: {name: stand | reference | policy | residual, control_dt, policy_path, filter_targets,
@@ -257,7 +267,7 @@ def load_deploy_config(source, base_dir: Path | None = None) -> DeployConfig:
         damping_kd=per_joint(damping_mode, "damping_mode", "damping", default=damping, nonneg=True),
         controller=cfg_name, control_dt=control_dt,
         filter_targets=bool(ctrl.get("filter_targets", cfg_name == "policy")), policy_path=policy_path,
-        gait=gait, command=command,
+        gait=gait, command=command, sync_to_state=_flag(common, "sync_to_state", True, where),
         max_roll_rad=number(safety, "safety", "max_roll_rad", 1.0),
         max_pitch_rad=number(safety, "safety", "max_pitch_rad", 1.0),
         stale_s=number(safety, "safety", "stale_s", 0.05),
@@ -617,19 +627,31 @@ class DeployRunner:
 
     def run(self, seconds: float, first_state_timeout: float = 10.0, stop_after_trip_s: float | None = None,
             stop=None) -> dict:
-        """Realtime loop at the command rate for `seconds` (from the first LowState); returns a summary.
-        With `stop_after_trip_s`, it returns that long after a safety trip (still sending damping)."""
+        """Realtime loop for `seconds` (from the first LowState); returns a summary. With
+        `stop_after_trip_s`, it returns that long after a safety trip (still sending damping).
+
+        With `common.sync_to_state` (the default) each tick starts when a new LowState arrives (or
+        1.5 command periods after the last tick when none does, so a silent robot still gets damping
+        and trips as stale): every state is acted on once, as soon as it is there, and the command
+        reaches the robot before its next tick. Without it the loop runs on its own 500 Hz clock,
+        acting on whatever state is newest (some twice, some never: that jitter made the LittleDog
+        trot 16% faster than commanded)."""
         self.wait_for_state(first_state_timeout)
         period = self.config.command_dt
+        sync = self.config.sync_to_state
         start = self.clock()
         deadline = start
         try:
             while self.clock() - start < seconds and not (stop is not None and stop.is_set()):
+                if sync:
+                    self.state_sub.wait_newer(self._seen, 1.5 * period)
                 now = self.clock()
                 self.tick(now)
                 if self.safety_trips and stop_after_trip_s is not None and \
                         now - (self._t0 + self.safety_trips[0]["time_s"]) >= stop_after_trip_s:
                     break
+                if sync:
+                    continue
                 deadline += period
                 lag = deadline - self.clock()
                 if lag > 0:

@@ -6,6 +6,7 @@ joints: [FL_hip_roll, FL_hip_pitch, FL_knee, FR_hip_roll, FR_hip_pitch, FR_knee,
 
 common:
   dt: 0.002                 # command period: 500 Hz LowCmd
+  sync_to_state: true       # tick on each new LowState (see DeployRunner.run)
   stiffness: [10, 10, 10, 10, 10, 10, 10, 10, 10, 10, 10, 10]
   damping: [0.15, 0.15, 0.15, 0.15, 0.15, 0.15, 0.15, 0.15, 0.15, 0.15, 0.15, 0.15]
   default_qpos: [0.1, 1, -1.55, -0.1, 1, -1.55, 0.1, -1, 1.55, -0.1, -1, 1.55]
