@@ -98,6 +98,8 @@ class LegKinematics:
 class LegKinematicsKF:
     """The linear Kalman filter of the module docstring, for any robot with feet in its spec."""
 
+    max_step_s = 0.05
+
     def __init__(self, robot: Robot, dt: float = 0.002, config: KalmanConfig | None = None):
         self.robot = robot
         self.dt = float(dt)
@@ -110,13 +112,9 @@ class LegKinematicsKF:
         # radius up, a flat sole's frame is on the sole
         self.foot_height = np.array([f.radius if f.type == "point" else 0.0 for f in robot.spec.feet])
 
-        # constant model matrices
-        dt = self.dt
-        self.A = np.eye(self.n)
-        self.A[0:3, 3:6] = dt * np.eye(3)
-        self.B = np.zeros((self.n, 3))
-        self.B[0:3] = 0.5 * dt * dt * np.eye(3)
-        self.B[3:6] = dt * np.eye(3)
+        self._model_dt = None
+        self._set_dt(self.dt)
+        self._last_t: float | None = None
         m = 7 * nf                       # 3 position + 3 velocity + 1 height rows per foot
         self.m = m
         C = np.zeros((m, self.n))
@@ -127,11 +125,6 @@ class LegKinematicsKF:
             C[6 * nf + i, 6 + 3 * i + 2] = 1.0
         self.C = C
         cfg = self.config
-        q0 = np.zeros(self.n)
-        q0[0:3] = dt / 20.0 * cfg.process_noise_position
-        q0[3:6] = dt * 9.81 / 20.0 * cfg.process_noise_velocity
-        q0[6:] = dt * cfg.process_noise_foot
-        self.Q0 = q0
         r0 = np.zeros(m)
         r0[:3 * nf] = cfg.sensor_noise_foot_position
         r0[3 * nf:6 * nf] = cfg.sensor_noise_foot_velocity
@@ -140,6 +133,23 @@ class LegKinematicsKF:
         self.x = np.zeros(self.n)
         self.P = np.eye(self.n)
         self.last_acc_world = np.zeros(3)
+
+    def _set_dt(self, dt: float) -> None:
+        """Process model and noise for a step of dt seconds (rebuilt only when dt changes)."""
+        if dt == self._model_dt:
+            return
+        self._model_dt = dt
+        cfg = self.config
+        self.A = np.eye(self.n)
+        self.A[0:3, 3:6] = dt * np.eye(3)
+        self.B = np.zeros((self.n, 3))
+        self.B[0:3] = 0.5 * dt * dt * np.eye(3)
+        self.B[3:6] = dt * np.eye(3)
+        q0 = np.zeros(self.n)
+        q0[0:3] = dt / 20.0 * cfg.process_noise_position
+        q0[3:6] = dt * 9.81 / 20.0 * cfg.process_noise_velocity
+        q0[6:] = dt * cfg.process_noise_foot
+        self.Q0 = q0
 
     # --- public -------------------------------------------------------------------------------
     @property
@@ -168,6 +178,7 @@ class LegKinematicsKF:
         self.x[6:] = (p + r).reshape(-1)
         self.P = np.eye(self.n) * 1e-4
         self.P[0:2, 0:2] = np.eye(2) * 1e-6
+        self._last_t = float(state.t)
 
     def estimate(self, state: RobotState, contact=None) -> RobotState:
         """`state` with the current estimate filled in (no filter step)."""
@@ -178,8 +189,19 @@ class LegKinematicsKF:
     def update(self, state: RobotState, contact, trust=None) -> RobotState:
         """One predict + correct step with this tick's IMU and joints; `contact` (bool per foot)
         and `trust` (0..1 per foot, default 1 for stance) say which feet anchor the estimate.
-        Returns `state` with base_pos, base_lin_vel and foot_contact replaced by the estimate."""
+        Returns `state` with base_pos, base_lin_vel and foot_contact replaced by the estimate.
+
+        The step is the time between this state's stamp and the last one (a loop that misses
+        LowStates still integrates the IMU over the right interval; steps are capped at
+        `max_step_s`); a state with the same stamp as the last changes nothing."""
         cfg = self.config
+        t = float(state.t)
+        if self._last_t is not None:
+            step = t - self._last_t
+            if step <= 0.0:
+                return self.estimate(state, contact)
+            self._set_dt(round(min(step, self.max_step_s), 9))
+        self._last_t = t
         nf = self.n_feet
         contact = np.asarray(contact, dtype=bool)
         trust = np.where(contact, 1.0, 0.0) if trust is None else np.clip(np.asarray(trust, dtype=float), 0, 1)

@@ -15,9 +15,13 @@ from stridelab.mpc import GaitScheduler, make_gait
 from stridelab.sdk.messages import low_state_from_robot_state, robot_state_from_low_state
 
 
-def run_on_estimate(robot, gait, command, seconds):
+def run_on_estimate(robot, gait, command, seconds, sparse_every=None):
+    """Trot on the estimate; with `sparse_every` a second filter sees only every n-th LowState
+    (a deploy loop that falls behind) and its velocity estimates are returned too."""
     sim = Simulator(robot)
     ctrl = EstimatedController(LegKinematicsKF(robot), make_reference_controller(robot, gait))
+    sparse = LegKinematicsKF(robot) if sparse_every else None
+    sparse_v = []
     n_sub = int(round(ctrl.control_dt / sim.dt))
     state = sim.state()
 
@@ -25,9 +29,14 @@ def run_on_estimate(robot, gait, command, seconds):
         return robot_state_from_low_state(low_state_from_robot_state(s, robot), robot=robot)
 
     ctrl.reset(reported(state))
+    if sparse is not None:
+        sparse.reset(reported(state))
     start = state.base_pos.copy()
     t, true_v, est_v, true_p, est_p = [], [], [], [], []
-    for _ in range(int(round(seconds / ctrl.control_dt))):
+    for k in range(int(round(seconds / ctrl.control_dt))):
+        if sparse is not None and k % sparse_every == 0:
+            contact, trust = planned_contact(ctrl.inner, len(robot.spec.feet))
+            sparse_v.append((k, sparse.update(reported(state), contact, trust).base_lin_vel))
         cmd = ctrl.act(reported(state), command)
         est = ctrl.last_estimate          # the estimate for `state`, the state the controller acted on
         t.append(state.t)
@@ -36,12 +45,14 @@ def run_on_estimate(robot, gait, command, seconds):
         sim.step(cmd, n_sub)
         state = sim.state()
         assert sim.fell() is None, sim.fell()
-    return tuple(np.array(a) for a in (t, true_v, est_v, true_p, est_p))
+    out = tuple(np.array(a) for a in (t, true_v, est_v, true_p, est_p))
+    return out + (sparse_v,) if sparse is not None else out
 
 
 def test_kalman_filter_tracks_a_littledog_trot():
     robot = load_robot("littledog")
-    t, true_v, est_v, true_p, est_p = run_on_estimate(robot, "trot", Command(vx=0.3, gait="trot"), 4.0)
+    t, true_v, est_v, true_p, est_p, sparse = run_on_estimate(robot, "trot", Command(vx=0.3, gait="trot"), 4.0,
+                                                              sparse_every=5)
     late = t >= 1.0                       # after the first steps
     err = est_v[late] - true_v[late]
     planar_rms = float(np.sqrt(np.mean(np.sum(err[:, :2] ** 2, axis=1))))
@@ -59,6 +70,13 @@ def test_kalman_filter_tracks_a_littledog_trot():
     assert vz_rms < 0.02
     assert drift < 0.06 * travelled
     assert height_err < 0.01
+    # a filter that sees every 5th LowState (10 ms apart) integrates over the real interval
+    ks = np.array([k for k, _ in sparse])
+    sv = np.array([v for _, v in sparse])
+    keep = t[ks] >= 1.0
+    sparse_rms = float(np.sqrt(np.mean(np.sum((sv[keep] - true_v[ks][keep])[:, :2] ** 2, axis=1))))
+    print(f"every 5th LowState: planar velocity error rms {sparse_rms:.4f} m/s")
+    assert sparse_rms < 0.03
 
 
 def test_filter_at_rest_reads_gravity_out_of_the_accelerometer():
