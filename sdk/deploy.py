@@ -25,11 +25,17 @@ effort limit, q* is pulled towards q (or kd lowered where kp is 0) so that it do
 change is counted in `clip_events` (per joint) and flagged per row of the log.
 
 What the controller sees: robot_state_from_low_state of the newest LowState. A robot reports no base
-position, base linear velocity or foot contacts, so those are zeros / empty (a controller needing them
-must estimate them; the "stand" controller here does not).
+position, base linear velocity or foot contacts, so those are zeros / empty for a controller that
+does not need them ("stand"); "reference" runs behind the Kalman filter, which fills them in.
 
 The log holds one row per published command: the LowState it was computed from and the LowCmd
-(packed arrays, messages.py layouts), the runner's clock, the mode and whether anything was clipped.
+(packed arrays, messages.py layouts), the runner's clock, the mode and whether anything was clipped;
+plus the joint names, effort limits, controller, gait and gait period (`stridelab compare-logs`).
+
+What the `reference` controller sees: the estimator's state (control/estimated.py); the JSON's walk
+keys (distance_m, mean_vx, ...) are then the estimator's, over custom mode, and say so in
+`metrics_source`. Against `stridelab bridge` the honest numbers are the bridge's own --json (ground
+truth over the same window).
 
 Config files (sdk/configs/*.yaml) mirror Booster's T1.yaml; see load_deploy_config for the fields.
 """
@@ -698,6 +704,12 @@ class DeployRunner:
         out["effort"] = self.effort.copy()
         out["joint_names"] = np.array(self.robot.spec.joint_names)
         out["safety_trips"] = np.array(json.dumps(self.safety_trips))
+        inner = getattr(self.controller, "inner", self.controller)
+        sched = getattr(inner, "scheduler", None)
+        out["robot"] = np.array(self.robot.spec.label)
+        out["controller"] = np.array(self.config.controller)
+        out["gait"] = np.array(sched.gait.name if sched is not None else (self.config.gait or ""))
+        out["gait_period_s"] = np.array(sched.gait.period if sched is not None and sched.gait.duty < 1 else np.nan)
         return out
 
     def save_log(self, path) -> Path:
