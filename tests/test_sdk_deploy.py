@@ -251,3 +251,111 @@ def test_inprocess_threads_trip_like_dds(fault, reason):
     assert trips[0]["state_age_s"] < 0.1
     assert bridge.commands_applied > 0
     check_effort(runner.log_arrays())
+
+
+# --------------------------------------------------------------------------------------------
+# the reference controller behind the estimator, commands, and bad input at the command line
+
+
+def test_reference_trot_in_process_on_the_estimate():
+    """The in-process transport, lock-step: the LittleDog config trots on what a robot reports; the
+    deploy JSON's distance (estimator) agrees with the bridge's ground truth over the same window."""
+    config = load_deploy_config("littledog")
+    factory = make_channel_factory("inprocess")
+    bridge = Bridge(config.robot, factory, hold_until_command=True)
+    runner = DeployRunner(config, factory, clock=lambda: bridge.sim.t)
+    try:
+        bridge.publish_initial()
+        while bridge.sim.t < config.prepare_duration_s + 3.0:
+            runner.tick()
+            bridge.tick()
+        runner.shutdown()
+        bridge.tick()
+    finally:
+        runner.close()
+        bridge.close()
+    est, truth = runner.summary(), bridge.ground_truth()
+    print(f"estimator {est['distance_m']:.3f} m, truth {truth['distance_m']:.3f} m, mean vx {truth['mean_vx']:.3f}")
+    assert est["safety_trips"] == [] and not est["fell"] and not truth["fell"]
+    assert truth["seconds"] == pytest.approx(3.0, abs=0.01)
+    assert truth["mean_vx"] == pytest.approx(0.3, rel=0.15)            # it trots at the config's 0.3 m/s
+    assert est["distance_m"] == pytest.approx(truth["distance_m"], rel=0.08)
+    for key in ("fell", "distance_m", "mean_vx", "mean_vy", "mean_yaw_rate", "velocity_rmse", "vx_tracking_error",
+                "min_stability_margin_m", "mpc_solve_ms_median", "wbc_solve_ms_p99", "qp_failures", "safety_trips"):
+        assert key in est, key
+    check_effort(runner.log_arrays())
+
+
+def test_command_schedule_and_keyboard(tmp_path):
+    from stridelab.models import Command
+    from stridelab.sdk.deploy import KeyboardCommands, load_commands
+
+    config = stand_config()
+    spec = config.robot.spec
+    path = tmp_path / "cmds.toml"
+    path.write_text("[[command]]\nt = 0.5\nvx = 0.1\n\n[[command]]\nt = 0.8\nyaw_rate = 0.2\n")
+    schedule = load_commands(path, spec, Command())
+    factory = make_channel_factory("inprocess")
+    bridge = Bridge(config.robot, factory)
+    seen = []
+    runner = DeployRunner(config, factory, command=schedule, clock=lambda: bridge.sim.t)
+    try:
+        bridge.publish_initial()
+        while bridge.sim.t < config.prepare_duration_s + 1.0:
+            runner.tick()
+            bridge.tick()
+            seen.append((runner.command.vx, runner.command.yaw_rate))
+    finally:
+        runner.close()
+        bridge.close()
+    assert seen[0] == (0.0, 0.0) and (0.1, 0.0) in seen and seen[-1] == (0.1, 0.2)
+    assert seen.index((0.1, 0.0)) * config.command_dt == pytest.approx(config.prepare_duration_s + 0.5, abs=0.01)
+
+    messages = []
+    keys = KeyboardCommands(spec, Command(), stream=iter([]), echo=messages.append)
+    assert keys.apply("ww").vx == pytest.approx(0.1)
+    assert keys.apply("a q").vy == pytest.approx(0.05) and keys(0.0).yaw_rate == pytest.approx(0.1)
+    assert keys.apply("0.2 0 -0.3") == Command(0.2, 0.0, -0.3)
+    assert keys.apply("x") == Command()
+    before = keys.current
+    assert keys.apply("99 0 0") == before and "beyond" in messages[-1]          # refused, kept
+    assert keys.apply("z") == before and "unknown key" in messages[-1]
+
+
+def write_config(tmp_path, change):
+    import yaml
+    raw = base_config()
+    change(raw)
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda r: r.__setitem__("joints", ["FL_hip_yaw"] + r["joints"][1:]), "FL_hip_yaw are not joints of littledog"),
+    (lambda r: r["common"].__setitem__("damping", [0.1] * 11), "common.damping has 11 values"),
+    (lambda r: r.__setitem__("controller", {"name": "policy", "policy_path": "no_such_policy.pt"}),
+     "policy file .*no_such_policy.pt.* not found"),
+    (lambda r: r.__setitem__("command", {"vx": 9.0}), "vx 9.0 is beyond littledog's limit"),
+])
+def test_deploy_cli_bad_config_is_one_line_exit_2(tmp_path, capsys, change, message):
+    """Refused before any channel opens (nothing can move): one line, exit code 2."""
+    import re
+    from stridelab.cli import main
+    path = write_config(tmp_path, change)
+    code = main(["deploy", "--config", str(path), "--transport", "inprocess", "--seconds", "0.1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1 and re.search(message, err[0]) and err[0].startswith("stridelab deploy: error:"), err
+
+
+def test_deploy_cli_bad_flags_exit_2(tmp_path, capsys):
+    from stridelab.cli import main
+    assert main(["deploy", "--config", "littledog", "--commands", str(tmp_path / "none.toml"),
+                 "--transport", "inprocess"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert main(["deploy", "--config", "littledog", "--vx", "5", "--transport", "inprocess"]) == 2
+    assert "beyond" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["deploy", "--config", "littledog", "--commands", "a.toml", "--keyboard"])
+    assert exc.value.code == 2
