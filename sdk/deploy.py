@@ -723,6 +723,34 @@ class DeployRunner:
         self.cmd_pub.close()
 
 
+def run_lockstep_sim(config: DeployConfig, command, seconds: float) -> tuple[DeployRunner, dict]:
+    """The runner against an in-process bridge (hold-until-command, like a robot in Prepare), one
+    runner tick then one bridge tick on simulated time: what `stridelab deploy` does on a robot,
+    minus transport and timing. Returns the runner (for its log) and its summary with the bridge's
+    ground truth under "ground_truth"."""
+    from .bridge import Bridge   # the simulator: only this path of the deploy runner needs it
+
+    factory = make_channel_factory("inprocess")
+    bridge = Bridge(config.robot, factory, hold_until_command=True)
+    runner = DeployRunner(config, factory, command=command, clock=lambda: bridge.sim.t)
+    wall = time.monotonic()
+    try:
+        bridge.publish_initial()
+        while bridge.sim.t < seconds - 1e-9:
+            runner.tick()
+            bridge.tick()
+        runner.shutdown()
+        bridge.tick()
+    finally:
+        runner.close()
+        bridge.close()
+    summary = runner.summary(None)
+    summary["mode_of_run"] = "sim lock-step (in-process bridge, simulated time)"
+    summary["sim_wall_s"] = round(time.monotonic() - wall, 2)
+    summary["ground_truth"] = bridge.ground_truth()
+    return runner, summary
+
+
 def _finite_number(text: str) -> float:
     try:
         value = float(text)
@@ -757,6 +785,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vx", type=_finite_number, default=None, help="forward speed (m/s); default the config's command")
     p.add_argument("--vy", type=_finite_number, default=None, help="lateral speed (m/s)")
     p.add_argument("--yaw-rate", type=_finite_number, default=None, help="yaw rate (rad/s)")
+    p.add_argument("--sim", action="store_true",
+                   help="no robot: run against an in-process `stridelab bridge`, lock-step on simulated time "
+                        "(the deploy path without DDS or wall-clock timing); the JSON adds the bridge's ground truth")
     p.add_argument("--log", default=None, help="save every LowState/LowCmd pair to this .npz")
     p.add_argument("--json", default=None, help="write the summary here")
     return p
@@ -781,9 +812,14 @@ def main(argv=None) -> int:
             command = KeyboardCommands(config.robot.spec, start)
         else:
             command = start
-        runner = DeployRunner(config, make_channel_factory(args.transport, args.domain, args.interface),
-                              command=command)
-        summary = runner.run(args.seconds)
+        if args.sim:
+            if args.keyboard:
+                raise UserError("--sim runs faster than real time; use --commands or --vx with it, not --keyboard")
+            runner, summary = run_lockstep_sim(config, command, args.seconds)
+        else:
+            runner = DeployRunner(config, make_channel_factory(args.transport, args.domain, args.interface),
+                                  command=command)
+            summary = runner.run(args.seconds)
         if args.log:
             runner.save_log(args.log)
         text = json.dumps(summary, indent=2)

@@ -1,0 +1,191 @@
+"""Issue 6 acceptance: 20 s through `stridelab bridge` + `stridelab deploy` over CycloneDDS as two
+real processes, against the same controller run directly in `stridelab walk`.
+
+    python benchmarks/sdk_acceptance.py [--seconds 20] [--out benchmarks/results/sdk_acceptance.json]
+                                        [--figure docs/sdk_littledog_compare.png] [--work DIR]
+
+Per robot:
+- `walk`: `stridelab walk` (ground truth into the controller, no SDK), the reference JSON;
+- `dds`: `stridelab bridge --transport dds --realtime --hold-until-command --json` and
+  `stridelab deploy --transport dds --seconds (prepare + S) --log --json` as two processes on a
+  random DDS domain (loopback). Distances are compared on the bridge's ground truth over the
+  Custom-mode window (the honest measurement; the deploy JSON's own numbers are the estimator's
+  and are recorded next to it);
+- `sim` (LittleDog): `stridelab deploy --sim` (the same runner against an in-process bridge,
+  lock-step on simulated time), whose log is the "direct" log for `stridelab compare-logs`
+  (`stridelab walk` writes no joint log).
+Targets: no fall; |distance_dds - distance_walk| <= 15% of distance_walk.
+
+LittleDog trots at 0.3 m/s (sdk/configs/littledog.yaml). The T1's reference controller only
+stands (and falls after a PD-held prepare pose: see sdk/configs/t1_rested.yaml), so the T1 row runs
+the t1_rested config's `stand` controller for S s, and a short extra row records what the
+reference `stand` does through the same path.
+The CPU is shared: the load average is recorded with every row.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import machine_info  # noqa: E402
+
+from stridelab.sdk.deploy import CONFIG_DIR, load_deploy_config  # noqa: E402
+
+PY = sys.executable
+KEYS = ("seconds", "fell", "fall_reason", "distance_m", "mean_vx", "mean_vy", "mean_yaw_rate", "velocity_rmse",
+        "vx_tracking_error", "min_stability_margin_m", "qp_failures")
+
+
+def pick(d: dict, keys=KEYS) -> dict:
+    return {k: d.get(k) for k in keys if k in d}
+
+
+def load() -> list[float]:
+    return [round(x, 2) for x in os.getloadavg()]
+
+
+def run(cmd: list[str], timeout: float = 900) -> subprocess.CompletedProcess:
+    print("$", " ".join(cmd), flush=True)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+
+
+def walk(robot: str, variant: str | None, gait: str, vx: float, seconds: float, out: Path) -> dict:
+    cmd = [PY, "-m", "stridelab", "walk", "--robot", robot, "--gait", gait, "--vx", str(vx),
+           "--seconds", str(seconds), "--json", str(out)]
+    if variant:
+        cmd[6:6] = ["--variant", variant]
+    t0, l0 = time.monotonic(), load()
+    p = run(cmd)
+    if not out.exists():
+        raise RuntimeError(f"walk failed: {p.stderr[-800:]}")
+    return {"command": " ".join(cmd[2:]), "load_before": l0, "wall_s": round(time.monotonic() - t0, 1),
+            **pick(json.loads(out.read_text()))}
+
+
+def dds(config: str, seconds: float, work: Path, tag: str) -> dict:
+    cfg = load_deploy_config(config)
+    domain = random.randint(20, 200)
+    truth, dep, log = work / f"{tag}_bridge.json", work / f"{tag}_deploy.json", work / f"{tag}_deploy.npz"
+    for f in (truth, dep, log):
+        f.unlink(missing_ok=True)
+    bridge_cmd = ["stridelab", "bridge", "--robot", cfg.robot_name] + (["--variant", cfg.variant] if cfg.variant else []) + [
+        "--transport", "dds", "--domain", str(domain), "--realtime", "--hold-until-command",
+        "--seconds", str(seconds + cfg.prepare_duration_s + 30), "--json", str(truth)]
+    deploy_cmd = ["stridelab", "deploy", "--config", config, "--transport", "dds", "--domain", str(domain),
+                  "--seconds", str(seconds + cfg.prepare_duration_s), "--log", str(log), "--json", str(dep)]
+    l0 = load()
+    print("$", " ".join(bridge_cmd), "&", flush=True)
+    bridge = subprocess.Popen([PY, "-m", *bridge_cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        p = run([PY, "-m", *deploy_cmd])
+    finally:
+        bridge.send_signal(signal.SIGTERM)      # the bridge writes its --json on SIGTERM
+        try:
+            bridge.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            bridge.kill()
+    l1 = load()
+    if not dep.exists() or not truth.exists():
+        raise RuntimeError(f"dds run failed: deploy rc {p.returncode} {p.stderr[-800:]}; bridge {bridge.stderr.read()[-800:]}")
+    d, t = json.loads(dep.read_text()), json.loads(truth.read_text())
+    return {"bridge_command": " ".join(bridge_cmd), "deploy_command": " ".join(deploy_cmd), "deploy_rc": p.returncode,
+            "load_before": l0, "load_after": l1, "log": str(log),
+            "ground_truth": pick(t, KEYS + ("scored_seconds",)),
+            "deploy_estimator": pick(d, KEYS + ("metrics_source",)),
+            "safety_trips": d.get("safety_trips"), "command_rate_hz": d.get("command_rate_hz"),
+            "clip_events": d.get("clip_events"), "mpc_solve_ms_p99": d.get("mpc_solve_ms_p99"),
+            "wbc_solve_ms_p99": d.get("wbc_solve_ms_p99")}
+
+
+def sim(config: str, seconds: float, work: Path, tag: str) -> dict:
+    cfg = load_deploy_config(config)
+    out, log = work / f"{tag}_sim.json", work / f"{tag}_sim.npz"
+    cmd = [PY, "-m", "stridelab", "deploy", "--config", config, "--sim", "--seconds",
+           str(seconds + cfg.prepare_duration_s), "--log", str(log), "--json", str(out)]
+    l0 = load()
+    p = run(cmd)
+    if not out.exists():
+        raise RuntimeError(f"sim run failed: {p.stderr[-800:]}")
+    d = json.loads(out.read_text())
+    return {"command": " ".join(cmd[2:]), "load_before": l0, "log": str(log),
+            "ground_truth": pick(d["ground_truth"]), "deploy_estimator": pick(d), "safety_trips": d["safety_trips"]}
+
+
+def verdict(walk_row: dict, dds_row: dict) -> dict:
+    dw, dd = walk_row["distance_m"], dds_row["ground_truth"]["distance_m"]
+    rel = abs(dd - dw) / dw if dw > 1e-3 else None
+    return {"distance_walk_m": dw, "distance_dds_m": dd, "relative_gap": rel,
+            "no_fall": not dds_row["ground_truth"]["fell"] and not walk_row["fell"],
+            "within_15pct": (rel is not None and rel <= 0.15),
+            "no_safety_trips": not dds_row["safety_trips"]}
+
+
+def main() -> int:
+    here = Path(__file__).resolve().parent
+    p = argparse.ArgumentParser()
+    p.add_argument("--seconds", type=float, default=20.0)
+    p.add_argument("--out", default=str(here / "results" / "sdk_acceptance.json"))
+    p.add_argument("--figure", default=str(here.parent / "docs" / "sdk_littledog_compare.png"))
+    p.add_argument("--work", default="/tmp/stridelab_sdk_acceptance")
+    p.add_argument("--only", choices=("littledog", "t1"), default=None)
+    args = p.parse_args()
+    work = Path(args.work)
+    work.mkdir(parents=True, exist_ok=True)
+    S = args.seconds
+    out = Path(args.out)
+    result = json.loads(out.read_text()) if out.exists() and args.only else {}
+    result.update({"benchmark": "sdk_acceptance", "machine": machine_info(), "seconds": S})
+    rows = result.setdefault("robots", {})
+
+    if args.only in (None, "littledog"):
+        ld = {"walk": walk("littledog", None, "trot", 0.3, S, work / "littledog_walk.json")}
+        ld["dds"] = dds("littledog", S, work, "littledog")
+        ld["sim"] = sim("littledog", S, work, "littledog")
+        ld["verdict"] = verdict(ld["walk"], ld["dds"])
+        fig = Path(args.figure)
+        cmp = run([PY, "-m", "stridelab", "compare-logs", ld["dds"]["log"], ld["sim"]["log"], "--out", str(fig),
+                   "--labels", "bridge + deploy over DDS (real time),deploy --sim (lock-step)"])
+        print(cmp.stdout)
+        if cmp.returncode == 0:
+            ld["compare_logs"] = {k: v for k, v in json.loads(fig.with_suffix(".json").read_text()).items()
+                                  if k in ("window_s", "period_s", "overall", "cycle")}
+            for part in ("overall", "cycle"):
+                if part in ld["compare_logs"]:
+                    ld["compare_logs"][part].pop("per_joint", None)
+            ld["compare_logs"]["figure"] = str(fig.relative_to(here.parent)) if fig.is_relative_to(here.parent) else str(fig)
+        rows["littledog_trot"] = ld
+
+    if args.only in (None, "t1"):
+        t1 = {"walk": walk("t1", "rested", "stand", 0.0, S, work / "t1_walk.json")}
+        t1["dds"] = dds("t1_rested", S, work, "t1")
+        t1["verdict"] = verdict(t1["walk"], t1["dds"])
+        t1["verdict"]["note"] = ("standing: distances are millimetres, so the 15% rule is not meaningful; "
+                                 "the T1 reference controller does not step yet")
+        rows["t1_rested_stand"] = t1
+        # what the T1 reference controller (gait stand) does through the same path
+        raw = yaml.safe_load((CONFIG_DIR / "t1_rested.yaml").read_text())
+        raw["controller"] = {"name": "reference", "gait": "stand", "control_dt": 0.002}
+        cfg = work / "t1_rested_reference.yaml"
+        cfg.write_text(yaml.safe_dump(raw))
+        ref = dds(str(cfg), 4.0, work, "t1_reference")
+        rows["t1_rested_reference_stand_4s"] = ref
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    for name, row in rows.items():
+        print(name, json.dumps(row.get("verdict", {k: row.get(k) for k in ("ground_truth", "safety_trips")})))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
