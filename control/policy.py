@@ -165,6 +165,11 @@ class PolicyController(Controller):
         self.phase = (self.phase + self.control_dt / self.phase_period) % 1.0
         return self.map.direct(self.action)
 
+    def stats(self) -> dict:
+        """walk's controller keys: a policy solves no QP (so it never fails one)."""
+        return {"mpc_solve_ms_median": None, "mpc_solve_ms_p99": None, "wbc_solve_ms_median": None,
+                "wbc_solve_ms_p99": None, "qp_failures": 0}
+
 
 class ResidualController(Controller):
     """The reference controller plus a bounded learned correction (ActionMap, residual mode)."""

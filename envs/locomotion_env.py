@@ -246,6 +246,7 @@ class LocomotionEnv(gym.Env):
         tau_sum = np.zeros(self.n)
         contact_any = np.zeros(self.nf, dtype=bool)
         ticks = 0
+        yaw_rate_sum = 0.0
         if self.fast_physics and self.tick_callback is None:
             # direct position policy: one held PD command, the law inside MuJoCo (Simulator.step_servo)
             self._maybe_push(sim.t)
@@ -256,6 +257,7 @@ class LocomotionEnv(gym.Env):
             sim.step_servo(jc.q_des, kp, kd, self.n_sub * self.n_control, check_every=self.n_sub)
             self.state = state = sim.state()
             ticks = self.n_control
+            yaw_rate_sum = ticks * float((state.rotation @ state.base_ang_vel)[2])
             tau_sum = sim.last_tau * ticks
             contact_any = state.foot_contact.copy()
             self.air_time = np.where(state.foot_contact, 0.0, self.air_time + c.policy_dt)
@@ -278,6 +280,7 @@ class LocomotionEnv(gym.Env):
                     self.fault = f"t={sim.t:.3f} s: the simulated state became NaN"
                     break
                 ticks += 1
+                yaw_rate_sum += float((state.rotation @ state.base_ang_vel)[2])
                 tau_sum += sim.last_tau
                 contact_any |= state.foot_contact
                 self.air_time = np.where(state.foot_contact, 0.0, self.air_time + self.control_dt)
@@ -285,7 +288,7 @@ class LocomotionEnv(gym.Env):
                     self.tick_callback(self, command)
                 if sim.fell() is not None:
                     break
-        vel = self._mean_velocity(start_xy, start_yaw, max(ticks, 1) * self.control_dt)
+        vel = self._mean_velocity(start_xy, start_yaw, max(ticks, 1) * self.control_dt, yaw_rate_sum / max(ticks, 1))
         self.steps += 1
         self.push_vel *= 0.5    # the critic sees a kick for a few policy steps
         state = self.state
@@ -311,7 +314,8 @@ class LocomotionEnv(gym.Env):
         obs = self._observe()
         if not np.all(np.isfinite(obs["actor"])) or not np.all(np.isfinite(obs["critic"])):
             obs = {k: np.nan_to_num(v, nan=0.0, posinf=0.0, neginf=0.0) for k, v in obs.items()}
-            terminated, out["fault"] = True, "non-finite observation"
+            terminated = True
+            out.setdefault("fault", "non-finite observation")
         return obs, float(reward), terminated, truncated, out
 
     def render(self):
@@ -369,15 +373,16 @@ class LocomotionEnv(gym.Env):
         v = self.command_vec
         return Command(vx=float(v[0]), vy=float(v[1]), yaw_rate=float(v[2]), gait=self.gait_name)
 
-    def _mean_velocity(self, start_xy, start_yaw, duration: float) -> np.ndarray:
-        """Heading-frame (vx, vy, yaw_rate) averaged over the policy step: displacement / time,
-        exactly the 20 ms average of METRICS.md's velocity_rmse samples."""
+    def _mean_velocity(self, start_xy, start_yaw, duration: float, yaw_rate: float) -> np.ndarray:
+        """Heading-frame (vx, vy) averaged over the policy step (displacement / time) and the world
+        yaw rate averaged over its control ticks: the 20 ms samples of METRICS.md's velocity_rmse.
+        (Not the Euler yaw's derivative: with the trot's roll and pitch rocking it differs.)"""
         state = self.state
         dyaw = (state.yaw - start_yaw + np.pi) % (2 * np.pi) - np.pi
         mid = start_yaw + 0.5 * dyaw
         d = (state.base_pos[:2] - start_xy) / duration
         c, s = np.cos(mid), np.sin(mid)
-        return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], dyaw / duration])
+        return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], yaw_rate])
 
     # --- pushes ------------------------------------------------------------------------------
     def _maybe_push(self, t: float) -> None:

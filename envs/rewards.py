@@ -72,8 +72,9 @@ def tracking_yaw(i: StepInfo) -> float:
 
 
 def tracking_error_sq(i: StepInfo) -> float:
-    """Squared velocity-tracking error (the quantity velocity_rmse averages): a dense penalty."""
-    return float(np.sum((i.cmd - i.vel) ** 2))
+    """Squared velocity-tracking error (the quantity velocity_rmse averages): a dense penalty,
+    capped at 1 (m/s)^2 so the flailing of a fall does not swamp the critic."""
+    return float(min(np.sum((i.cmd - i.vel) ** 2), 1.0))
 
 
 def base_height(i: StepInfo) -> float:

@@ -46,6 +46,9 @@ class PPOConfig:
     init_log_std: float = 0.0          # log std in units of half the action range
     seed: int = 0
     device: str = "auto"               # "auto": CUDA when available, else CPU
+    torch_threads: int = 1             # CPU threads for the networks (0: torch's default). One leaves
+                                       # the other cores to the env workers: two threads on a shared
+                                       # 2-core machine made one update 20x slower (10 -> 200 ms)
     log_every: int = 1                 # rollouts between CSV rows
     checkpoint_every: int = 10         # rollouts between checkpoints (and one at the end)
     obs_names: dict[str, list[str]] | None = None
@@ -57,6 +60,8 @@ def train(env: Any, config: PPOConfig, out_dir: str | Path | None = None,
     """Train PPO; arguments as rl.td3.train."""
     cfg = config
     device = resolve_device(cfg.device)
+    if cfg.torch_threads > 0:
+        torch.set_num_threads(cfg.torch_threads)
     rng = seed_everything(cfg.seed)
     envs = make_vector_env(env, cfg.envs, cfg.vectorization)
     n_envs, T = envs.num_envs, cfg.rollout_steps

@@ -49,6 +49,9 @@ class TD3Config:
     normalize_obs: bool = True
     seed: int = 0
     device: str = "auto"               # "auto": CUDA when available, else CPU
+    torch_threads: int = 1             # CPU threads for the networks (0: torch's default). One leaves
+                                       # the other cores to the env workers: two threads on a shared
+                                       # 2-core machine made one update 20x slower (10 -> 200 ms)
     log_every: int = 1_000             # env steps between CSV rows
     checkpoint_every: int = 10_000     # env steps between checkpoints (and one at the end)
     save_buffer: bool = True           # put the replay buffer in checkpoints (exact resume)
@@ -63,6 +66,8 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
     `resume=True` continues from out_dir/checkpoint.pt when it exists (its layout must match)."""
     cfg = config
     device = resolve_device(cfg.device)
+    if cfg.torch_threads > 0:
+        torch.set_num_threads(cfg.torch_threads)
     rng = seed_everything(cfg.seed)
     envs = make_vector_env(env, cfg.envs, cfg.vectorization)
     n_envs = envs.num_envs

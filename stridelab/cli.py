@@ -254,6 +254,70 @@ def _print_summary(result: dict) -> None:
             print(f"  {key:<24} {fmt(result[key], unit)}")
 
 
+# --- learning: train, eval, export -------------------------------------------------------------
+def cmd_train(args) -> int:
+    from stridelab.studies.training import load_train_config, train_policy
+
+    config = load_train_config(args.config)
+    out = args.out or f"runs/{Path(args.robot).stem}_{args.mode}_{args.algo}"
+    from tqdm import tqdm
+    bar = tqdm(total=args.steps, desc=f"train {args.robot} {args.mode} {args.algo}", unit="step",
+               file=sys.stderr, disable=not sys.stderr.isatty(), dynamic_ncols=True)
+    state = {"last": 0}
+
+    def on_log(step: int, scalars: dict, wall: float) -> None:
+        bar.update(step - state["last"])
+        state["last"] = step
+        ret = scalars.get("return")
+        bar.set_postfix_str(f"{step / max(wall, 1e-9):.0f} steps/s, return {ret:.2f}" if ret == ret else
+                            f"{step / max(wall, 1e-9):.0f} steps/s")
+
+    from stridelab.rl import NonFiniteError
+    try:
+        history = train_policy(args.robot, args.mode, args.algo, args.steps, envs=args.envs, config=config,
+                               out=out, resume=args.resume, budget_s=args.budget_s, seed=args.seed,
+                               variant=args.variant, on_log=on_log)
+    except NonFiniteError as exc:
+        bar.close()
+        print(f"stridelab train: stopped: {exc} ({out}/checkpoint.pt)", file=sys.stderr)
+        return 3
+    bar.close()
+    returns = [r for r in history.get("return", []) if r == r]
+    summary = {"robot": args.robot, "mode": args.mode, "algo": args.algo, "env_steps": history.final_step,
+               "wall_s": history["wall_s"][-1] if history.get("wall_s") else 0.0,
+               "return_last": returns[-1] if returns else None, "checkpoint": history.checkpoint}
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+def cmd_eval(args) -> int:
+    from stridelab.studies.training import checkpoint_env_config, evaluate, policy_from_checkpoint
+
+    config, _ = checkpoint_env_config(args.checkpoint)
+    if args.seconds is not None:
+        config.episode_s = args.seconds
+    policy = policy_from_checkpoint(args.checkpoint)
+    with progress(args.episodes, f"eval {config.robot} {config.mode}", unit="episodes") as bar:
+        result = evaluate(config, policy, episodes=args.episodes, seed=args.seed, video=args.video,
+                          on_episode=lambda ep: bar.update(1))
+    result["checkpoint"] = str(args.checkpoint)
+    write_json(args.json, result)
+    shown = {k: v for k, v in result.items() if k != "episodes"}
+    print(json.dumps(shown, indent=2))
+    return 1 if result["fall_rate"] > 0 else 0
+
+
+def cmd_export(args) -> int:
+    from stridelab.rl.export import export
+    from stridelab.studies.training import checkpoint_env_config
+
+    _, state = checkpoint_env_config(args.checkpoint)    # refuses files that are not our checkpoints
+    path = Path(args.checkpoint)
+    out = export(path / "checkpoint.pt" if path.is_dir() else path, args.out)
+    print(f"exported {state['algo']} actor + observation normaliser to {out} (TorchScript)")
+    return 0
+
+
 # --- parser ------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -300,6 +364,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", default=None, metavar="FILE.png")
     p.add_argument("--json", default=None, metavar="FILE")
     p.set_defaults(func=cmd_walk)
+
+    p = sub.add_parser("train", help="train a residual or pure-RL policy (TD3 or PPO)")
+    p.add_argument("--robot", required=True, help="robot name (see `stridelab robots`)")
+    p.add_argument("--variant", default=None)
+    p.add_argument("--mode", choices=("residual", "direct"), required=True)
+    p.add_argument("--algo", choices=("td3", "ppo"), required=True)
+    p.add_argument("--steps", type=positive_int, required=True, help="env steps, all envs together")
+    p.add_argument("--envs", type=positive_int, default=2, help="parallel envs (worker processes), default 2")
+    p.add_argument("--config", default=None, metavar="FILE.toml", help="[env] and [td3]/[ppo] settings")
+    p.add_argument("--out", default=None, metavar="DIR", help="checkpoint + scalars.csv + tensorboard/ folder")
+    p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
+    p.add_argument("--budget-s", dest="budget_s", type=positive_float, default=None, help="stop after this wall time")
+    p.add_argument("--seed", type=int, default=None)
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("eval", help="evaluate a checkpoint on held-out seeds with the walk metrics")
+    p.add_argument("--checkpoint", required=True, metavar="PATH", help="checkpoint.pt or its training folder")
+    p.add_argument("--episodes", type=positive_int, default=10)
+    p.add_argument("--seconds", type=positive_float, default=None, help="episode length (default: as trained)")
+    p.add_argument("--seed", type=int, default=100_000, help="first episode seed (training uses small seeds)")
+    p.add_argument("--video", default=None, metavar="FILE.mp4", help="video of the first episode")
+    p.add_argument("--json", default=None, metavar="FILE")
+    p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("export", help="export a checkpoint's actor + normaliser as TorchScript")
+    p.add_argument("--checkpoint", required=True, metavar="PATH")
+    p.add_argument("--out", required=True, metavar="policy.pt")
+    p.set_defaults(func=cmd_export)
 
     sub.add_parser("bridge", help="run the simulator as a robot on LowState/LowCmd (see `stridelab bridge -h`)",
                    add_help=False)

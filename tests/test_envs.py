@@ -1,0 +1,199 @@
+"""The gymnasium environments (issue 5): API conformance, physics of the residual and direct paths,
+seeding, randomisation, rewards and faults."""
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from stridelab.control import make_reference_controller
+from stridelab.control.policy import ActionConfig, ActionMap
+from stridelab.envs import EnvConfig, LocomotionEnv, Simulator, env_ids, make, make_vector
+from stridelab.envs.randomization import DomainRandomization, Perturbation, restore_nominal
+from stridelab.envs.rewards import REWARD_SETS, TERMS
+from stridelab.models import Command, JointCommand, UserError, load_robot
+from stridelab.studies import CommandSchedule, RunOptions, run_controller
+
+
+@pytest.mark.parametrize("env_id", env_ids())
+def test_every_registered_env_passes_gymnasiums_checker(env_id):
+    env = gym.make(env_id, episode_s=0.2).unwrapped
+    check_env(env, skip_render_check=True)
+    obs, _ = env.reset(seed=3)
+    assert set(obs) == {"actor", "critic"}
+    assert len(env.obs_names["actor"]) == obs["actor"].shape[0]
+    assert len(env.obs_names["critic"]) == obs["critic"].shape[0]
+    env.close()
+
+
+def test_the_t1_actor_sees_no_base_linear_velocity():
+    env = make("t1", "direct", episode_s=0.2)
+    actor = env.obs_names["actor"]
+    assert not any(n in actor for n in ("vx", "vy", "vz", "base_height"))
+    assert {"vx", "vy", "vz", "base_height", "push_vx"} <= set(env.obs_names["critic"])
+
+
+def test_zero_residual_is_the_bare_reference_in_the_simulator():
+    """Residual mode with a zero action must drive the robot exactly like the reference alone."""
+    env = make("littledog", "residual", command=(0.2, 0.0, 0.0), obs_noise={}, episode_s=1.0)
+    env.reset(seed=0)
+    for _ in range(50):
+        env.step(np.zeros(env.act_dim))
+    robot = load_robot("littledog")
+    sim = Simulator(robot)
+    ctrl = make_reference_controller(robot, "trot", terrain=sim.terrain)
+    run_controller(sim, ctrl, CommandSchedule([(0.0, Command(vx=0.2, gait="trot"))]), RunOptions(seconds=1.0))
+    assert sim.t == pytest.approx(env.sim.t)
+    np.testing.assert_allclose(env.sim.data.qpos, sim.data.qpos, atol=1e-9)
+
+
+def test_torque_residual_adds_exactly_its_bounded_share_of_the_effort():
+    spec = load_robot("littledog").spec
+    amap = ActionMap(ActionConfig(mode="residual", kind="torques", scale=0.2), spec)
+    n = len(spec.home)
+    base = JointCommand(np.zeros(n), np.zeros(n), np.ones(n), np.ones(n), np.ones(n))
+    a = np.linspace(-2, 2, n)      # beyond [-1, 1]: clipped
+    out = amap.residual(base, a)
+    np.testing.assert_allclose(out.tau_ff, 1.0 + 0.2 * np.clip(a, -1, 1) * np.asarray(spec.effort))
+    np.testing.assert_array_equal(out.q_des, base.q_des)
+
+
+def test_reference_residual_shifts_the_command_the_mpc_plans_for():
+    spec = load_robot("littledog").spec
+    amap = ActionMap(ActionConfig(mode="residual", kind="reference"), spec)
+    cmd = amap.command(Command(vx=0.2, gait="trot"), np.array([1.0, -1.0, 0.5, 0.0]))
+    assert cmd.vx == pytest.approx(0.35) and cmd.vy == pytest.approx(-0.1) and cmd.yaw_rate == pytest.approx(0.15)
+    assert cmd.body_height == pytest.approx(spec.nominal_base_height)
+
+
+def test_servo_fast_path_is_the_same_joint_law_as_the_python_one():
+    """Simulator.step_servo (law inside MuJoCo) against JointCommand.torque (law in Python): the
+    same torque at the same state, clipped alike; closed loop, the trajectories differ only by
+    MuJoCo's implicit integration of the kd term (implicitfast), a small amount over 0.1 s."""
+    import mujoco
+    robot = load_robot("littledog")
+    a, b = Simulator(robot), Simulator(robot)
+    rng = np.random.default_rng(0)
+    q = robot.spec.home + rng.uniform(-0.3, 0.3, len(robot.spec.home))
+    kp, kd = np.asarray(robot.spec.kp) * 3, np.asarray(robot.spec.kd)
+    cmd = JointCommand(q, np.zeros_like(q), np.zeros_like(q), kp, kd)
+    b.step_servo(q, kp, kd, 1)
+    b.data.qvel[b.robot.mj_dof_adr] = rng.uniform(-5, 5, len(q))
+    mujoco.mj_forward(b.model, b.data)
+    expected = cmd.torque(b.data.qpos[robot.mj_qpos_adr], b.data.qvel[robot.mj_dof_adr], np.asarray(robot.spec.effort))
+    np.testing.assert_allclose(b.data.actuator_force, expected, atol=1e-12)
+    assert np.any(np.abs(expected) >= np.asarray(robot.spec.effort) - 1e-12)   # the clip was exercised
+    b.reset()
+    for _ in range(10):
+        a.step(cmd, 10)
+        b.step_servo(q, kp, kd, 10, check_every=10)
+    np.testing.assert_allclose(b.data.qpos[robot.mj_qpos_adr], a.data.qpos[robot.mj_qpos_adr], atol=0.02)
+    a.step(cmd, 1)
+    b.step(cmd, 1)        # back to torque motors after the servo path
+    assert not getattr(b, "_servo", False)
+
+
+def test_same_seed_same_episode_other_seed_other_episode():
+    def rollout(seed):
+        env = make("littledog", "direct", episode_s=0.5)
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(7)
+        out = [obs["actor"]]
+        for _ in range(10):
+            obs, *_ = env.step(rng.uniform(-1, 1, env.act_dim))
+            out.append(obs["actor"])
+        return np.array(out)
+    np.testing.assert_array_equal(rollout(5), rollout(5))
+    assert np.abs(rollout(5) - rollout(6)).max() > 1e-3
+
+
+def test_async_vector_env_with_two_workers_steps():
+    envs = make_vector("littledog", "direct", num_envs=2, vectorization="async", episode_s=0.2)
+    try:
+        obs, _ = envs.reset(seed=0)
+        assert obs["actor"].shape[0] == 2
+        for _ in range(12):     # past one episode: autoreset works
+            obs, r, term, trunc, _ = envs.step(np.zeros((2, 12), dtype=np.float32))
+        assert np.all(np.isfinite(r))
+    finally:
+        envs.close()
+
+
+def test_thesis_randomisation_stays_in_its_ranges_and_never_accumulates():
+    robot = load_robot("littledog")
+    sim = Simulator(robot)
+    base = sim.model.body(robot.spec.base_body).id
+    m0 = sim.model.body_mass.copy()
+    dr = DomainRandomization.thesis()
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        restore_nominal(sim)
+        s = dr.apply(sim, rng, 12)
+        assert 0.2 <= s.friction <= 0.6 and np.all(sim.model.geom_friction[:, 0] == s.friction)
+        assert np.all((0.7 <= s.kp_scale) & (s.kp_scale <= 1.3))
+        assert np.all(np.abs(s.joint_offset) <= 0.05)
+        others = np.arange(1, sim.model.nbody) != base
+        ratio = sim.model.body_mass[1:][others] / m0[1:][others]
+        assert np.all((ratio >= 0.98 - 1e-12) & (ratio <= 1.02 + 1e-12))
+    restore_nominal(sim)
+    np.testing.assert_array_equal(sim.model.body_mass, m0)
+
+
+def test_perturbation_moves_the_simulated_centre_of_mass():
+    robot = load_robot("littledog")
+    sim = Simulator(robot)
+    com0 = sim.com()
+    Perturbation(base_mass_scale=1.4, com_offset=(0.02, 0.0, 0.0)).apply(sim)
+    sim.reset()
+    base_mass = sim.model.body_mass[sim.model.body(robot.spec.base_body).id]
+    expected_shift = base_mass * 0.02 / sim.model.body_subtreemass[1]
+    assert sim.com()[0] - com0[0] == pytest.approx(expected_shift, rel=0.05)
+
+
+def test_reward_sets_name_real_terms_and_bad_names_are_refused():
+    for weights in REWARD_SETS.values():
+        assert set(weights) <= set(TERMS)
+    with pytest.raises(UserError, match="unknown reward term"):
+        make("littledog", "direct", reward_weights={"speediness": 1.0})
+    with pytest.raises(UserError, match="unknown environment setting"):
+        make("littledog", "direct", horizon=3)
+
+
+def test_tracking_reward_prefers_the_commanded_speed():
+    env = make("littledog", "residual", command=(0.25, 0.0, 0.0), obs_noise={}, episode_s=2.0)
+    env.reset(seed=0)
+    good = [env.step(np.zeros(env.act_dim))[4]["reward_terms"]["tracking_vx"] for _ in range(60)]
+    env = make("littledog", "residual", command=(0.25, 0.0, 0.0), obs_noise={}, episode_s=2.0,
+               action_kind="reference")
+    env.reset(seed=0)
+    slow = [env.step(np.array([-1.0, 0, 0, 0]))[4]["reward_terms"]["tracking_vx"] for _ in range(60)]
+    assert np.mean(good[30:]) > np.mean(slow[30:]) + 0.01
+
+
+def test_goal_task_observes_the_goal_and_walks_towards_it():
+    env = make("littledog", "residual", task="goal", goal_distance=1.0, episode_s=3.0, obs_noise={})
+    obs, _ = env.reset(seed=2)
+    d0 = obs["actor"][8]           # cmd_2: the distance to the goal
+    assert d0 == pytest.approx(1.0, abs=0.02)
+    for _ in range(150):
+        obs, r, term, trunc, info = env.step(np.zeros(env.act_dim))
+        if term or trunc:
+            break
+    assert not info["fell"]
+    assert obs["actor"][8] < d0 - 0.3
+
+
+def test_a_nan_state_ends_the_episode_with_the_fault_named():
+    env = make("littledog", "residual", episode_s=2.0)
+    env.reset(seed=0)
+    env.step(np.zeros(env.act_dim))
+    env.state.q[0] = np.nan                     # what a broken sensor would hand the controller
+    obs, r, term, trunc, info = env.step(np.zeros(env.act_dim))
+    assert term and "NaN" in info["fault"]
+    assert np.all(np.isfinite(obs["actor"])) and np.isfinite(r)
+
+
+def test_bad_mode_and_policy_rate_are_user_errors():
+    with pytest.raises(UserError, match="mode must be"):
+        LocomotionEnv(EnvConfig(mode="hybrid"))
+    with pytest.raises(UserError, match="multiple of the control period"):
+        make("littledog", "residual", policy_dt=0.021)
