@@ -24,8 +24,13 @@ from .base import Controller
 
 
 def planned_contact(controller, n_feet: int, trust_window: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
-    """(contact, trust) per foot from a controller's gait scheduler, or all planted with full trust."""
+    """(contact, trust) per foot from a controller's gait scheduler (its own, or that of the
+    reference controller it wraps, e.g. a ResidualController's), or all planted with full trust."""
     sched = getattr(controller, "scheduler", None)
+    inner = controller
+    while sched is None and inner is not None:
+        inner = getattr(inner, "reference", None) or getattr(inner, "inner", None)
+        sched = getattr(inner, "scheduler", None) if inner is not None else None
     if sched is None:
         return np.ones(n_feet, dtype=bool), np.ones(n_feet)
     contact = np.asarray(sched.contact(), dtype=bool)

@@ -130,10 +130,10 @@ def test_config_errors_are_clear(tmp_path):
     with pytest.raises(UserError, match="needs controller.policy_path"):
         load_deploy_config(raw)
     policy = tmp_path / "policy.pt"
-    policy.write_bytes(b"not yet loadable")
+    policy.write_bytes(b"not a policy")
     raw["controller"] = {"name": "residual", "policy_path": str(policy)}
     config = load_deploy_config(raw)
-    with pytest.raises(UserError, match="'residual' is not available yet"):
+    with pytest.raises(UserError, match="is not a TorchScript policy"):
         DeployRunner(config, make_channel_factory("inprocess"))
     raw["controller"] = {"name": "reference", "gait": "gallop"}
     with pytest.raises(UserError, match="controller.gait: unknown gait 'gallop'"):

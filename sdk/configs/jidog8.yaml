@@ -23,7 +23,8 @@ damping_mode:               # zero stiffness, these damping gains (start, exit, 
 
 controller:
   name: reference           # stand (PD hold of default_qpos) | reference (gait -> MPC -> WBC behind the
-                            # IMU + leg-kinematics Kalman filter) | policy / residual (not available yet)
+                            # IMU + leg-kinematics Kalman filter) | policy / residual (a TorchScript
+                            # export, policy_path; its layout is checked against the robot)
   gait: trot                # the spec's nominal trot speed below
   control_dt: 0.002         # the reference controller ticks with the 500 Hz commands; a policy runs at 0.02
   policy_path: null

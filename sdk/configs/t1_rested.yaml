@@ -22,7 +22,7 @@ damping_mode:               # zero stiffness, these damping gains (start, exit, 
   damping: [0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 5, 5, 5, 5, 5, 4, 2, 5, 5, 5, 5, 4, 2]
 
 controller:
-  name: stand               # stand (PD hold of default_qpos) | reference | policy / residual (not available yet)
+  name: stand               # stand (PD hold of default_qpos) | reference | policy / residual (policy_path)
   # The T1's reference controller (name: reference, gait: stand) stands when started from the home
   # keyframe at rest, but falls ~1 s after a PD-held prepare pose (pitch 0.07-0.1 rad), with ground
   # truth as with the estimator: the humanoid controller is being fixed in its own worktree. Switch
