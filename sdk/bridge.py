@@ -112,7 +112,7 @@ class Bridge:
         self.commands_applied += 1
         return self._cmd
 
-    def _record_truth(self) -> None:
+    def _record_truth(self, state) -> None:
         """Ground-truth metrics over the Custom-mode window (the first one)."""
         custom = self._cmd_mode == MODE_CUSTOM
         if self._custom_done or not (custom or self._recorder is not None):
@@ -121,7 +121,6 @@ class Bridge:
         if not custom:                      # the window ended (damping / exit)
             self._custom_done = True
             return
-        state = sim.state()
         if self._recorder is None:
             self._recorder = MetricsRecorder(len(self.robot.spec.feet), state.base_pos[:2].copy())
             self._custom_t0 = sim.t
@@ -144,8 +143,8 @@ class Bridge:
         out.update(summary)
         return out
 
-    def make_low_state(self) -> LowState:
-        low = low_state_from_robot_state(self.sim.state(), self.robot)
+    def make_low_state(self, state=None) -> LowState:
+        low = low_state_from_robot_state(self.sim.state() if state is None else state, self.robot)
         n = self.published + 1  # the number this message will have
         if self.nan_after is not None and n > self.nan_after:
             low.motor_state_serial[0].q = float("nan")
@@ -160,8 +159,9 @@ class Bridge:
         """Apply the current command for one publish period of physics, then publish a LowState."""
         now = self.clock() if now is None else now
         self.sim.step(self.current_command(now), self.steps_per_tick)
-        self._record_truth()
-        low = self.make_low_state()
+        state = self.sim.state()
+        self._record_truth(state)
+        low = self.make_low_state(state)
         self.state_pub.write(low)
         self.published += 1
         return low
