@@ -37,7 +37,7 @@ class ActionConfig:
     kind: str | None = None                # None: "torques" for residual, "position" for direct
     scale: float | None = None             # None: the kind's default below
     # reference-kind scales: velocity (m/s), yaw rate (rad/s), body height (share of nominal)
-    reference_scales: tuple[float, float, float, float] = (0.15, 0.1, 0.3, 0.1)
+    reference_scales: tuple[float, float, float, float] = (0.2, 0.2, 0.4, 0.1)
 
     DEFAULT_SCALE = {"position": 0.4, "velocity": 4.0, "torque": 0.5,
                      "joint_targets": 0.1, "torques": 0.15, "reference": 1.0}
@@ -214,3 +214,50 @@ class ResidualController(Controller):
 
 def command_vector(command: Command) -> np.ndarray:
     return np.array([command.vx, command.vy, command.yaw_rate])
+
+
+def load_policy_controller(path, robot) -> Controller:
+    """The controller a `stridelab export` file describes, for `robot`: a PolicyController (direct)
+    or a ResidualController on the robot's reference (residual). The file's recorded layout must
+    match the robot; otherwise one UserError names each difference."""
+    import json
+    from pathlib import Path
+
+    import torch
+
+    from .factory import make_reference_controller
+    from .observation import actor_names
+
+    p = Path(path)
+    if not p.is_file():
+        raise UserError(f"policy file '{path}' not found; export one with `stridelab export --checkpoint ... --out {p.name}`")
+    try:
+        module = torch.jit.load(str(p), map_location="cpu")
+        layout = json.loads(module.layout_json)
+    except Exception as exc:
+        raise UserError(f"'{path}' is not a policy exported by `stridelab export` ({exc.__class__.__name__})") from None
+    meta = layout.get("metadata", {})
+    if "action" not in meta:
+        raise UserError(f"'{path}' records no environment (robot, action); export it from a `stridelab train` checkpoint")
+    action = ActionConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta["action"].items()})
+    spec = robot.spec
+    diffs = []
+    if meta.get("robot") != spec.name:
+        diffs.append(f"robot: policy {meta.get('robot')!r}, config {spec.name!r}")
+    if meta.get("variant") != spec.variant:
+        diffs.append(f"variant: policy {meta.get('variant')!r}, config {spec.variant!r}")
+    expected = actor_names(list(spec.joint_names), action.resolved().dim(len(spec.joint_names)))
+    names = list(layout.get("actor_obs_names") or [])
+    if names != expected:
+        diffs.append(f"actor observation: policy has {len(names)} entries, this robot gives {len(expected)}"
+                     + (f" (first difference: {next(a for a, b in zip(names + [''], expected + ['']) if a != b)!r})"
+                        if names else ""))
+    if diffs:
+        raise UserError(f"policy '{path}' does not match this robot: {'; '.join(diffs)}")
+    policy_dt = float(meta.get("policy_dt", 0.02))
+    if action.mode == "residual":
+        reference = make_reference_controller(robot, meta.get("gait") or "trot")
+        return ResidualController(reference, action, policy=module, policy_dt=policy_dt)
+    return PolicyController(robot, action, policy=module, policy_dt=policy_dt,
+                            control_dt=float(meta.get("control_dt", 0.002)),
+                            phase_period=float(meta.get("phase_period") or 0.5))

@@ -61,7 +61,7 @@ def test_reference_residual_shifts_the_command_the_mpc_plans_for():
     spec = load_robot("littledog").spec
     amap = ActionMap(ActionConfig(mode="residual", kind="reference"), spec)
     cmd = amap.command(Command(vx=0.2, gait="trot"), np.array([1.0, -1.0, 0.5, 0.0]))
-    assert cmd.vx == pytest.approx(0.35) and cmd.vy == pytest.approx(-0.1) and cmd.yaw_rate == pytest.approx(0.15)
+    assert cmd.vx == pytest.approx(0.4) and cmd.vy == pytest.approx(-0.2) and cmd.yaw_rate == pytest.approx(0.2)
     assert cmd.body_height == pytest.approx(spec.nominal_base_height)
 
 

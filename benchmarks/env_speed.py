@@ -1,0 +1,118 @@
+"""Policy steps per second of every robot's environments, and where one step's time goes.
+
+    python benchmarks/env_speed.py [--seconds 15] [--workers 2]
+
+Throughput: gymnasium's AsyncVectorEnv with `--workers` worker processes (one env each), stepped
+for `--seconds` of wall time after a warm-up; residual envs get a zero action (the reference
+walking), direct envs uniform random actions (they fall and auto-reset, as in early training).
+Breakdown: one env in this process, the same actions, each policy step split into MPC (whole
+updates), WBC (whole ticks), physics (Simulator stepping) and the rest (Python: env, observations,
+rewards, gait, footholds, the controller's glue). Writes benchmarks/results/env_speed.json: the
+`<robot>_<mode>` keys hold steps per second (issue 5's layout); "breakdown" and "machine" the rest.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import machine_info  # noqa: E402
+
+from stridelab.envs import make, make_vector  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+ROBOTS = {"littledog": ("littledog", None), "jidog4": ("jidog4", None), "jidog8": ("jidog8", None),
+          "t1": ("t1", "retracted"), "t1_rested": ("t1", "rested"), "t1_manip": ("t1_manip", None)}
+TARGETS = {"littledog_residual": 500, "littledog_direct": 10_000}
+
+
+def actions(rng, n, dim, mode):
+    return np.zeros((n, dim), np.float32) if mode == "residual" else rng.uniform(-1, 1, (n, dim)).astype(np.float32)
+
+
+def throughput(robot, variant, mode, workers, seconds) -> float:
+    envs = make_vector(robot, mode, num_envs=workers, vectorization="async", variant=variant)
+    try:
+        rng = np.random.default_rng(0)
+        envs.reset(seed=0)
+        dim = envs.single_action_space.shape[0]
+        for _ in range(5):
+            envs.step(actions(rng, workers, dim, mode))
+        n, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            envs.step(actions(rng, workers, dim, mode))
+            n += workers
+        return n / (time.perf_counter() - t0)
+    finally:
+        envs.close()
+
+
+def breakdown(robot, variant, mode, steps) -> dict:
+    env = make(robot, mode, variant=variant)
+    sim = env.sim
+    physics = [0.0]
+    for name in ("step", "step_servo"):
+        inner = getattr(sim, name)
+
+        def timed(*a, _inner=inner, **k):
+            t = time.perf_counter()
+            _inner(*a, **k)
+            physics[0] += time.perf_counter() - t
+        setattr(sim, name, timed)
+    rng = np.random.default_rng(0)
+    env.reset(seed=0)
+    ref = getattr(env.controller, "reference", None)
+    mpc0 = len(getattr(ref, "mpc_times", []))
+    wbc0 = len(getattr(ref, "wbc_times", []))
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        _, _, term, trunc, _ = env.step(actions(rng, 1, env.act_dim, mode)[0])
+        if term or trunc:
+            env.reset()
+    total = time.perf_counter() - t0
+    mpc = sum(getattr(ref, "mpc_times", [])[mpc0:]) / 1000 if ref is not None else 0.0
+    wbc = sum(getattr(ref, "wbc_times", [])[wbc0:]) / 1000 if ref is not None else 0.0
+    # the WBC tick's time includes the dynamics terms; physics excludes both controller parts
+    other = max(total - mpc - wbc - physics[0], 0.0)
+    share = {k: round(v / total, 3) for k, v in (("mpc", mpc), ("wbc", wbc), ("physics", physics[0]),
+                                                  ("python", other))}
+    return {"steps_per_s_one_process": round(steps / total, 1), "share": share}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=15.0)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--only", nargs="*", default=None, help="subset of robots: " + " ".join(ROBOTS))
+    ap.add_argument("--out", default=str(REPO / "benchmarks/results/env_speed.json"))
+    args = ap.parse_args()
+    result = {"machine": machine_info(), "workers": args.workers, "seconds_each": args.seconds,
+              "load_before": os.getloadavg(), "breakdown": {}, "targets": []}
+    for key, (robot, variant) in ROBOTS.items():
+        if args.only and key not in args.only:
+            continue
+        for mode in ("residual", "direct"):
+            name = f"{key}_{mode}"
+            sps = throughput(robot, variant, mode, args.workers, args.seconds)
+            result[name] = round(sps, 1)
+            steps = 100 if mode == "residual" else 1000
+            result["breakdown"][name] = breakdown(robot, variant, mode, steps if "t1" not in key else steps // 5)
+            print(name, result[name], result["breakdown"][name], flush=True)
+    for name, target in TARGETS.items():
+        if name in result:
+            result["targets"].append({"target": f"{name} >= {target} policy steps/s with {args.workers} workers",
+                                      "measured": result[name], "pass": result[name] >= target})
+    result["load_after"] = os.getloadavg()
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
