@@ -174,12 +174,17 @@ class Bridge:
     # --- loop --------------------------------------------------------------------------------
     def run(self, seconds: float | None = None, stop=None) -> dict:
         """Tick until `seconds` of simulated time (None: forever) or until `stop` (a threading.Event)
-        is set. With realtime, each tick is paced to the wall clock (catching up at most 50 ms)."""
+        is set. With realtime, each tick is paced to the wall clock and never runs ahead of it; when
+        the bridge itself falls behind (a busy CPU) it does not catch up with a burst of ticks (the
+        runner could not answer inside a burst: the robot would see one stale command for several
+        ticks, which a real robot, whose physics never lags, does not): simulated time slips
+        instead, and `slipped_s` in the summary says by how much."""
         if seconds is not None and seconds <= 0:
             raise UserError(f"--seconds must be > 0; given {seconds}")
         start_sim = self.sim.t
         wall0 = time.monotonic()
         deadline = wall0
+        slipped = 0.0
         self.publish_initial()
         while (seconds is None or self.sim.t - start_sim < seconds - 1e-9) and not (stop is not None and stop.is_set()):
             self.tick()
@@ -188,11 +193,13 @@ class Bridge:
                 lag = deadline - time.monotonic()
                 if lag > 0:
                     time.sleep(lag)
-                elif lag < -0.05:
+                elif lag < -0.5 * self.tick_dt:
+                    slipped -= lag
                     deadline = time.monotonic()
         wall = time.monotonic() - wall0
         return {"sim_s": self.sim.t - start_sim, "wall_s": wall, "published": self.published,
                 "commands_applied": self.commands_applied, "rejected": self.rejected,
+                "slipped_s": round(slipped, 3) if self.realtime else None,
                 "fell_any_time": self.sim.fell()}
 
     def close(self) -> None:
@@ -239,6 +246,8 @@ def main(argv=None) -> int:
             summary = bridge.run(args.seconds, stop=stop)
         except KeyboardInterrupt:
             summary = {"interrupted": True}
+        finally:
+            bridge.close()
         truth = bridge.ground_truth()
         if args.json:
             try:

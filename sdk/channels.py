@@ -315,6 +315,8 @@ class DdsFactory:
 
         def on_data_available(reader) -> None:
             # runs in a DDS receive thread: take what is there, keep the newest, nothing more
+            if reader is None:      # the reader is being deleted (subscriber closed, process exiting)
+                return
             for sample in reader.take(N=64):
                 if getattr(sample, "data", None) is not None:
                     latest.put(np.asarray(sample.data, dtype=float))

@@ -901,7 +901,10 @@ def main(argv=None) -> int:
         else:
             runner = DeployRunner(config, make_channel_factory(args.transport, args.domain, args.interface),
                                   command=command)
-            summary = runner.run(args.seconds)
+            try:
+                summary = runner.run(args.seconds)
+            finally:
+                runner.close()
         if args.log:
             runner.save_log(args.log)
         text = json.dumps(summary, indent=2)
