@@ -223,12 +223,13 @@ def test_dds_frozen_or_nan_low_state_trips(flag, reason):
     check_effort(runner.log_arrays())
 
 
-@pytest.mark.parametrize("fault, reason", [("stop", "stale"), ("nan", "NaN")])
+@pytest.mark.parametrize("fault, reason", [("stop", "stale"), ("freeze", "stale"), ("nan", "NaN")])
 def test_inprocess_threads_trip_like_dds(fault, reason):
     """The same fault checks without DDS: the bridge in its own thread at wall-clock pace."""
     config = stand_config()
     factory = make_channel_factory("inprocess")
-    bridge = Bridge(config.robot, factory, realtime=True, nan_after=400 if fault == "nan" else None)
+    bridge = Bridge(config.robot, factory, realtime=True, nan_after=400 if fault == "nan" else None,
+                    freeze_after=400 if fault == "freeze" else None)
     runner = DeployRunner(config, factory)
     halt = threading.Event()
     thread = threading.Thread(target=bridge.run, kwargs={"seconds": 10.0, "stop": halt}, daemon=True)
