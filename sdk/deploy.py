@@ -25,17 +25,22 @@ effort limit, q* is pulled towards q (or kd lowered where kp is 0) so that it do
 change is counted in `clip_events` (per joint) and flagged per row of the log.
 
 What the controller sees: robot_state_from_low_state of the newest LowState. A robot reports no base
-position, base linear velocity or foot contacts, so those are zeros / empty for a controller that
-does not need them ("stand"); "reference" runs behind the Kalman filter, which fills them in.
+position, base linear velocity or foot contacts: "stand" needs none of them; "reference" (unchanged),
+"policy" and "residual" (control/policy.py, from a TorchScript export whose layout is checked against
+the robot) run behind the IMU + leg-kinematics Kalman filter (control/estimated.py), which fills them in.
+The JSON's walk keys (distance_m, mean_vx, ...) are then the estimator's, over custom mode, and say so
+in `metrics_source`. Against `stridelab bridge` the honest numbers are the bridge's own --json
+(ground truth over the same window).
+
+Timing: the runner ticks on each new LowState (`common.sync_to_state`, see DeployRunner.run). The
+controller needs a CPU core to itself: on a shared machine a tick that takes longer than 2 ms makes
+the runner skip LowStates (it always acts on the newest), and the reference trot degrades.
 
 The log holds one row per published command: the LowState it was computed from and the LowCmd
 (packed arrays, messages.py layouts), the runner's clock, the mode and whether anything was clipped;
 plus the joint names, effort limits, controller, gait and gait period (`stridelab compare-logs`).
 
-What the `reference` controller sees: the estimator's state (control/estimated.py); the JSON's walk
-keys (distance_m, mean_vx, ...) are then the estimator's, over custom mode, and say so in
-`metrics_source`. Against `stridelab bridge` the honest numbers are the bridge's own --json (ground
-truth over the same window).
+`stridelab deploy --sim` runs the runner against an in-process bridge, lock-step on simulated time.
 
 Config files (sdk/configs/*.yaml) mirror Booster's T1.yaml; see load_deploy_config for the fields.
 """
