@@ -28,8 +28,8 @@ from stridelab.envs import EnvConfig  # noqa: E402
 from stridelab.studies.training import evaluate, policy_from_checkpoint, train_policy  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
-PERTURBATION = {"base_mass_scale": 1.4, "com_offset": [0.015, 0.005, 0.0], "friction": 0.5}
-SCENARIO = ("LittleDog trot at vx = 0.25 m/s; torso mass x1.4, torso CoM offset (+15 mm x, +5 mm y), "
+PERTURBATION = {"base_mass_scale": 1.6, "com_offset": [0.02, 0.008, 0.0], "friction": 0.5}
+SCENARIO = ("LittleDog trot at vx = 0.25 m/s; torso mass x1.6, torso CoM offset (+20 mm x, +8 mm y), "
             "ground friction 0.5; the reference keeps the nominal model")
 ENV = {
     "robot": "littledog", "gait": "trot", "command": [0.25, 0.0, 0.0], "episode_s": 10.0,
@@ -37,12 +37,19 @@ ENV = {
     # dense tracking: the squared velocity error is what velocity_rmse measures
     "reward_weights": {"tracking_vx": 0.0, "tracking_vy": 0.0, "tracking_yaw": 0.0, "tracking_error_sq": -10.0},
 }
+# the residual corrects the reference's own command (velocity, yaw rate, body height): the MPC keeps
+# planning feasible steps whatever the policy does, so exploration never knocks the robot over
+# bounds: +-0.15 m/s on vx and vy, +-0.1 rad/s yaw rate, +-5% body height (the biases to undo are
+# ~0.08-0.09 m/s; wider bounds only let an untrained actor's saturated outputs do more harm)
+RESIDUAL = {"action_kind": "reference", "action_reference_scales": [0.15, 0.15, 0.1, 0.05]}
 METHODS = {   # name -> (mode, algo, env overrides, algorithm overrides)
-    # the residual explores gently around the reference (sigma <= 0.1 of its bound): wider noise
-    # knocks the 3.8 kg robot over and teaches the critic about falls instead of tracking
-    "residual_td3": ("residual", "td3", {}, {"learning_starts": 0, "noise_max": 0.1, "batch_size": 256,
-                                             "buffer_size": 300_000, "log_every": 1000, "checkpoint_every": 10000}),
-    "residual_ppo": ("residual", "ppo", {}, {"rollout_steps": 128, "init_log_std": -1.0, "hidden": (128, 128)}),
+    # the residual explores from the start around the zero action (the actor starts near zero), one
+    # update per transition (4 per vector step of 4 envs), small networks for a 4-D action
+    "residual_td3": ("residual", "td3", RESIDUAL, {"learning_starts": 0, "noise_max": 0.3, "batch_size": 256,
+                                                   "updates_per_step": 4, "actor_hidden": (128, 128),
+                                                   "critic_hidden": (256, 256), "buffer_size": 300_000,
+                                                   "log_every": 1000, "checkpoint_every": 10000}),
+    "residual_ppo": ("residual", "ppo", RESIDUAL, {"rollout_steps": 128, "init_log_std": -1.0, "hidden": (128, 128)}),
     "direct_td3": ("direct", "td3", {}, {"learning_starts": 5000, "buffer_size": 300_000, "log_every": 2000,
                                          "checkpoint_every": 20000}),
     "direct_ppo": ("direct", "ppo", {}, {"rollout_steps": 256, "hidden": (128, 128)}),

@@ -14,6 +14,9 @@ Groups, in order (names from `actor_names`):
     q (n)           joint positions minus the home pose (rad)
     dq (n)          joint velocities (rad/s)
     last_action (m) the previous action, in [-1, 1]
+    base_vel (3)    optional (`base_velocity=True`): base linear velocity in the heading frame, for
+                    robots that measure it (LittleDog's motion capture; the Ji-Dog proposal's state
+                    has the CoM velocity); off for the T1, which has no estimator for it
 """
 from __future__ import annotations
 
@@ -22,23 +25,28 @@ import numpy as np
 from stridelab.models import RobotState
 
 
-def actor_names(joint_names: list[str], action_dim: int) -> list[str]:
+def actor_names(joint_names: list[str], action_dim: int, base_velocity: bool = False) -> list[str]:
     names = ["gravity_x", "gravity_y", "gravity_z", "gyro_x", "gyro_y", "gyro_z",
              "cmd_0", "cmd_1", "cmd_2", "phase_cos", "phase_sin"]
     names += [f"q_{j}" for j in joint_names] + [f"dq_{j}" for j in joint_names]
     names += [f"last_action_{i}" for i in range(action_dim)]
+    if base_velocity:
+        names += ["base_vx", "base_vy", "base_vz"]
     return names
 
 
 def actor_observation(state: RobotState, home_q: np.ndarray, command_vec: np.ndarray, phase: float,
-                      last_action: np.ndarray) -> np.ndarray:
+                      last_action: np.ndarray, base_velocity: bool = False) -> np.ndarray:
     """Float32 vector in the order of `actor_names`."""
     two_pi_phase = 2.0 * np.pi * phase
-    return np.concatenate([
-        state.gravity_body, state.imu_gyro if state.imu_gyro.any() else state.base_ang_vel,
-        command_vec, (np.cos(two_pi_phase), np.sin(two_pi_phase)),
-        state.q - home_q, state.dq, last_action,
-    ]).astype(np.float32)
+    parts = [state.gravity_body, state.imu_gyro if state.imu_gyro.any() else state.base_ang_vel,
+             command_vec, (np.cos(two_pi_phase), np.sin(two_pi_phase)),
+             state.q - home_q, state.dq, last_action]
+    if base_velocity:
+        c, s = np.cos(state.yaw), np.sin(state.yaw)
+        v = state.base_lin_vel
+        parts.append((c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]))
+    return np.concatenate(parts).astype(np.float32)
 
 
 def controller_phase(controller) -> float | None:

@@ -137,7 +137,7 @@ class PolicyController(Controller):
     filter_targets = True     # deploy low-passes its joint targets (sdk/deploy.py)
 
     def __init__(self, robot, action: ActionConfig, policy=None, policy_dt: float = 0.02,
-                 control_dt: float = 0.002, phase_period: float = 0.5):
+                 control_dt: float = 0.002, phase_period: float = 0.5, base_velocity: bool = False):
         self.robot, self.spec = robot, robot.spec
         self.map = ActionMap(replace(action, mode="direct"), robot.spec)
         self.control_dt = control_dt
@@ -146,6 +146,7 @@ class PolicyController(Controller):
         self.action = np.zeros(self.map.dim)
         self.last_action = np.zeros(self.map.dim)
         self.phase = 0.0
+        self.base_velocity = base_velocity
 
     def reset(self, state: RobotState) -> None:
         self.action[:] = 0.0
@@ -160,7 +161,8 @@ class PolicyController(Controller):
 
     def act(self, state: RobotState, command: Command) -> JointCommand:
         if self.clock is not None and self.clock.due():
-            obs = actor_observation(state, self.map.home, command_vector(command), self.phase, self.action)
+            obs = actor_observation(state, self.map.home, command_vector(command), self.phase, self.action,
+                                    self.base_velocity)
             self.set_action(self.clock.evaluate(obs))
         self.phase = (self.phase + self.control_dt / self.phase_period) % 1.0
         return self.map.direct(self.action)
@@ -174,7 +176,8 @@ class PolicyController(Controller):
 class ResidualController(Controller):
     """The reference controller plus a bounded learned correction (ActionMap, residual mode)."""
 
-    def __init__(self, reference: Controller, action: ActionConfig, policy=None, policy_dt: float = 0.02):
+    def __init__(self, reference: Controller, action: ActionConfig, policy=None, policy_dt: float = 0.02,
+                 base_velocity: bool = False):
         self.reference = reference
         self.robot, self.spec = reference.robot, reference.robot.spec
         self.map = ActionMap(replace(action, mode="residual"), self.spec)
@@ -184,6 +187,7 @@ class ResidualController(Controller):
         self.action = np.zeros(self.map.dim)
         self.last_action = np.zeros(self.map.dim)
         self.last_reference: JointCommand | None = None
+        self.base_velocity = base_velocity
 
     @property
     def phase(self) -> float:
@@ -202,7 +206,8 @@ class ResidualController(Controller):
 
     def act(self, state: RobotState, command: Command) -> JointCommand:
         if self.clock is not None and self.clock.due():
-            obs = actor_observation(state, self.map.home, command_vector(command), self.phase, self.action)
+            obs = actor_observation(state, self.map.home, command_vector(command), self.phase, self.action,
+                                    self.base_velocity)
             self.set_action(self.clock.evaluate(obs))
         cmd = self.reference.act(state, self.map.command(command, self.action))
         self.last_reference = cmd
@@ -246,7 +251,8 @@ def load_policy_controller(path, robot) -> Controller:
         diffs.append(f"robot: policy {meta.get('robot')!r}, config {spec.name!r}")
     if meta.get("variant") != spec.variant:
         diffs.append(f"variant: policy {meta.get('variant')!r}, config {spec.variant!r}")
-    expected = actor_names(list(spec.joint_names), action.resolved().dim(len(spec.joint_names)))
+    base_velocity = bool(meta.get("actor_base_velocity", False))
+    expected = actor_names(list(spec.joint_names), action.resolved().dim(len(spec.joint_names)), base_velocity)
     names = list(layout.get("actor_obs_names") or [])
     if names != expected:
         diffs.append(f"actor observation: policy has {len(names)} entries, this robot gives {len(expected)}"
@@ -257,7 +263,7 @@ def load_policy_controller(path, robot) -> Controller:
     policy_dt = float(meta.get("policy_dt", 0.02))
     if action.mode == "residual":
         reference = make_reference_controller(robot, meta.get("gait") or "trot")
-        return ResidualController(reference, action, policy=module, policy_dt=policy_dt)
+        return ResidualController(reference, action, policy=module, policy_dt=policy_dt, base_velocity=base_velocity)
     return PolicyController(robot, action, policy=module, policy_dt=policy_dt,
                             control_dt=float(meta.get("control_dt", 0.002)),
-                            phase_period=float(meta.get("phase_period") or 0.5))
+                            phase_period=float(meta.get("phase_period") or 0.5), base_velocity=base_velocity)

@@ -50,6 +50,7 @@ class EnvConfig:
     mode: str = "residual"
     action_kind: str | None = None          # control/policy.py ActionConfig.kind
     action_scale: float | None = None
+    action_reference_scales: tuple[float, float, float, float] | None = None   # "reference" kind bounds
     task: str = "velocity"
     gait: str | None = None                 # None: trot (quadrupeds), walk (bipeds)
     policy_dt: float = 0.02
@@ -67,8 +68,10 @@ class EnvConfig:
     terrain: str = "flat"
     perturbation: dict = field(default_factory=dict)     # envs/randomization.py Perturbation fields
     randomization: dict = field(default_factory=dict)    # DomainRandomization fields or {"preset": "thesis"}
-    obs_noise: dict = field(default_factory=lambda: {"gravity": 0.02, "gyro": 0.05, "q": 0.01, "dq": 0.2})
+    obs_noise: dict = field(default_factory=lambda: {"gravity": 0.02, "gyro": 0.05, "q": 0.01, "dq": 0.2,
+                                                     "base_vel": 0.05})   # std per actor group
     init_joint_noise: float = 0.0
+    actor_base_velocity: bool | None = None  # None: quadrupeds yes (motion capture / the Ji-Dog state), bipeds no
     reward_set: str | None = None           # None: t1_thesis (T1), jidog_proposal (Ji-Dog), velocity_tracking
     reward_weights: dict = field(default_factory=dict)   # overrides on top of the set
 
@@ -110,7 +113,10 @@ class LocomotionEnv(gym.Env):
         weights.update(c.reward_weights)
         check_weights(weights)
         self.weights = weights
-        self.action_config = ActionConfig(mode=c.mode, kind=c.action_kind, scale=c.action_scale).resolved()
+        action = ActionConfig(mode=c.mode, kind=c.action_kind, scale=c.action_scale)
+        if c.action_reference_scales is not None:
+            action.reference_scales = tuple(c.action_reference_scales)
+        self.action_config = action.resolved()
 
         if c.mode == "residual":
             reference = make_reference_controller(self.robot, self.gait_name, terrain=self.sim.terrain)
@@ -136,7 +142,8 @@ class LocomotionEnv(gym.Env):
         self.q_low, self.q_high = self._joint_ranges()
         self.tau_max = np.asarray(spec.effort, dtype=float)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (self.act_dim,), dtype=np.float32)
-        names = self.obs_names = {"actor": actor_names(spec.joint_names, self.act_dim),
+        self.actor_base_velocity = (not self.biped) if c.actor_base_velocity is None else bool(c.actor_base_velocity)
+        names = self.obs_names = {"actor": actor_names(spec.joint_names, self.act_dim, self.actor_base_velocity),
                                   "critic": [], "action": self._action_names()}
         names["critic"] = names["actor"] + self._privileged_names()
         self.observation_space = gym.spaces.Dict({
@@ -194,8 +201,11 @@ class LocomotionEnv(gym.Env):
         noise = np.zeros(len(self.obs_names["actor"]), dtype=np.float32)
         cfg = self.config.obs_noise or {}
         n = self.n
-        slices = {"gravity": slice(0, 3), "gyro": slice(3, 6), "q": slice(11, 11 + n), "dq": slice(11 + n, 11 + 2 * n)}
+        slices = {"gravity": slice(0, 3), "gyro": slice(3, 6), "q": slice(11, 11 + n), "dq": slice(11 + n, 11 + 2 * n),
+                  "base_vel": slice(len(noise) - 3, len(noise))}
         for k, v in cfg.items():
+            if k == "base_vel" and not self.actor_base_velocity:
+                continue            # this robot's actor has no base velocity to make noisy
             if k not in slices:
                 raise UserError(f"obs_noise key {k!r} unknown; use {', '.join(slices)}")
             noise[slices[k]] = v
@@ -206,7 +216,8 @@ class LocomotionEnv(gym.Env):
         return {"robot": self.spec_.name, "variant": self.spec_.variant, "env": self.config.to_dict(),
                 "action": self.action_config.to_dict(), "policy_dt": self.config.policy_dt,
                 "control_dt": self.control_dt, "gait": self.gait_name,
-                "phase_period": getattr(self.controller, "phase_period", None)}
+                "phase_period": getattr(self.controller, "phase_period", None),
+                "actor_base_velocity": self.actor_base_velocity}
 
     # --- gymnasium API -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -415,7 +426,8 @@ class LocomotionEnv(gym.Env):
 
     def _observe(self) -> dict:
         state = self.state
-        clean = actor_observation(state, self.home, self._command_obs(), self._phase(), self.controller.action)
+        clean = actor_observation(state, self.home, self._command_obs(), self._phase(), self.controller.action,
+                                  self.actor_base_velocity)
         noisy = clean + self._noise * self.np_random.standard_normal(len(clean)).astype(np.float32)
         c, s = np.cos(state.yaw), np.sin(state.yaw)
         v = state.base_lin_vel

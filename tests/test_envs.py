@@ -28,8 +28,10 @@ def test_every_registered_env_passes_gymnasiums_checker(env_id):
 def test_the_t1_actor_sees_no_base_linear_velocity():
     env = make("t1", "direct", episode_s=0.2)
     actor = env.obs_names["actor"]
-    assert not any(n in actor for n in ("vx", "vy", "vz", "base_height"))
+    assert not any(n in actor for n in ("vx", "vy", "vz", "base_vx", "base_height"))
     assert {"vx", "vy", "vz", "base_height", "push_vx"} <= set(env.obs_names["critic"])
+    # LittleDog was run under motion capture: its actor may see the base velocity
+    assert "base_vx" in make("littledog", "direct", episode_s=0.2).obs_names["actor"]
 
 
 def test_zero_residual_is_the_bare_reference_in_the_simulator():
