@@ -5,7 +5,9 @@ real processes, against the same controller run directly in `stridelab walk`.
                                         [--figure docs/sdk_littledog_compare.png] [--work DIR]
 
 Per robot:
-- `walk`: `stridelab walk` (ground truth into the controller, no SDK), the reference JSON;
+- `walk`: `stridelab walk` (ground truth into the controller, no SDK), the reference JSON, run for
+  as long as the bridge's Custom-mode window lasted in simulated time (S unless the bridge had to
+  let simulated time slip on a busy CPU; `bridge_run.slipped_s` says);
 - `dds`: `stridelab bridge --transport dds --realtime --hold-until-command --json` and
   `stridelab deploy --transport dds --seconds (prepare + S) --log --json` as two processes on a
   random DDS domain (loopback). Distances are compared on the bridge's ground truth over the
@@ -100,7 +102,7 @@ def dds(config: str, seconds: float, work: Path, tag: str) -> dict:
     d, t = json.loads(dep.read_text()), json.loads(truth.read_text())
     return {"bridge_command": " ".join(bridge_cmd), "deploy_command": " ".join(deploy_cmd), "deploy_rc": p.returncode,
             "load_before": l0, "load_after": l1, "log": str(log),
-            "ground_truth": pick(t, KEYS + ("scored_seconds",)),
+            "ground_truth": pick(t, KEYS + ("scored_seconds",)), "bridge_run": t.get("bridge_run"),
             "deploy_estimator": pick(d, KEYS + ("metrics_source",)),
             "safety_trips": d.get("safety_trips"), "command_rate_hz": d.get("command_rate_hz"),
             "clip_events": d.get("clip_events"), "mpc_solve_ms_p99": d.get("mpc_solve_ms_p99"),
@@ -121,10 +123,16 @@ def sim(config: str, seconds: float, work: Path, tag: str) -> dict:
             "ground_truth": pick(d["ground_truth"]), "deploy_estimator": pick(d), "safety_trips": d["safety_trips"]}
 
 
+def custom_seconds(dds_row: dict, fallback: float) -> float:
+    s = dds_row["ground_truth"].get("seconds") or 0.0
+    return round(s, 3) if s > 1.0 else fallback
+
+
 def verdict(walk_row: dict, dds_row: dict) -> dict:
     dw, dd = walk_row["distance_m"], dds_row["ground_truth"]["distance_m"]
     rel = abs(dd - dw) / dw if dw > 1e-3 else None
     return {"distance_walk_m": dw, "distance_dds_m": dd, "relative_gap": rel,
+            "custom_seconds_dds": dds_row["ground_truth"].get("seconds"), "walk_seconds": walk_row.get("seconds"),
             "no_fall": not dds_row["ground_truth"]["fell"] and not walk_row["fell"],
             "within_15pct": (rel is not None and rel <= 0.15),
             "no_safety_trips": not dds_row["safety_trips"]}
@@ -148,8 +156,10 @@ def main() -> int:
     rows = result.setdefault("robots", {})
 
     if args.only in (None, "littledog"):
-        ld = {"walk": walk("littledog", None, "trot", 0.3, S, work / "littledog_walk.json")}
-        ld["dds"] = dds("littledog", S, work, "littledog")
+        ld = {"dds": dds("littledog", S, work, "littledog")}
+        # the same duration of controller time as the bridge's Custom-mode window (simulated time:
+        # on a busy CPU the bridge lets simulated time slip rather than burst, see bridge.run)
+        ld["walk"] = walk("littledog", None, "trot", 0.3, custom_seconds(ld["dds"], S), work / "littledog_walk.json")
         ld["sim"] = sim("littledog", S, work, "littledog")
         ld["verdict"] = verdict(ld["walk"], ld["dds"])
         fig = Path(args.figure)
@@ -166,8 +176,8 @@ def main() -> int:
         rows["littledog_trot"] = ld
 
     if args.only in (None, "t1"):
-        t1 = {"walk": walk("t1", "rested", "stand", 0.0, S, work / "t1_walk.json")}
-        t1["dds"] = dds("t1_rested", S, work, "t1")
+        t1 = {"dds": dds("t1_rested", S, work, "t1")}
+        t1["walk"] = walk("t1", "rested", "stand", 0.0, custom_seconds(t1["dds"], S), work / "t1_walk.json")
         t1["verdict"] = verdict(t1["walk"], t1["dds"])
         t1["verdict"]["note"] = ("standing: distances are millimetres, so the 15% rule is not meaningful; "
                                  "the T1 reference controller does not step yet")

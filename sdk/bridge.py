@@ -249,6 +249,7 @@ def main(argv=None) -> int:
         finally:
             bridge.close()
         truth = bridge.ground_truth()
+        truth["bridge_run"] = summary
         if args.json:
             try:
                 Path(args.json).parent.mkdir(parents=True, exist_ok=True)
