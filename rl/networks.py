@@ -52,6 +52,34 @@ class TwinQ(nn.Module):
         return self.q1(x).squeeze(-1), self.q2(x).squeeze(-1)
 
 
+class DistributionalTwinQ(nn.Module):
+    """Two heads of categorical return distributions (C51, Bellemare et al. 2017; FastTD3's critic):
+    each maps (critic obs, action) to `num_atoms` logits over the fixed, evenly spaced `support` of
+    returns in [v_min, v_max]. `forward` gives the logits (for the cross-entropy loss), `q_values` the
+    expected return of each head (what the actor maximises)."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...] = (256, 256),
+                 num_atoms: int = 101, v_min: float = -250.0, v_max: float = 250.0):
+        super().__init__()
+        if num_atoms < 2 or not v_min < v_max:
+            raise ValueError(f"need num_atoms >= 2 and v_min < v_max, got {num_atoms}, {v_min}, {v_max}")
+        self.q1 = mlp(obs_dim + act_dim, hidden, num_atoms)
+        self.q2 = mlp(obs_dim + act_dim, hidden, num_atoms)
+        # a function of the config, not learned: kept out of the state dict
+        self.register_buffer("support", torch.linspace(v_min, v_max, num_atoms), persistent=False)
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        x = torch.cat([obs, action], -1)
+        return self.q1(x), self.q2(x)
+
+    def expected(self, logits: torch.Tensor) -> torch.Tensor:
+        return logits.softmax(-1) @ self.support
+
+    def q_values(self, obs: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        logits1, logits2 = self(obs, action)
+        return self.expected(logits1), self.expected(logits2)
+
+
 class GaussianActor(nn.Module):
     """PPO policy: Gaussian with a state-independent log std. `forward` is the deterministic (mean)
     action clipped to the box, which is what gets exported; `distribution` is used for training."""

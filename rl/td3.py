@@ -1,5 +1,6 @@
 """TD3 in the FastTD3 manner: many parallel environments, clipped double Q, delayed actor updates,
-target policy smoothing, per-environment exploration noise, an actor that starts near zero.
+target policy smoothing, per-environment exploration noise, an actor that starts near zero, and
+optionally FastTD3's distributional critic (C51 heads over a fixed return support; `distributional`).
 
 Read top to bottom: config -> setup (envs, networks, optimisers, buffer, optional resume) -> the loop
 (act, step, store, update, log, checkpoint). Works on any gymnasium vector env whose observation is a
@@ -22,7 +23,7 @@ from gymnasium.vector import AutoresetMode
 
 from .common import (History, autoreset_mode, check_finite, final_obs, make_vector_env, obs_spaces,
                      resolve_device, restore_rng_state, rng_state, seed_everything, split_obs)
-from .networks import Actor, DeployedPolicy, TwinQ
+from .networks import Actor, DeployedPolicy, DistributionalTwinQ, TwinQ
 from .normalizer import IdentityNormalizer, RunningNormalizer
 from .replay_buffer import ReplayBuffer
 
@@ -46,6 +47,12 @@ class TD3Config:
     updates_per_step: int = 1          # gradient updates per vector-env step
     actor_hidden: tuple[int, ...] = (256, 256)
     critic_hidden: tuple[int, ...] = (256, 256)
+    distributional: bool = False       # FastTD3's critic: C51 distributions over returns, not scalars
+    num_atoms: int = 101               # atoms of the distributional critic's support
+    v_min: float = -250.0              # the support's ends: the discounted return (up to
+    v_max: float = 250.0               # reward / (1 - gamma), bootstrapped through truncations) must
+                                       # fit in [v_min, v_max]; scale the rewards (or move these) so it
+                                       # does. Returns beyond are clipped to the end atoms.
     normalize_obs: bool = True
     seed: int = 0
     device: str = "auto"               # "auto": CUDA when available, else CPU
@@ -57,6 +64,38 @@ class TD3Config:
     save_buffer: bool = True           # put the replay buffer in checkpoints (exact resume)
     obs_names: dict[str, list[str]] | None = None   # optional {"actor": [...], "critic": [...], "action": [...]}
     metadata: dict[str, Any] = field(default_factory=dict)  # recorded in the layout, e.g. {"robot": ...}
+
+
+def categorical_projection(probs: torch.Tensor, rewards: torch.Tensor, discounts: torch.Tensor,
+                           support: torch.Tensor) -> torch.Tensor:
+    """C51's projection (Bellemare et al. 2017, Algorithm 1): the distribution `probs` (batch, atoms)
+    over `support` (atoms,), moved to rewards + discounts * support, put back onto `support`. Each
+    moved atom's mass is split linearly between the two atoms around it; mass beyond either end of
+    the support lands on that end atom. Rows of the result sum to the rows of `probs`."""
+    n = support.numel()
+    delta = (support[-1] - support[0]) / (n - 1)
+    z = rewards.unsqueeze(-1) + discounts.unsqueeze(-1) * support
+    pos = ((z - support[0]) / delta).clamp(0, n - 1)     # fractional atom index
+    lower = pos.floor().clamp(max=n - 2)                 # so that lower + 1 is an atom, also at the top
+    frac = pos - lower                                   # share of the mass that goes to lower + 1
+    out = torch.zeros_like(probs)
+    out.scatter_add_(-1, lower.long(), probs * (1 - frac))
+    out.scatter_add_(-1, lower.long() + 1, probs * frac)
+    return out
+
+
+def clipped_distributional_target(logits1: torch.Tensor, logits2: torch.Tensor, rewards: torch.Tensor,
+                                  discounts: torch.Tensor, support: torch.Tensor) -> torch.Tensor:
+    """Clipped double Q in distributional form (FastTD3): per sample, the next-state distribution of
+    the target head whose expected value is smaller, projected onto the support."""
+    p1, p2 = logits1.softmax(-1), logits2.softmax(-1)
+    first = (p1 @ support <= p2 @ support).unsqueeze(-1)
+    return categorical_projection(torch.where(first, p1, p2), rewards, discounts, support)
+
+
+def _critic_kind(config: dict) -> tuple:
+    c = {**asdict(TD3Config()), **config}   # checkpoints from before `distributional` have no such keys
+    return ("distributional", c["num_atoms"], c["v_min"], c["v_max"]) if c["distributional"] else ("scalar",)
 
 
 def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
@@ -84,7 +123,11 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
     actor_kwargs = dict(obs_dim=actor_space.shape[0], act_dim=act_dim, low=act_space.low.tolist(),
                         high=act_space.high.tolist(), hidden=tuple(cfg.actor_hidden))
     actor = Actor(**actor_kwargs).to(device)
-    critic = TwinQ(critic_space.shape[0], act_dim, tuple(cfg.critic_hidden)).to(device)
+    if cfg.distributional:
+        critic = DistributionalTwinQ(critic_space.shape[0], act_dim, tuple(cfg.critic_hidden), cfg.num_atoms,
+                                     cfg.v_min, cfg.v_max).to(device)
+    else:
+        critic = TwinQ(critic_space.shape[0], act_dim, tuple(cfg.critic_hidden)).to(device)
     actor_target, critic_target = copy.deepcopy(actor), copy.deepcopy(critic)
     Norm = RunningNormalizer if cfg.normalize_obs else IdentityNormalizer
     actor_norm = Norm(actor_space.shape[0]).to(device)
@@ -101,6 +144,10 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
         s = ckpt.load(ckpt_path, expected_layout=layout, map_location=device)
         if s.get("algo") != "td3":
             raise ValueError(f"{ckpt_path} is a {s.get('algo')} checkpoint, not td3")
+        if _critic_kind(s["config"]) != _critic_kind(asdict(cfg)):   # resume builds from `config`
+            raise ValueError(f"{ckpt_path} has a {_critic_kind(s['config'])} critic but the config asks for "
+                             f"{_critic_kind(asdict(cfg))}; resume with the checkpoint's distributional, "
+                             f"num_atoms, v_min and v_max")
         for module, key in ((actor, "actor"), (critic, "critic"), (actor_target, "actor_target"),
                             (critic_target, "critic_target"), (actor_norm, "actor_normalizer"),
                             (critic_norm, "critic_normalizer"), (actor_opt, "actor_opt"), (critic_opt, "critic_opt")):
@@ -131,12 +178,19 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
             next_action = actor_target(actor_norm(b.next_actor_obs))
             noise = (torch.randn_like(next_action) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
             next_action = torch.max(torch.min(next_action + noise * scale, high), low)
+            discounts = cfg.gamma * (1.0 - b.terminated)
             q1_t, q2_t = critic_target(critic_norm(b.next_critic_obs), next_action)
-            target = b.rewards + cfg.gamma * (1.0 - b.terminated) * torch.min(q1_t, q2_t)
+            if cfg.distributional:   # a target distribution over the support
+                target = clipped_distributional_target(q1_t, q2_t, b.rewards, discounts, critic_target.support)
+            else:
+                target = b.rewards + discounts * torch.min(q1_t, q2_t)
             c_obs = critic_norm(b.critic_obs)
             a_obs = actor_norm(b.actor_obs)
-        q1, q2 = critic(c_obs, b.actions)
-        critic_loss = F.mse_loss(q1, target) + F.mse_loss(q2, target)
+        q1, q2 = critic(c_obs, b.actions)   # logits for the distributional critic
+        if cfg.distributional:   # cross-entropy of each head against the projected target distribution
+            critic_loss = F.cross_entropy(q1, target) + F.cross_entropy(q2, target)
+        else:
+            critic_loss = F.mse_loss(q1, target) + F.mse_loss(q2, target)
         check_finite(global_step, critic_loss=critic_loss)
         critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
@@ -144,7 +198,10 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
         n_updates += 1
         out = {"critic_loss": critic_loss.item()}
         if n_updates % cfg.policy_delay == 0:
-            actor_loss = -critic(c_obs, actor(a_obs))[0].mean()
+            # the actor climbs head 1's Q (its expected value when distributional), as in TD3: the
+            # flag changes the critic only, and the clipped target already keeps both heads pessimistic
+            q = critic.q_values if cfg.distributional else critic
+            actor_loss = -q(c_obs, actor(a_obs))[0].mean()
             check_finite(global_step, actor_loss=actor_loss)
             actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()

@@ -70,6 +70,69 @@ def test_td3_learns_pendulum(trained_td3):
     assert rows[0].startswith("step,wall_s,return") and len(rows) == 1 + len(history["steps"])
 
 
+SUPPORT = torch.linspace(-10.0, 10.0, 5)   # atoms at -10, -5, 0, 5, 10
+
+
+def project(probs, reward, discount):
+    probs = torch.tensor([probs], dtype=torch.float64)
+    return td3.categorical_projection(probs, torch.tensor([reward], dtype=torch.float64),
+                                      torch.tensor([discount], dtype=torch.float64), SUPPORT.double())[0]
+
+
+@pytest.mark.parametrize("probs, reward, discount, expected", [
+    ([0, 0, 1, 0, 0], 2.0, 0.9, [0, 0, 0.6, 0.4, 0]),            # 0 -> 2: between atoms 0 and 5, linearly
+    ([0, 0, 1, 0, 0], 5.0, 0.9, [0, 0, 0, 1, 0]),                # lands on an atom: all of it there
+    ([0, 0, 1, 0, 0], 10.0, 0.9, [0, 0, 0, 0, 1]),               # on the top atom itself
+    ([0, 0, 0, 0, 1], 3.0, 0.9, [0, 0, 0, 0, 1]),                # 12 > v_max: the top atom
+    ([1, 0, 0, 0, 0], -3.0, 0.9, [1, 0, 0, 0, 0]),               # -12 < v_min: the bottom atom
+    ([0.5, 0, 0, 0, 0.5], 1.0, 0.5, [0, 0.4, 0.1, 0.4, 0.1]),    # -10 -> -4 and 10 -> 6: each split 0.8/0.2
+    ([0.1, 0.2, 0.3, 0.4, 0], -2.0, 0.0, [0, 0.4, 0.6, 0, 0]),   # terminal: only the reward counts
+])
+def test_categorical_projection_is_exact(probs, reward, discount, expected):
+    out = project(probs, reward, discount)
+    assert torch.allclose(out, torch.tensor(expected, dtype=torch.float64), atol=1e-12), out
+    assert out.sum().item() == pytest.approx(1.0, abs=1e-12)
+
+
+def test_categorical_projection_keeps_mass_and_mean_in_batches():
+    torch.manual_seed(0)
+    z = SUPPORT.double()
+    probs = torch.randn(256, 5, dtype=torch.float64).softmax(-1)
+    rewards, discounts = torch.rand(256, dtype=torch.float64) * 8 - 4, torch.rand(256, dtype=torch.float64)
+    out = td3.categorical_projection(probs, rewards, discounts, z)
+    assert torch.all(out >= 0) and torch.allclose(out.sum(-1), torch.ones(256, dtype=torch.float64))
+    # where no moved atom leaves the support, the linear split keeps the mean exactly
+    inside = rewards.abs() + discounts * 10 <= 10
+    assert 30 < inside.sum() < 226
+    assert torch.allclose((out @ z)[inside], (rewards + discounts * (probs @ z))[inside])
+
+
+def test_distributional_target_takes_the_head_with_the_smaller_mean():
+    low = torch.log(torch.tensor([[0.7, 0.3, 1e-9, 1e-9, 1e-9], [1e-9, 1e-9, 1e-9, 0.3, 0.7]]))
+    high = low.flip(-1)   # mirror images: mean -8.5 vs +8.5 for row 0, the other way for row 1
+    rewards, discounts = torch.zeros(2), torch.ones(2)
+    out = td3.clipped_distributional_target(low, high, rewards, discounts, SUPPORT)
+    assert torch.allclose(out, torch.stack([low[0].softmax(-1), high[1].softmax(-1)]), atol=1e-6)
+
+
+def test_distributional_td3_learns_pendulum():
+    """As trained_td3 with the distributional critic. Pendulum's rewards lie in [-16.3, 0], so the
+    discounted return (bootstrapped through truncation) lies in [-16.3 / (1 - 0.98), 0] = [-813, 0]:
+    the support is [-850, 0] (the same as scaling rewards by 250 / 850 for the default support)."""
+    cfg = td3.TD3Config(envs=4, total_steps=10_000, batch_size=128, buffer_size=50_000, learning_starts=1_000,
+                        updates_per_step=2, actor_hidden=(64, 64), critic_hidden=(64, 64), lr=1e-3, gamma=0.98,
+                        log_every=1_000, checkpoint_every=10_000, seed=0, device="cpu",
+                        distributional=True, num_atoms=101, v_min=-850.0, v_max=0.0)
+    history = td3.train(gym.vector.SyncVectorEnv([PENDULUM] * 4), cfg)
+    learned = evaluate(history.policy, PENDULUM, episodes=5, seed=EVAL_SEEDS)
+    baseline = random_return()
+    print(f"distributional TD3 Pendulum: random {baseline:.0f}, learned {learned:.0f}, "
+          f"training returns {history['return']}")
+    assert baseline < -1000
+    assert learned > -700 and learned > baseline + 400   # the bar plain TD3 clears (see above)
+    assert np.all(np.isfinite(history["critic_loss"]))
+
+
 def test_exported_td3_actor_matches_in_memory(trained_td3, tmp_path):
     history, out = trained_td3
     path = export(out / "checkpoint.pt", tmp_path / "policy.pt")
@@ -137,23 +200,30 @@ def _params(state: dict) -> dict:
             for k, v in state[net].items()}
 
 
-def test_checkpoint_save_load_resume(tmp_path):
+@pytest.mark.parametrize("critic", [{}, dict(distributional=True, num_atoms=21, v_min=-850.0, v_max=0.0)],
+                         ids=["scalar", "distributional"])
+def test_checkpoint_save_load_resume(critic, tmp_path):
     first = tmp_path / "a"
-    td3.train([PENDULUM] * 2, tiny_td3(total_steps=400), first)
+    td3.train([PENDULUM] * 2, tiny_td3(total_steps=400, **critic), first)
     saved = load(first / "checkpoint.pt")
     assert saved["global_step"] == 400 and saved["buffer"]["size"] == 400  # 2 x 200 steps: one episode each
     # resuming with nothing left to do restores the networks exactly
-    same = td3.train([PENDULUM] * 2, tiny_td3(total_steps=400), first, resume=True)
+    same = td3.train([PENDULUM] * 2, tiny_td3(total_steps=400, **critic), first, resume=True)
     assert same.start_step == 400 and same.final_step == 400
     for k, v in saved["actor"].items():
         assert torch.equal(same.policy.actor.state_dict()[k], v), k
     for k, v in saved["actor_normalizer"].items():
         assert torch.equal(same.policy.normalizer.state_dict()[k], v), k
+    # the export only concerns the actor, whichever the critic
+    scripted = torch.jit.load(str(export(first / "checkpoint.pt", tmp_path / "p.pt")))
+    obs = torch.randn(8, 3)
+    with torch.no_grad():
+        assert torch.allclose(scripted(obs), same.policy(obs), atol=1e-6)
 
     # resuming continues the step counter, and two resumes from one checkpoint reach the same state
     second = tmp_path / "b"
     shutil.copytree(first, second)
-    runs = [td3.train([PENDULUM] * 2, tiny_td3(total_steps=800), d, resume=True) for d in (first, second)]
+    runs = [td3.train([PENDULUM] * 2, tiny_td3(total_steps=800, **critic), d, resume=True) for d in (first, second)]
     assert all(r.start_step == 400 and r["steps"][0] == 500 and r.final_step == 800 for r in runs)
     a, b = load(first / "checkpoint.pt"), load(second / "checkpoint.pt")
     assert a["global_step"] == 800 and a["updates"] > saved["updates"]
@@ -214,6 +284,8 @@ def test_mismatching_layout_is_refused(tmp_path):
     expected = Layout.from_dict({**load(tmp_path / "checkpoint.pt")["layout"], "metadata": {"robot": "littledog"}})
     with pytest.raises(ValueError, match="metadata\\['robot'\\]: checkpoint 'pendulum' vs expected 'littledog'"):
         load(tmp_path / "checkpoint.pt", expected_layout=expected)
+    with pytest.raises(ValueError, match=r"has a \('scalar',\) critic but the config asks for \('distributional'"):
+        td3.train([PENDULUM] * 2, tiny_td3(total_steps=400, distributional=True), tmp_path, resume=True)
     with pytest.raises(ValueError, match="td3 checkpoint, not ppo"):
         ppo.train([PENDULUM] * 2, ppo.PPOConfig(envs=2, total_steps=512, device="cpu"), tmp_path, resume=True)
 
