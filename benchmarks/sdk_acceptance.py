@@ -22,7 +22,8 @@ LittleDog trots at 0.3 m/s (sdk/configs/littledog.yaml). The T1's reference cont
 stands (and falls after a PD-held prepare pose: see sdk/configs/t1_rested.yaml), so the T1 row runs
 the t1_rested config's `stand` controller for S s, and a short extra row records what the
 reference `stand` does through the same path.
-The CPU is shared: the load average is recorded with every row.
+The CPU is shared: the load average is recorded with every row, and `--nice -10` raises the two
+processes' priority (recorded as `nice`) where the other load would starve a 500 Hz loop.
 """
 from __future__ import annotations
 
@@ -44,6 +45,7 @@ from machine import machine_info  # noqa: E402
 from stridelab.sdk.deploy import CONFIG_DIR, load_deploy_config  # noqa: E402
 
 PY = sys.executable
+NICE: list[str] = []       # --nice N: prefix for the bridge and deploy processes
 KEYS = ("seconds", "fell", "fall_reason", "distance_m", "mean_vx", "mean_vy", "mean_yaw_rate", "velocity_rmse",
         "vx_tracking_error", "min_stability_margin_m", "qp_failures")
 
@@ -87,9 +89,9 @@ def dds(config: str, seconds: float, work: Path, tag: str) -> dict:
                   "--seconds", str(seconds + cfg.prepare_duration_s), "--log", str(log), "--json", str(dep)]
     l0 = load()
     print("$", " ".join(bridge_cmd), "&", flush=True)
-    bridge = subprocess.Popen([PY, "-m", *bridge_cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    bridge = subprocess.Popen([*NICE, PY, "-m", *bridge_cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        p = run([PY, "-m", *deploy_cmd])
+        p = run([*NICE, PY, "-m", *deploy_cmd])
     finally:
         bridge.send_signal(signal.SIGTERM)      # the bridge writes its --json on SIGTERM
         try:
@@ -100,7 +102,7 @@ def dds(config: str, seconds: float, work: Path, tag: str) -> dict:
     if not dep.exists() or not truth.exists():
         raise RuntimeError(f"dds run failed: deploy rc {p.returncode} {p.stderr[-800:]}; bridge {bridge.stderr.read()[-800:]}")
     d, t = json.loads(dep.read_text()), json.loads(truth.read_text())
-    return {"bridge_command": " ".join(bridge_cmd), "deploy_command": " ".join(deploy_cmd), "deploy_rc": p.returncode,
+    return {"bridge_command": " ".join(NICE + bridge_cmd), "nice": NICE[-1] if NICE else 0, "deploy_command": " ".join(deploy_cmd), "deploy_rc": p.returncode,
             "load_before": l0, "load_after": l1, "log": str(log),
             "ground_truth": pick(t, KEYS + ("scored_seconds",)), "bridge_run": t.get("bridge_run"),
             "deploy_estimator": pick(d, KEYS + ("metrics_source",)),
@@ -146,7 +148,12 @@ def main() -> int:
     p.add_argument("--figure", default=str(here.parent / "docs" / "sdk_littledog_compare.png"))
     p.add_argument("--work", default="/tmp/stridelab_sdk_acceptance")
     p.add_argument("--only", choices=("littledog", "t1"), default=None)
+    p.add_argument("--nice", type=int, default=0,
+                   help="run bridge and deploy at this niceness (negative: raised priority, as a robot's control "
+                        "processes run; needs root) when the machine is shared")
     args = p.parse_args()
+    if args.nice:
+        NICE[:] = ["nice", "-n", str(args.nice)]
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     S = args.seconds

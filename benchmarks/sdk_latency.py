@@ -53,7 +53,7 @@ def home_low_state(robot) -> LowState:
     return low_state_from_robot_state(state, robot)
 
 
-def run_phase(controller: str, seconds: float, domain: int, factory, robot) -> dict:
+def run_phase(controller: str, seconds: float, domain: int, factory, robot, nice: int = 0) -> dict:
     raw = yaml.safe_load((CONFIG_DIR / "littledog.yaml").read_text())
     raw["controller"] = {"name": controller, "control_dt": 0.002}
     if controller == "reference":
@@ -66,7 +66,7 @@ def run_phase(controller: str, seconds: float, domain: int, factory, robot) -> d
         js = Path(tmp) / "deploy.json"
         state_pub = factory.publisher(TOPIC_LOW_STATE, LowState)
         cmd_sub = factory.subscriber(TOPIC_JOINT_CTRL, LowCmd)
-        proc = subprocess.Popen([sys.executable, "-m", "stridelab.sdk.deploy", "--config", str(cfg), "--transport",
+        proc = subprocess.Popen([*(["nice", "-n", str(nice)] if nice else []), sys.executable, "-m", "stridelab.sdk.deploy", "--config", str(cfg), "--transport",
                                  "dds", "--domain", str(domain), "--seconds", str(seconds + 0.5), "--json", str(js)],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         low = home_low_state(robot)
@@ -131,18 +131,23 @@ def main() -> int:
     p.add_argument("--seconds", type=float, default=60.0)
     p.add_argument("--reference-seconds", type=float, default=10.0)
     p.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "sdk_latency.json"))
+    p.add_argument("--nice", type=int, default=0,
+                   help="niceness of both processes (negative: raised priority, needs root) on a shared machine")
     args = p.parse_args()
+    if args.nice:
+        os.nice(args.nice)
     domain = random.randint(20, 200)
     factory = make_channel_factory("dds", domain_id=domain)
     robot = load_robot("littledog")
     load_before = os.getloadavg()
-    phases = {"stand": run_phase("stand", args.seconds, domain, factory, robot)}
+    phases = {"stand": run_phase("stand", args.seconds, domain, factory, robot, args.nice)}
     if args.reference_seconds > 0:
-        phases["reference"] = run_phase("reference", args.reference_seconds, domain, factory, robot)
+        phases["reference"] = run_phase("reference", args.reference_seconds, domain, factory, robot, args.nice)
     load_after = os.getloadavg()
     stand = phases["stand"]
     result = {
         "benchmark": "sdk_latency", "machine": machine_info(), "transport": "dds (CycloneDDS, loopback)",
+        "nice": args.nice,
         "load_average_1_5_15": {"before": [round(x, 2) for x in load_before], "after": [round(x, 2) for x in load_after]},
         "targets": {"round_trip_p99_ms": 2.0, "command_rate_hz_sustained_60s": 490.0},
         "met": {"round_trip_p99": stand["round_trip_ms"]["p99"] <= 2.0,
