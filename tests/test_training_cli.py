@@ -129,3 +129,23 @@ def test_a_bad_train_config_is_a_clear_error(tmp_path, capsys):
     assert main(["train", "--robot", "littledog", "--mode", "direct", "--algo", "td3", "--steps", "10",
                  "--config", str(path)]) == 2
     assert "[td3] has unknown key(s) learning_rate" in capsys.readouterr().err
+
+
+def test_an_exported_policy_acts_the_same_in_deploy_as_in_training(tmp_path, tiny):
+    """load_policy_controller (what sdk/deploy.py runs) builds the same actor observation from a
+    RobotState as the training env, so the exported policy takes the same action."""
+    from stridelab.control.policy import load_policy_controller
+    from stridelab.models import Command, load_robot
+    out = tmp_path / "run"
+    assert main(["train", "--robot", "littledog", "--mode", "residual", "--algo", "td3", "--steps", "40",
+                 "--envs", "1", "--config", tiny, "--out", str(out)]) == 0
+    assert main(["export", "--checkpoint", str(out), "--out", str(tmp_path / "p.pt")]) == 0
+    robot = load_robot("littledog")
+    controller = load_policy_controller(tmp_path / "p.pt", robot)
+    env = make("littledog", "residual", obs_noise={}, command=(0.2, 0.0, 0.0))
+    obs, _ = env.reset(seed=0)
+    policy = torch.jit.load(str(tmp_path / "p.pt"))
+    expected = policy(torch.as_tensor(obs["actor"]).unsqueeze(0)).squeeze(0).detach().numpy()
+    controller.reset(env.state)
+    controller.act(env.state, Command(vx=0.2, gait="trot"))      # the first tick evaluates the policy
+    np.testing.assert_allclose(controller.action, np.clip(expected, -1, 1), atol=1e-6)
