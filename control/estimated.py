@@ -12,6 +12,10 @@ anchors exactly the feet the controller is pushing with. Trust is lowered over t
 `trust_window` share of each stance (touchdown and lift-off timing is where plan and reality
 differ). A controller without a scheduler (e.g. the joint-space gait) counts every foot as planted.
 
+Missed LowStates: the inner controller advances its gait one control_dt per call; when the LowState
+stamps say more time passed (a busy deploy loop skipped states), the gait schedule is advanced by
+the missed time through the scheduler's public `advance` (see `_keep_gait_time`; `missed_s` sums it).
+
 `last_estimate` is the state the inner controller saw on the last tick (for logs and metrics).
 """
 from __future__ import annotations
@@ -23,14 +27,21 @@ from stridelab.models import Command, JointCommand, RobotState
 from .base import Controller
 
 
-def planned_contact(controller, n_feet: int, trust_window: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
-    """(contact, trust) per foot from a controller's gait scheduler (its own, or that of the
-    reference controller it wraps, e.g. a ResidualController's), or all planted with full trust."""
+def gait_scheduler(controller):
+    """The GaitScheduler a controller executes: its own, or that of the reference controller it
+    wraps (a ResidualController's `reference`); None for controllers without one."""
     sched = getattr(controller, "scheduler", None)
     inner = controller
     while sched is None and inner is not None:
         inner = getattr(inner, "reference", None) or getattr(inner, "inner", None)
         sched = getattr(inner, "scheduler", None) if inner is not None else None
+    return sched
+
+
+def planned_contact(controller, n_feet: int, trust_window: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+    """(contact, trust) per foot from a controller's gait scheduler (gait_scheduler), or all
+    planted with full trust."""
+    sched = gait_scheduler(controller)
     if sched is None:
         return np.ones(n_feet, dtype=bool), np.ones(n_feet)
     contact = np.asarray(sched.contact(), dtype=bool)
@@ -53,17 +64,39 @@ class EstimatedController(Controller):
         self.last_contact = np.ones(self.n_feet, dtype=bool)
 
     def reset(self, state: RobotState) -> None:
+        self._last_t = float(state.t)
+        self.missed_s = 0.0
         self.estimator.reset(state)
         est = self.estimator.estimate(state)
         self.inner.reset(est)
         self.last_estimate = est
 
     def act(self, state: RobotState, command: Command) -> JointCommand:
+        self._keep_gait_time(state)
         contact, trust = planned_contact(self.inner, self.n_feet, self.trust_window)
         est = self.estimator.update(state, contact, trust)
         self.last_estimate = est
         self.last_contact = contact
         return self.inner.act(est, command)
+
+    def _keep_gait_time(self, state: RobotState) -> None:
+        """The inner controller advances its gait by one control_dt per call. When the robot's
+        clock (the LowState stamps) moved on by more, because a busy loop missed LowStates, the
+        gait schedule is advanced by the time missed, through the scheduler's public `advance`,
+        so that swing and stance stay in step with the robot (measured: missing every 2nd
+        LowState otherwise breaks the LittleDog trot within 0.7 s). Static gaits (the crawl waits
+        for its CoM shift) keep their own clock."""
+        t = float(state.t)
+        gap = t - getattr(self, "_last_t", t)
+        self._last_t = t
+        sched = gait_scheduler(self.inner)
+        if sched is None or sched.gait.static or sched.gait.duty >= 1.0:
+            return
+        extra = gap - self.control_dt
+        if extra > 0.5 * self.control_dt:
+            extra = min(extra, 0.05)
+            sched.advance(extra, t)
+            self.missed_s += extra
 
     def stats(self) -> dict:
         return self.inner.stats()

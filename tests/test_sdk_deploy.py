@@ -360,3 +360,28 @@ def test_deploy_cli_bad_flags_exit_2(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["deploy", "--config", "littledog", "--commands", "a.toml", "--keyboard"])
     assert exc.value.code == 2
+
+
+def test_reference_trot_survives_a_loop_that_misses_every_other_low_state():
+    """A deploy loop on a busy CPU acts on every 2nd LowState only: the gait is kept in step with
+    the robot's clock (control/estimated.py), so the trot goes on (without that it breaks within
+    0.7 s: a joint leaves its limits)."""
+    config = load_deploy_config("littledog")
+    factory = make_channel_factory("inprocess")
+    bridge = Bridge(config.robot, factory, hold_until_command=True)
+    runner = DeployRunner(config, factory, clock=lambda: bridge.sim.t)
+    k = 0
+    try:
+        bridge.publish_initial()
+        while bridge.sim.t < config.prepare_duration_s + 3.0 and not runner.safety_trips:
+            if runner.mode != MODE_CUSTOM or k % 2 == 0:
+                runner.tick()
+            bridge.tick()
+            k += 1
+    finally:
+        runner.close()
+        bridge.close()
+    truth = bridge.ground_truth()
+    assert runner.safety_trips == [] and not truth["fell"]
+    assert runner.controller.missed_s == pytest.approx(1.5, abs=0.05)        # half of the 3 s was missed
+    assert truth["distance_m"] > 0.6                                          # still trotting (~0.26 m/s)
