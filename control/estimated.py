@@ -15,6 +15,8 @@ differ). A controller without a scheduler (e.g. the joint-space gait) counts eve
 Missed LowStates: the inner controller advances its gait one control_dt per call; when the LowState
 stamps say more time passed (a busy deploy loop skipped states), the gait schedule is advanced by
 the missed time through the scheduler's public `advance` (see `_keep_gait_time`; `missed_s` sums it).
+A LowState seen again (same stamp) gets the last command back without a controller call
+(`repeated` counts them): acting on it would move the gait ahead of the robot.
 
 `last_estimate` is the state the inner controller saw on the last tick (for logs and metrics).
 """
@@ -66,18 +68,26 @@ class EstimatedController(Controller):
     def reset(self, state: RobotState) -> None:
         self._last_t = float(state.t)
         self.missed_s = 0.0
+        self.repeated = 0
+        self._last_cmd: JointCommand | None = None
         self.estimator.reset(state)
         est = self.estimator.estimate(state)
         self.inner.reset(est)
         self.last_estimate = est
 
     def act(self, state: RobotState, command: Command) -> JointCommand:
+        if self._last_cmd is not None and float(state.t) - self._last_t < 0.5 * self.control_dt:
+            # the same LowState again (a loop that woke without a new one): nothing new to act on,
+            # and acting would advance the gait ahead of the robot's clock
+            self.repeated += 1
+            return self._last_cmd
         self._keep_gait_time(state)
         contact, trust = planned_contact(self.inner, self.n_feet, self.trust_window)
         est = self.estimator.update(state, contact, trust)
         self.last_estimate = est
         self.last_contact = contact
-        return self.inner.act(est, command)
+        self._last_cmd = self.inner.act(est, command)
+        return self._last_cmd
 
     def _keep_gait_time(self, state: RobotState) -> None:
         """The inner controller advances its gait by one control_dt per call. When the robot's

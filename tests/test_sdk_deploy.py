@@ -385,3 +385,31 @@ def test_reference_trot_survives_a_loop_that_misses_every_other_low_state():
     assert runner.safety_trips == [] and not truth["fell"]
     assert runner.controller.missed_s == pytest.approx(1.5, abs=0.05)        # half of the 3 s was missed
     assert truth["distance_m"] > 0.6                                          # still trotting (~0.26 m/s)
+
+
+def test_gait_stays_on_the_robot_clock_when_states_repeat():
+    """A loop that wakes twice per LowState acts on each state once: the second call returns the
+    last command, so the gait phase keeps the robot's time (acting again would run it ahead)."""
+    config = load_deploy_config("littledog")
+    factory = make_channel_factory("inprocess")
+    bridge = Bridge(config.robot, factory, hold_until_command=True)
+    runner = DeployRunner(config, factory, clock=lambda: bridge.sim.t)
+    phase0 = t0 = None
+    try:
+        bridge.publish_initial()
+        while bridge.sim.t < config.prepare_duration_s + 1.0:
+            runner.tick()
+            if runner.mode == MODE_CUSTOM:
+                sched = runner.controller.inner.scheduler
+                if phase0 is None:
+                    phase0, t0 = sched.phase, bridge.sim.t
+                runner.tick()                       # woke again, no new LowState
+            bridge.tick()
+    finally:
+        runner.close()
+        bridge.close()
+    elapsed = bridge.sim.t - t0 - 0.002           # the last state was not acted on yet
+    expected = (phase0 + elapsed / sched.gait.period) % 1.0
+    assert runner.controller.repeated > 400
+    assert abs((sched.phase - expected + 0.5) % 1.0 - 0.5) < 0.02
+    assert runner.safety_trips == []
