@@ -199,3 +199,13 @@ def test_bad_mode_and_policy_rate_are_user_errors():
         LocomotionEnv(EnvConfig(mode="hybrid"))
     with pytest.raises(UserError, match="multiple of the control period"):
         make("littledog", "residual", policy_dt=0.021)
+
+
+@pytest.mark.parametrize("terrain", ["rough:0.01", "slope:0.05", "steps:0.02,0.3"])
+def test_envs_run_on_every_terrain_kind(terrain):
+    env = make("littledog", "residual", terrain=terrain, episode_s=0.3)
+    obs, _ = env.reset(seed=0)
+    for _ in range(15):
+        obs, r, term, trunc, info = env.step(np.zeros(env.act_dim))
+    assert np.isfinite(r) and not info["fell"]
+    assert env.sim.terrain.kind == terrain.split(":")[0]
