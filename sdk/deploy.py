@@ -323,85 +323,31 @@ def make_controller(config: DeployConfig) -> Controller:
                     f"choose one of {', '.join(CONTROLLERS)}")
 
 
-def load_policy(config: DeployConfig) -> tuple[object, dict]:
-    """The TorchScript policy of `controller.policy_path` and its layout (rl/export.py), checked
-    against the config's robot: one UserError naming the mismatch before anything moves."""
-    path = config.policy_path
+def make_learned_controller(config: DeployConfig) -> Controller:
+    """`policy` (direct RL) or `residual` (the reference + a learned correction) from a `stridelab
+    export` file, built by control.policy.load_policy_controller (the one loader, which checks the
+    file's layout against the robot: one UserError naming each difference, before anything moves);
+    both run behind the estimator, so an actor that observes base velocity gets the estimate."""
+    from stridelab.control.estimated import EstimatedController
+    from stridelab.estimation.kalman import LegKinematicsKF
+
     try:
-        import torch
+        import torch  # noqa: F401
     except ImportError:
         raise UserError(f"{config.path}: controller {config.controller!r} needs PyTorch (pip install torch)") from None
     import warnings
-    try:
-        with warnings.catch_warnings():   # torch >= 2.10 marks torch.jit deprecated; TorchScript still loads
-            warnings.simplefilter("ignore", DeprecationWarning)
-            policy = torch.jit.load(path, map_location="cpu")
-    except Exception as exc:  # torch raises RuntimeError / ValueError for files it cannot read
-        raise UserError(f"{config.path}: policy file {path!r} is not a TorchScript policy ({str(exc).splitlines()[0]}); "
-                        "export one with `stridelab export`") from None
-    try:
-        layout = json.loads(policy.layout_json)
-    except Exception:
-        raise UserError(f"{config.path}: policy file {path!r} carries no observation layout (layout_json); "
-                        "export it with `stridelab export`, which records it") from None
-    from stridelab.control.observation import actor_names
-    from stridelab.control.policy import ActionConfig
 
-    spec = config.robot.spec
-    meta = layout.get("metadata") or {}
-    where = f"{config.path}: policy {Path(path).name}"
-    if meta.get("robot") not in (None, spec.name) or (meta.get("robot") and meta.get("variant") != spec.variant):
-        raise UserError(f"{where} was trained for {meta.get('robot')}"
-                        + (f" ({meta.get('variant')})" if meta.get("variant") else "")
-                        + f", not {spec.label}; deploy it with that robot's config")
-    try:
-        fields = ActionConfig.__dataclass_fields__
-        action = ActionConfig(**{k: v for k, v in (meta.get("action") or {}).items() if k in fields}).resolved()
-    except (TypeError, UserError) as exc:
-        raise UserError(f"{where}: its action settings are unreadable ({exc})") from None
-    want_mode = "direct" if config.controller == "policy" else "residual"
-    if action.mode != want_mode:
-        raise UserError(f"{where} is a {action.mode} policy; use controller.name: "
-                        f"{'policy' if action.mode == 'direct' else 'residual'} for it")
-    dim = action.dim(spec.n_joints)
-    expected = actor_names(spec.joint_names, dim)
-    shape = tuple(layout.get("actor_obs_shape") or ())
-    names = layout.get("actor_obs_names")
-    if shape != (len(expected),):
-        raise UserError(f"{where}: its observation has shape {shape}, but {spec.label} gives {len(expected)} "
-                        f"values ({', '.join(expected[:3])}, ...); the policy was trained on another layout")
-    if names is not None and list(names) != expected:
-        i = next(k for k, (a, b) in enumerate(zip(names, expected)) if a != b)
-        raise UserError(f"{where}: observation entry {i} is {names[i]!r} in the policy but {expected[i]!r} on "
-                        f"{spec.label}: the observation layout does not match the robot")
-    if tuple(layout.get("action_shape") or ()) != (dim,):
-        raise UserError(f"{where}: its action has shape {tuple(layout.get('action_shape') or ())}, expected ({dim},) "
-                        f"for a {action.kind} action on {spec.label}")
-    return policy, {"action": action, "meta": meta}
+    from stridelab.control.policy import ResidualController, load_policy_controller
 
-
-def make_learned_controller(config: DeployConfig) -> Controller:
-    """`policy` (direct RL) or `residual` (the reference + a learned correction), built as training
-    built them (control/policy.py) from the policy's own layout; both see the estimator's state."""
-    from stridelab.control.estimated import EstimatedController
-    from stridelab.control.factory import make_reference_controller
-    from stridelab.control.policy import PolicyController, ResidualController
-    from stridelab.estimation.kalman import LegKinematicsKF
-    from stridelab.mpc import make_gait
-
-    policy, info = load_policy(config)
-    meta, action = info["meta"], info["action"]
-    robot = config.robot
-    policy_dt = float(meta.get("policy_dt") or 0.02)
-    gait = meta.get("gait") or config.gait or ("trot" if robot.spec.kind == "quadruped" else "stand")
-    if config.controller == "residual":
-        reference = make_reference_controller(robot, gait)
-        inner = ResidualController(reference, action, policy=policy, policy_dt=policy_dt)
-    else:
-        period = meta.get("phase_period") or make_gait(gait, robot.spec).period
-        inner = PolicyController(robot, action, policy=policy, policy_dt=policy_dt,
-                                 control_dt=float(meta.get("control_dt") or config.command_dt), phase_period=period)
-    return EstimatedController(LegKinematicsKF(robot, dt=inner.control_dt), inner)
+    with warnings.catch_warnings():   # torch >= 2.10 marks torch.jit deprecated; TorchScript still loads
+        warnings.simplefilter("ignore", DeprecationWarning)
+        inner = load_policy_controller(config.policy_path, config.robot)
+    residual = isinstance(inner, ResidualController)
+    if residual != (config.controller == "residual"):
+        kind = "residual" if residual else "direct"
+        raise UserError(f"{config.path}: policy {Path(config.policy_path).name} is a {kind} policy; use "
+                        f"controller.name: {'residual' if residual else 'policy'} for it")
+    return EstimatedController(LegKinematicsKF(config.robot, dt=inner.control_dt), inner)
 
 
 # --------------------------------------------------------------------------------------------

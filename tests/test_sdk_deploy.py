@@ -133,7 +133,7 @@ def test_config_errors_are_clear(tmp_path):
     policy.write_bytes(b"not a policy")
     raw["controller"] = {"name": "residual", "policy_path": str(policy)}
     config = load_deploy_config(raw)
-    with pytest.raises(UserError, match="is not a TorchScript policy"):
+    with pytest.raises(UserError, match="is not a policy exported by `stridelab export`"):
         DeployRunner(config, make_channel_factory("inprocess"))
     raw["controller"] = {"name": "reference", "gait": "gallop"}
     with pytest.raises(UserError, match="controller.gait: unknown gait 'gallop'"):

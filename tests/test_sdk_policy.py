@@ -1,5 +1,6 @@
 """Learned controllers behind the deploy runner: a TorchScript policy with its layout (rl/export.py's
-format), checked against the robot before anything moves, and a residual policy that runs."""
+format), loaded by control.policy.load_policy_controller and checked against the robot before
+anything moves, and residual / direct policies that run behind the estimator."""
 import json
 
 import numpy as np
@@ -87,10 +88,10 @@ def test_direct_policy_holds_its_action(tmp_path):
 
 
 @pytest.mark.parametrize("kwargs, message", [
-    (dict(robot="jidog8"), "was trained for jidog8, not littledog"),
+    (dict(robot="jidog8"), "does not match this robot: robot: policy 'jidog8', config 'littledog'"),
     (dict(mode="direct", kind="position"), "is a direct policy; use controller.name: policy"),
-    (dict(n=8), "observation has shape"),
-    (dict(names=actor_names([f"j{i}" for i in range(12)], 12)), "observation entry 11 is 'q_j0'"),
+    (dict(n=8), "actor observation: policy has 35 entries, this robot gives 47"),
+    (dict(names=actor_names([f"j{i}" for i in range(12)], 12)), "first difference: 'q_j0'"),
 ])
 def test_policy_layout_mismatch_is_refused(tmp_path, kwargs, message):
     config = config_with(tmp_path, "residual", write_policy(tmp_path / "p.pt", **kwargs))
@@ -109,5 +110,5 @@ def test_not_a_torchscript_file_is_one_line_exit_2(tmp_path, capsys):
     cfg.write_text(yaml.safe_dump(raw))
     assert main(["deploy", "--config", str(cfg), "--transport", "inprocess", "--seconds", "0.1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "is not a TorchScript policy" in err[0], err
+    assert len(err) == 1 and "is not a policy exported by `stridelab export`" in err[0], err
     np.testing.assert_equal(bogus.exists(), True)
