@@ -26,8 +26,9 @@ import pinocchio as pin
 
 from stridelab.models import Command, JointCommand, Robot, RobotState
 from stridelab.models.contact import ContactLimits
-from stridelab.mpc import (Contact, ConvexMPC, FootholdPlanner, GaitScheduler, MPCConfig, SwingTrajectory,
-                           foot_roles, make_gait)
+from stridelab.mpc import (CapturePointPlanner, Contact, ConvexMPC, FootholdPlanner, GaitScheduler, MPCConfig,
+                           SwingTrajectory, foot_roles, make_gait)
+from stridelab.mpc.dcm import lipm_reference
 from stridelab.mpc.support import inset_polygon_projection, stability_margin
 from stridelab.wbc import RobotDynamics, WBCConfig, WholeBodyQP
 from stridelab.wbc.tasks import (BaseOrientationTask, BasePositionTask, ForceTrackingTask, PostureTask,
@@ -52,7 +53,14 @@ class ReferenceConfig:
     mpc: MPCConfig = field(default_factory=MPCConfig)
     # bipeds: the hardware-tuned weights of the force-and-moment biped MPC (FACTS.md, Hector);
     # Cheetah's soft position weights let a humanoid's CoM drift over its toes and tip
+    # Horizon 10 x 60 ms = 0.6 s: a biped's plan must see the next support. With 10 x 25 ms the
+    # plan of the double support before a lift never saw the single support coming, kept half the
+    # weight on the lifting foot until its last tick, and the step change at lift-off spun the
+    # trunk (measured: 40 rad/s^2 of yaw in the QP within 10 ms of lift-off). Seeing it, the MPC
+    # shifts the weight itself under its CoP limits (a ZMP preview); 15 x 40 ms steps as well
+    # but costs 1.5x the solve time.
     mpc_biped: MPCConfig = field(default_factory=lambda: MPCConfig(
+        horizon=10, dt=0.06,
         q_weights=(150.0, 150.0, 250.0, 100.0, 100.0, 500.0, 1.0, 1.0, 5.0, 10.0, 10.0, 1.0)))
     wbc: WBCConfig = field(default_factory=WBCConfig)
     mu: float = 0.4                          # friction coefficient assumed by MPC and QP
@@ -74,11 +82,15 @@ class ReferenceConfig:
     crawl_max_hold_s: float = 0.3            # ... or after waiting this long for it
 
     # --- bipeds ---------------------------------------------------------------------------------
-    biped_sway_share: float = 0.6            # body reference moves this far toward the stance foot
+    # Body reference moved this far toward the stance foot. Off (0): with a horizon that sees the
+    # next single support the MPC shifts the weight where its CoP limits need it; on top of that
+    # the sway (0.6) overshot and the T1 fell stepping in place within 3-7 s.
+    biped_sway_share: float = 0.0
     biped_sway_tau: float = 0.08             # ... filtered with this time constant (s)
     # the T1's home pose has its CoM 5 cm ahead of the soles; with the CoP held at the toe by a
     # 20 N m ankle the shift back over the soles takes ~0.6 s
     biped_settle_s: float = 1.0
+    biped_min_width_share: float = 0.75      # feet at least this share of their home distance apart
 
     # --- QP task gains and weights ----------------------------------------------------------
     base_kp: float = 100.0
@@ -160,12 +172,13 @@ class ReferenceController(Controller):
         self.roles = foot_roles(self.spec, self.nominal_feet)
         self.scheduler = GaitScheduler(make_gait(gait, self.spec), self.roles,
                                        settle_before_first_lift=self.spec.kind == "biped")
-        # Bipeds place feet by the LIPM capture point: gain sqrt(z/g) on the velocity error and
-        # the commanded (not the swaying measured) velocity in the v T/2 term.
         self.biped = self.spec.kind == "biped"
-        gain = np.sqrt(self.h_nominal / GRAVITY) if self.biped else cfg.foothold_gain
         self.footholds = FootholdPlanner(self.foothold_nominal, self.h_nominal, cfg.reach_share * self.h_nominal,
-                                         k_velocity=gain)
+                                         k_velocity=cfg.foothold_gain)
+        # Bipeds place feet by the LIPM's DCM (capture point) for a periodic gait
+        separation = float(np.ptp(self.nominal_feet[:, 1]))
+        self.capture = CapturePointPlanner(self.nominal_feet, cfg.reach_share * self.h_nominal,
+                                           cfg.biped_min_width_share * separation)
         # one contact model for plan and execution; sole limits from the spec
         limits = ContactLimits.for_spec(self.spec, cfg.sole_margin_share, mu=cfg.mu)
         self._limit_cop_by_torque(limits, q, data)
@@ -252,6 +265,7 @@ class ReferenceController(Controller):
         self.fault_stand = False
         self.sway = np.zeros(2)
         self.sway_rate = np.zeros(2)
+        self.dcm_walk = False
         self.crawl_target = self.dyn.com[:2].copy()
         self.crawl_ref = self.dyn.com[:2].copy()
         self.crawl_aim = self.dyn.com[:2].copy()
@@ -292,13 +306,22 @@ class ReferenceController(Controller):
             self.hold_s = 0.0
             self.scheduler.advance(dt, self.t)
         gait = self.scheduler.gait
+        if self.biped:
+            # a biped's swing foot that lands early starts its stance there and then: its weight
+            # is in the MPC's plan from this tick (on the schedule, the MPC kept it at zero while
+            # the QP loaded it, and the body dropped)
+            swing_u = self.scheduler.swing_progress()
+            for i in np.nonzero((swing_u > cfg.early_contact_after) & state.foot_contact)[0]:
+                self.scheduler.touch_down(int(i))
         contact = self.scheduler.contact()
         swing_u = self.scheduler.swing_progress()
         # feet on the ground now: their positions feed the crawl's support triangle and the MPC
         self.stance_pos[contact] = dyn.foot_pos[contact]
 
         # --- body reference: integrate the command, stay near the robot ----------------------
-        if gait.duty >= 1.0:   # standing (asked for, or the fault fallback): no body velocity
+        settling = self.biped and self.t < cfg.biped_settle_s
+        if gait.duty >= 1.0 or settling:   # standing, or a biped settling before its first step:
+            # no body velocity (a reference that walks off while the feet stay falls forward)
             command = Command(vx=0.0, vy=0.0, yaw_rate=0.0, gait=command.gait, body_height=command.body_height)
         self.yaw_des += command.yaw_rate * dt
         yaw_err = (self.yaw_des - state.yaw + np.pi) % (2 * np.pi) - np.pi
@@ -315,7 +338,16 @@ class ReferenceController(Controller):
         else:
             self.p_des[:2] += v_cmd[:2] * dt
             self.v_des = v_cmd.copy()
-        if self.biped:
+        self.dcm_walk = self.biped and gait.duty < 1.0 and not settling
+        if self.dcm_walk:
+            # the CoM reference follows the footsteps' DCM (mpc/dcm.py): it starts at the
+            # measured CoM, so the error the QP and MPC see is the DCM's, as a velocity error
+            self.p_des[:2] = com[:2]
+            self.v_des[:2] = v_cmd[:2]
+            c_ref, v_ref = self._dcm_reference(command, np.zeros(1))
+            self.sway = c_ref[0] - self.p_des[:2]
+            self.sway_rate = v_ref[0] - self.v_des[:2]
+        elif self.biped:
             self._biped_sway(contact, dt)
         err = self.p_des[:2] + self.sway - com[:2]
         limit = cfg.max_position_error_share * self.h_nominal
@@ -330,9 +362,12 @@ class ReferenceController(Controller):
         v_world = state.base_lin_vel
         targets = None
         if not contact.all():   # footholds matter only for the feet in the air
-            targets = self.footholds.plan(com + self.com_offset * np.array([1, 1, 0]), state.yaw, v_world, v_cmd,
-                                          command.yaw_rate, time_to_td, gait.stance_time, self._terrain_fn(),
-                                          static=gait.static or self.biped)
+            if self.biped:
+                targets = self._biped_footholds(contact, time_to_td, command, ground)
+            else:
+                targets = self.footholds.plan(com + self.com_offset * np.array([1, 1, 0]), state.yaw, v_world,
+                                              v_cmd, command.yaw_rate, time_to_td, gait.stance_time,
+                                              self._terrain_fn(), static=gait.static)
         swing_refs = {}
         for i in range(self.n_feet):
             if not contact[i]:
@@ -441,6 +476,57 @@ class ReferenceController(Controller):
             self._log_once("stand:" + reason, f"{reason}: switching to stand")
             self.scheduler.request(make_gait("stand", self.spec))
 
+    def _dcm_reference(self, command: Command, times: np.ndarray):
+        """CoM position and velocity references (len(times), 2) from the DCM of the coming
+        footsteps: the support foot is the one that touched down last, the next ones go where
+        the gait's nominal steps (home foot spacing, commanded velocity and yaw rate) put them."""
+        sched, dyn = self.scheduler, self.dyn
+        gait = sched.gait
+        swing_u = sched.swing_progress()
+        # time to each foot's next touch-down
+        next_td = np.where(swing_u >= 0, (1 - swing_u) * gait.swing_time,
+                           sched.time_to_next_liftoff() + gait.swing_time)
+        support = int(np.argmax(next_td))
+        other = 1 - support if self.n_feet == 2 else int(np.argmin(next_td))
+        step_time = gait.period / self.n_feet
+        remaining = float(next_td[other])
+        elapsed = max(step_time - remaining, 0.0)
+        travel = np.array([command.vx, command.vy]) * step_time
+        lateral = self.nominal_feet[other, :2] - self.nominal_feet[support, :2]
+        steps = np.empty((4, 2))
+        for k in range(4):
+            yaw = self.yaw_des + command.yaw_rate * (remaining + (k - 1) * step_time) if k else self.yaw_des
+            c, s_ = np.cos(yaw), np.sin(yaw)
+            d = travel + (-lateral if k % 2 == 0 else lateral)
+            steps[k] = (c * d[0] - s_ * d[1], s_ * d[0] + c * d[1])
+        ground = self._ground_height()
+        omega = np.sqrt(GRAVITY / max(dyn.com[2] - ground, 0.1 * self.h_nominal))
+        c_ref, v_ref, _ = lipm_reference(dyn.com[:2], dyn.foot_pos[support, :2], elapsed, step_time, steps,
+                                         omega, times)
+        return c_ref, v_ref
+
+    def _biped_footholds(self, contact, time_to_td, command: Command, ground: float) -> np.ndarray:
+        """Landing places of the swinging feet from the DCM (CapturePointPlanner); a foot in
+        stance keeps its place. The measured CoM state, not the reference: where the DCM goes
+        is what the next foot has to catch."""
+        dyn = self.dyn
+        targets = self.stance_pos.copy()
+        down = np.nonzero(contact)[0]
+        if down.size == 0:
+            return targets
+        stance = int(down[0])
+        omega = np.sqrt(GRAVITY / max(dyn.com[2] - ground, 0.1 * self.h_nominal))
+        dcm = dyn.com[:2] + dyn.vcom[:2] / omega
+        step_time = self.scheduler.gait.period / self.n_feet
+        for i in np.nonzero(~contact)[0]:
+            yaw_td = self.yaw_des + command.yaw_rate * time_to_td[i]
+            targets[i] = self.capture.plan(int(i), stance, dyn.foot_pos[stance], dcm, omega, float(time_to_td[i]),
+                                           step_time, yaw_td, np.array([command.vx, command.vy]),
+                                           self._terrain_fn())
+            if self.terrain is None:
+                targets[i, 2] = ground
+        return targets
+
     def _biped_sway(self, contact, dt: float) -> None:
         """Bipeds: the body reference sways toward the foot that carries the robot through the
         coming single support, `biped_sway_share` of the way, filtered with `biped_sway_tau`;
@@ -526,19 +612,24 @@ class ReferenceController(Controller):
         com = dyn.com
         vcom = state.base_lin_vel   # base velocity as the CoM's (single rigid body)
         x0 = np.r_[rpy, com, omega_w, vcom, -GRAVITY]
+        if self.dcm_walk:
+            dcm_c, dcm_v = self._dcm_reference(command, (np.arange(N) + 1) * dt)
         x_ref = np.zeros((N, 13))
         x_ref[:, 0:2] = self.home_roll_pitch
         yaw = self.yaw_des
         for k in range(N):
             tk = (k + 1) * dt
             x_ref[k, 2] = yaw + command.yaw_rate * tk
-            if self.scheduler.gait.static:
+            if self.dcm_walk:
+                x_ref[k, 3:5], x_ref[k, 9:11] = dcm_c[k], dcm_v[k]
+            elif self.scheduler.gait.static:
                 x_ref[k, 3:5] = self.p_des[:2] + self.v_des[:2] * min(tk, 0.05)
             else:
                 x_ref[k, 3:5] = self.p_des[:2] + self.sway + v_cmd[:2] * tk
             x_ref[k, 5] = self.p_des[2]
             x_ref[k, 8] = command.yaw_rate
-            x_ref[k, 9:11] = self.v_des[:2] + self.sway_rate
+            if not self.dcm_walk:
+                x_ref[k, 9:11] = self.v_des[:2] + self.sway_rate
             x_ref[k, 12] = -GRAVITY
         # unwrap yaw reference around the measured yaw
         x_ref[:, 2] = rpy[2] + (x_ref[:, 2] - rpy[2] + np.pi) % (2 * np.pi) - np.pi

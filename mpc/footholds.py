@@ -1,4 +1,5 @@
-"""Where each swinging foot lands: the Raibert + capture-point heuristic (FACTS.md).
+"""Where each swinging foot lands. Quadrupeds: the Raibert + capture-point heuristic (FACTS.md).
+Bipeds: `CapturePointPlanner`, from the DCM of the linear inverted pendulum (below).
 
     p = p_hip(at touch-down) + v T_stance / 2 + k (v - v_des) + 0.5 sqrt(z/g) (v x omega_des)
 
@@ -53,4 +54,58 @@ class FootholdPlanner:
         out[:, 1] += s * lx + c * ly
         if terrain_height is not None:
             out[:, 2] = [terrain_height(x, y) for x, y in out[:, :2]]
+        return out
+
+
+@dataclass
+class CapturePointPlanner:
+    """Biped footholds from the divergent component of motion (DCM, the LIPM's capture point).
+
+    With the CoP held at the stance foot p for a step of duration T, the DCM xi = c + c'/omega
+    runs away from it: xi(t) = p + (xi(0) - p) e^(omega t). A periodic gait of steps d_k (from
+    one foot to the next) needs, at each touch-down, the DCM at the offset
+
+        o_(k+1) = (a d_(k+1) + d_k) / (a^2 - 1)      from the new foot,   a = e^(omega T)
+
+    (stepping in place with feet W apart: W / (1 + a) inward; walking with steps L: L / (a - 1)
+    ahead). So the new foot goes to  xi_td - o, where xi_td is the DCM predicted at touch-down.
+    The nominal steps come from the feet's home positions and the commanded velocity; the
+    foothold is kept within `reach` of its nominal place and at least `min_width` beside the
+    stance foot (no crossing), both in the heading frame at touch-down.
+    """
+
+    nominal_feet_body: np.ndarray    # (n, 3) home foot positions in the base frame (yaw only)
+    reach: float                     # max distance of a foothold from its nominal place (m)
+    min_width: float                 # least lateral distance between the feet (m)
+
+    def plan(self, swing: int, stance: int, stance_pos: np.ndarray, dcm: np.ndarray, omega: float,
+             time_to_touchdown: float, step_time: float, yaw_td: float, v_des_heading: np.ndarray,
+             terrain_height=None) -> np.ndarray:
+        """Landing position (3,) in the world of foot `swing` while `stance` carries the robot.
+        dcm: (2,) world; v_des_heading: (2,) commanded velocity in the heading frame."""
+        c, s = np.cos(yaw_td), np.sin(yaw_td)
+        rot = np.array([[c, -s], [s, c]])
+        lateral = self.nominal_feet_body[swing, :2] - self.nominal_feet_body[stance, :2]
+        travel = np.asarray(v_des_heading[:2]) * step_time
+        d_now = travel + lateral
+        d_next = travel - lateral
+        a = np.exp(omega * step_time)
+        offset = (a * d_next + d_now) / (a * a - 1.0)
+        p_st = np.asarray(stance_pos[:2], dtype=float)
+        xi_td = p_st + (np.asarray(dcm[:2]) - p_st) * np.exp(omega * max(time_to_touchdown, 0.0))
+        target = xi_td - rot @ offset
+        # clamps, in the heading frame at touch-down, relative to the stance foot
+        local = rot.T @ (target - p_st)
+        nominal = d_now
+        delta = local - nominal
+        norm = np.linalg.norm(delta)
+        if norm > self.reach:
+            local = nominal + delta * (self.reach / norm)
+        side = np.sign(lateral[1]) if abs(lateral[1]) > 1e-9 else 1.0
+        if side * local[1] < self.min_width:
+            local[1] = side * self.min_width
+        out = np.zeros(3)
+        out[:2] = p_st + rot @ local
+        if terrain_height is not None:
+            out[2] = terrain_height(out[0], out[1])
         return out

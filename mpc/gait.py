@@ -130,6 +130,12 @@ class GaitScheduler:
             self.phase = self.start_phase() if self.gait.duty < 1 else 0.0
             self.switches.append((t, self.gait.name))
 
+    def touch_down(self, foot: int) -> None:
+        """A swinging foot met the ground early: the phase jumps ahead to its touch-down, so
+        that the plan (and every other foot's timing) goes on from the contact that happened."""
+        if self.gait.duty < 1.0 and self.swing_progress()[foot] >= 0:
+            self.phase = (self.offsets()[foot] + (1.0 - self.gait.duty) + 1e-9) % 1.0
+
     def start_phase(self) -> float:
         """The phase at which this gait should begin: just before its first swing, or with
         `settle_before_first_lift` at the start of the all-feet-down window before it."""

@@ -48,6 +48,8 @@ def test_sole_limits_respect_the_motors():
 
 
 def test_biped_shifts_its_weight_before_the_first_lift():
+    """Before the first lift the DCM (capture point, c + c'/omega) has moved toward the foot that
+    stays down: the LIPM's weight shift, which the CoM itself completes during the single support."""
     robot = load_robot("t1")
     sim = Simulator(robot)
     controller = ReferenceController(robot, "step")
@@ -59,5 +61,8 @@ def test_biped_shifts_its_weight_before_the_first_lift():
         state = sim.state()
     lifting = int(np.nonzero(~controller.scheduler.contact())[0][0])
     stance_y = sim.data.site_xpos[robot.foot_site_ids[1 - lifting]][1]
-    # the CoM has moved toward the foot that stays down
-    assert (sim.com()[1] - y0) * np.sign(stance_y - y0) > 0.02
+    dyn = controller.dyn
+    omega = np.sqrt(9.81 / dyn.com[2])
+    dcm_y = dyn.com[1] + dyn.vcom[1] / omega
+    assert (dcm_y - y0) * np.sign(stance_y - y0) > 0.02
+    assert (sim.com()[1] - y0) * np.sign(stance_y - y0) > 0.0

@@ -52,6 +52,7 @@ class RobotDynamics:
             self.foot_rot.append(d.oMf[fid].rotation.copy())
         self.foot_pos = np.array(self.foot_pos)
         self.com = d.com[0].copy()
+        self.vcom = d.vcom[0].copy()                # computeAllTerms fills both
 
     def foot_velocity(self, i: int) -> np.ndarray:
         return self.J[i][:3] @ self.v
