@@ -61,7 +61,10 @@ class ReferenceConfig:
     # but costs 1.5x the solve time.
     mpc_biped: MPCConfig = field(default_factory=lambda: MPCConfig(
         horizon=10, dt=0.06,
-        q_weights=(150.0, 150.0, 250.0, 100.0, 100.0, 500.0, 1.0, 1.0, 5.0, 10.0, 10.0, 1.0)))
+        # Hector's weights, but 50 (not 10) on the horizontal velocity: with the DCM reference
+        # the velocity carries the DCM error; at 10 the plan put its force off to later steps
+        # (each re-solve applied the small first one) and the CoM lagged the LIPM's sway
+        q_weights=(150.0, 150.0, 250.0, 100.0, 100.0, 500.0, 1.0, 1.0, 5.0, 50.0, 50.0, 1.0)))
     wbc: WBCConfig = field(default_factory=WBCConfig)
     mu: float = 0.4                          # friction coefficient assumed by MPC and QP
     sole_margin_share: float = 0.2           # CoP limits inset from the sole's edges (flat feet)
@@ -91,6 +94,11 @@ class ReferenceConfig:
     # 20 N m ankle the shift back over the soles takes ~0.6 s
     biped_settle_s: float = 1.0
     biped_min_width_share: float = 0.75      # feet at least this share of their home distance apart
+    biped_step_gain: float = 1.0             # share of the DCM's orbit error a step corrects
+    biped_accel: float = 0.15                # command ramp (m/s^2; rad/s^2 for the yaw rate)
+    biped_velocity_ki: float = 0.3           # 1/s, integral of the velocity error into the steps
+    biped_velocity_int_max: float = 0.1      # m/s, bound of that integral (0.2 wound up: 0.4 m/s)
+    body_height_rate: float = 0.05           # m/s, rate at which a new body height is taken
 
     # --- QP task gains and weights ----------------------------------------------------------
     base_kp: float = 100.0
@@ -178,7 +186,7 @@ class ReferenceController(Controller):
         # Bipeds place feet by the LIPM's DCM (capture point) for a periodic gait
         separation = float(np.ptp(self.nominal_feet[:, 1]))
         self.capture = CapturePointPlanner(self.nominal_feet, cfg.reach_share * self.h_nominal,
-                                           cfg.biped_min_width_share * separation)
+                                           cfg.biped_min_width_share * separation, cfg.biped_step_gain)
         # one contact model for plan and execution; sole limits from the spec
         limits = ContactLimits.for_spec(self.spec, cfg.sole_margin_share, mu=cfg.mu)
         self._limit_cop_by_torque(limits, q, data)
@@ -266,6 +274,10 @@ class ReferenceController(Controller):
         self.sway = np.zeros(2)
         self.sway_rate = np.zeros(2)
         self.dcm_walk = False
+        self.cmd_ramped = np.zeros(3)
+        self.v_int = np.zeros(2)
+        self.v_step = np.zeros(2)
+        self.height_ref = float(state.base_pos[2])
         self.crawl_target = self.dyn.com[:2].copy()
         self.crawl_ref = self.dyn.com[:2].copy()
         self.crawl_aim = self.dyn.com[:2].copy()
@@ -323,6 +335,14 @@ class ReferenceController(Controller):
         if gait.duty >= 1.0 or settling:   # standing, or a biped settling before its first step:
             # no body velocity (a reference that walks off while the feet stay falls forward)
             command = Command(vx=0.0, vy=0.0, yaw_rate=0.0, gait=command.gait, body_height=command.body_height)
+        if self.biped:
+            # a biped's first steps out of a stand cannot take a velocity step: the command is
+            # ramped at `biped_accel` (m/s^2, rad/s^2 for the yaw rate)
+            target = np.array([command.vx, command.vy, command.yaw_rate])
+            step = cfg.biped_accel * dt
+            self.cmd_ramped = self.cmd_ramped + np.clip(target - self.cmd_ramped, -step, step)
+            command = Command(vx=float(self.cmd_ramped[0]), vy=float(self.cmd_ramped[1]),
+                              yaw_rate=float(self.cmd_ramped[2]), gait=command.gait, body_height=command.body_height)
         self.yaw_des += command.yaw_rate * dt
         yaw_err = (self.yaw_des - state.yaw + np.pi) % (2 * np.pi) - np.pi
         if abs(yaw_err) > 0.3:
@@ -330,7 +350,14 @@ class ReferenceController(Controller):
         Rz = _rz(self.yaw_des)
         v_cmd = Rz @ np.array([command.vx, command.vy, 0.0])
         com = dyn.com
-        height = self.h_nominal if command.body_height is None else command.body_height
+        height = command.body_height
+        if height is None:
+            height = gait.body_height if gait.body_height is not None else self.h_nominal
+        # a change of body height is followed at a bounded rate (a gait's own height, e.g. a
+        # biped walking on bent knees, is taken while it settles)
+        step = cfg.body_height_rate * dt
+        self.height_ref += float(np.clip(height - self.height_ref, -step, step))
+        height = self.height_ref
         ground = self._ground_height()
         if gait.static:
             p_xy, v_xy = self._crawl_reference(state, contact, v_cmd)
@@ -340,6 +367,15 @@ class ReferenceController(Controller):
             self.v_des = v_cmd.copy()
         self.dcm_walk = self.biped and gait.duty < 1.0 and not settling
         if self.dcm_walk:
+            # Steps are planned for the command plus an integral of the velocity error (heading
+            # frame): the LIPM reference is re-anchored at every support foot, so nothing else
+            # corrects a steady bias (measured: 0.18 m/s, even backward, under a 0.3 m/s command)
+            c_, s_ = np.cos(state.yaw), np.sin(state.yaw)
+            v_head = np.array([c_ * dyn.vcom[0] + s_ * dyn.vcom[1], -s_ * dyn.vcom[0] + c_ * dyn.vcom[1]])
+            err_v = np.array([command.vx, command.vy]) - v_head
+            self.v_int = np.clip(self.v_int + cfg.biped_velocity_ki * err_v * dt,
+                                 -cfg.biped_velocity_int_max, cfg.biped_velocity_int_max)
+            self.v_step = np.array([command.vx, command.vy]) + self.v_int
             # the CoM reference follows the footsteps' DCM (mpc/dcm.py): it starts at the
             # measured CoM, so the error the QP and MPC see is the DCM's, as a velocity error
             self.p_des[:2] = com[:2]
@@ -491,7 +527,7 @@ class ReferenceController(Controller):
         step_time = gait.period / self.n_feet
         remaining = float(next_td[other])
         elapsed = max(step_time - remaining, 0.0)
-        travel = np.array([command.vx, command.vy]) * step_time
+        travel = self.v_step * step_time
         lateral = self.nominal_feet[other, :2] - self.nominal_feet[support, :2]
         steps = np.empty((4, 2))
         for k in range(4):
@@ -521,7 +557,7 @@ class ReferenceController(Controller):
         for i in np.nonzero(~contact)[0]:
             yaw_td = self.yaw_des + command.yaw_rate * time_to_td[i]
             targets[i] = self.capture.plan(int(i), stance, dyn.foot_pos[stance], dcm, omega, float(time_to_td[i]),
-                                           step_time, yaw_td, np.array([command.vx, command.vy]),
+                                           step_time, yaw_td, self.v_step,
                                            self._terrain_fn())
             if self.terrain is None:
                 targets[i, 2] = ground

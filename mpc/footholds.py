@@ -77,6 +77,9 @@ class CapturePointPlanner:
     nominal_feet_body: np.ndarray    # (n, 3) home foot positions in the base frame (yaw only)
     reach: float                     # max distance of a foothold from its nominal place (m)
     min_width: float                 # least lateral distance between the feet (m)
+    # share of the DCM's deviation from its periodic orbit that the step corrects (1: all of it,
+    # in one step, as the LIPM says; the MPC's CoP corrects the rest during the stance)
+    gain: float = 1.0
 
     def plan(self, swing: int, stance: int, stance_pos: np.ndarray, dcm: np.ndarray, omega: float,
              time_to_touchdown: float, step_time: float, yaw_td: float, v_des_heading: np.ndarray,
@@ -94,6 +97,8 @@ class CapturePointPlanner:
         p_st = np.asarray(stance_pos[:2], dtype=float)
         xi_td = p_st + (np.asarray(dcm[:2]) - p_st) * np.exp(omega * max(time_to_touchdown, 0.0))
         target = xi_td - rot @ offset
+        nominal_world = p_st + rot @ (travel + lateral)
+        target = nominal_world + self.gain * (target - nominal_world)
         # clamps, in the heading frame at touch-down, relative to the stance foot
         local = rot.T @ (target - p_st)
         nominal = d_now

@@ -32,6 +32,7 @@ class Gait:
     static: bool = False            # crawl: shift the CoM over the support triangle before each lift
     nominal_vx: float = 0.0         # m/s, the speed used when the user gives none
     swing_height: float | None = None  # m; None = the spec's / controller's default
+    body_height: float | None = None   # m, base height while in this gait; None = the spec's nominal
 
     @property
     def swing_time(self) -> float:
@@ -70,10 +71,10 @@ def make_gait(name: str, spec) -> Gait:
         raise UserError(f"unknown gait '{name}' for {spec.kind} '{spec.name}'; choose one of: {', '.join(table)}")
     params = dict(table[name])
     override = dict(spec.gaits.get(name, {}))
-    unknown = set(override) - {"period", "duty", "nominal_vx", "swing_height"}
+    unknown = set(override) - {"period", "duty", "nominal_vx", "swing_height", "body_height"}
     if unknown:
         raise UserError(f"robot spec '{spec.name}', [gaits.{name}]: unknown key(s) {sorted(unknown)}; "
-                        "valid: period, duty, nominal_vx, swing_height")
+                        "valid: period, duty, nominal_vx, swing_height, body_height")
     params.update(override)
     if not (0 < params["duty"] <= 1) or params["period"] <= 0:
         raise UserError(f"gait '{name}' of '{spec.name}': duty must be in (0, 1] and period > 0")
