@@ -76,6 +76,9 @@ class ReferenceConfig:
     early_contact_after: float = 0.6         # swing progress after which measured contact = stance
     touchdown_depth_share: float = 0.02      # swings end this far (/ height) below the ground so
                                              # the foot really lands when its stance begins
+    # flat soles land flat and early at that depth (0.07 s early on the T1: every step came up
+    # short and the gait walked ~20 % under its command); 3 mm is enough for them
+    flat_touchdown_depth_share: float = 0.005
     # --- body reference -----------------------------------------------------------------------
     max_position_error_share: float = 0.15   # the integrated position reference stays this close
 
@@ -95,6 +98,10 @@ class ReferenceConfig:
     biped_settle_s: float = 1.0
     biped_min_width_share: float = 0.75      # feet at least this share of their home distance apart
     biped_step_gain: float = 1.0             # share of the DCM's orbit error a step corrects
+    # share of the sole's CoP range the step planner credits to the stance ankle. 0.3 measured:
+    # a 0.3 m/s side kick during a 0.2 m/s walk survived when it came mid-swing (5.3 s) and
+    # fell when it came at a touch-down (5.0 s, as with 0); 0.3 m/s walking unchanged
+    biped_ankle_share: float = 0.3
     biped_accel: float = 0.15                # command ramp (m/s^2; rad/s^2 for the yaw rate)
     biped_velocity_ki: float = 0.3           # 1/s, integral of the velocity error into the steps
     biped_velocity_int_max: float = 0.1      # m/s, bound of that integral (0.2 wound up: 0.4 m/s)
@@ -191,6 +198,8 @@ class ReferenceController(Controller):
         limits = ContactLimits.for_spec(self.spec, cfg.sole_margin_share, mu=cfg.mu)
         self._limit_cop_by_torque(limits, q, data)
         cfg.mpc.contact = cfg.mpc_biped.contact = cfg.wbc.contact = limits
+        self.capture.cop_range = (limits.toe, limits.heel, limits.half_width)
+        self.capture.ankle_share = cfg.biped_ankle_share
         self.mpc_config = cfg.mpc_biped if self.spec.kind == "biped" else cfg.mpc
         self.mpc = ConvexMPC(self.mass, self.mpc_config)
         self.tasks = [
@@ -413,7 +422,8 @@ class ReferenceController(Controller):
                 if swing_u[i] < 0.8:
                     traj.end = targets[i].copy()
                     traj.end[2] += self.spec.feet[i].radius if self.spec.feet[i].type == "point" else 0.0
-                    traj.end[2] -= cfg.touchdown_depth_share * self.h_nominal
+                    flat = self.spec.feet[i].type == "flat"
+                    traj.end[2] -= (cfg.flat_touchdown_depth_share if flat else cfg.touchdown_depth_share) * self.h_nominal
                 self.landing[i] = traj.end
                 swing_refs[i] = traj.sample(swing_u[i] + dt / max(gait.swing_time, 1e-6))
             else:

@@ -80,6 +80,12 @@ class CapturePointPlanner:
     # share of the DCM's deviation from its periodic orbit that the step corrects (1: all of it,
     # in one step, as the LIPM says; the MPC's CoP corrects the rest during the stance)
     gain: float = 1.0
+    # The stance ankle moves the CoP by up to (toe, heel, half_width) from the sole centre; with
+    # the CoP held at an offset D the DCM at touch-down ends D (e^(omega t) - 1) short of the
+    # centre-CoP prediction. This share of that range is credited to the ankle before the step
+    # corrects the rest (0: the step corrects everything).
+    ankle_share: float = 0.0
+    cop_range: tuple = (0.0, 0.0, 0.0)   # toe, heel, half_width (m)
 
     def plan(self, swing: int, stance: int, stance_pos: np.ndarray, dcm: np.ndarray, omega: float,
              time_to_touchdown: float, step_time: float, yaw_td: float, v_des_heading: np.ndarray,
@@ -98,7 +104,13 @@ class CapturePointPlanner:
         xi_td = p_st + (np.asarray(dcm[:2]) - p_st) * np.exp(omega * max(time_to_touchdown, 0.0))
         target = xi_td - rot @ offset
         nominal_world = p_st + rot @ (travel + lateral)
-        target = nominal_world + self.gain * (target - nominal_world)
+        deviation = rot.T @ (target - nominal_world)
+        if self.ankle_share > 0:
+            toe, heel, half_width = self.cop_range
+            grow = np.exp(omega * max(time_to_touchdown, 0.0)) - 1.0
+            absorb = self.ankle_share * grow * np.array([toe if deviation[0] > 0 else heel, half_width])
+            deviation = np.sign(deviation) * np.maximum(np.abs(deviation) - absorb, 0.0)
+        target = nominal_world + self.gain * (rot @ deviation)
         # clamps, in the heading frame at touch-down, relative to the stance foot
         local = rot.T @ (target - p_st)
         nominal = d_now

@@ -66,3 +66,99 @@ def test_biped_shifts_its_weight_before_the_first_lift():
     dcm_y = dyn.com[1] + dyn.vcom[1] / omega
     assert (dcm_y - y0) * np.sign(stance_y - y0) > 0.02
     assert (sim.com()[1] - y0) * np.sign(stance_y - y0) > 0.0
+
+
+# --- stepping and walking (issue 4; benchmarks/controller_humanoid.py runs the full-length set) ---
+
+def _run_t1(name, variant, gait, seconds, vx=0.0, vy=0.0, yaw_rate=0.0, push=None):
+    robot = load_robot(name, variant)
+    sim = Simulator(robot)
+    controller = ReferenceController(robot, gait)
+    lifted = np.zeros(len(robot.spec.feet), dtype=bool)
+    act = controller.act
+
+    def recording_act(state, command):        # which feet really left the ground
+        lifted[:] |= ~state.foot_contact
+        return act(state, command)
+    controller.act = recording_act
+    options = RunOptions(seconds=seconds)
+    if push:
+        options.push_at, options.push_vel = push
+    command = Command(gait=gait, vx=vx, vy=vy, yaw_rate=yaw_rate)
+    result = run_controller(sim, controller, CommandSchedule.constant_command(command), options)
+    return result, lifted
+
+
+def test_t1_steps_in_place():
+    result, lifted = _run_t1("t1", "retracted", "step", 4.0)
+    assert not result["fell"]
+    assert lifted.all()                               # both feet really stepped
+    assert result["qp_failures"] == 0
+    assert result["distance_m"] < 0.15                # and stayed in place
+
+
+def test_t1_walks_forward():
+    """Shortened: 6 s at 0.3 m/s (the command ramps in from the stand at 0.15 m/s^2, so the
+    6 s mean is lower than the 20 s one the benchmark checks against vx_tracking_error <= 0.25)."""
+    result, lifted = _run_t1("t1", "rested", "walk", 6.0, vx=0.3)
+    assert not result["fell"]
+    assert lifted.all()
+    assert result["distance_m"] > 0.7
+    assert 0.15 < result["mean_vx"] < 0.45
+    assert abs(result["mean_vy"]) < 0.05
+
+
+def test_t1_manip_walks():
+    result, _ = _run_t1("t1_manip", None, "walk", 5.0, vx=0.2)
+    assert not result["fell"]
+    assert result["mean_vx"] > 0.08
+
+
+def test_t1_standing_takes_a_lateral_kick():
+    result, _ = _run_t1("t1", "retracted", "stand", 4.0, push=(2.5, (0.0, 0.3)))
+    assert not result["fell"]
+
+
+def test_capture_point_planner_steps_on_the_periodic_orbit():
+    from stridelab.mpc import CapturePointPlanner
+    from stridelab.mpc.dcm import dcm_offsets
+    nominal = np.array([[0.0, 0.1, -0.6], [0.0, -0.1, -0.6]])
+    planner = CapturePointPlanner(nominal, reach=0.3, min_width=0.15)
+    omega, T, v = 4.0, 0.5, np.array([0.2, 0.0])
+    a = np.exp(omega * T)
+    stance = np.array([0.0, -0.1])
+    d_now, d_next = v * T + (0.0, 0.2), v * T - (0.0, 0.2)
+    # the DCM where the periodic gait has it, 0.3 s before touch-down
+    o_stance = dcm_offsets(np.array([d_next, d_now, d_next]), a)[0]
+    dcm = stance + o_stance * np.exp(omega * (T - 0.3))
+    p = planner.plan(0, 1, stance, dcm, omega, 0.3, T, 0.0, v)
+    np.testing.assert_allclose(p[:2], stance + d_now, atol=1e-9)      # the nominal step
+    # a DCM 1 cm further out: the foot goes e^(omega t) x 1 cm further
+    p2 = planner.plan(0, 1, stance, dcm + (0.0, 0.01), omega, 0.3, T, 0.0, v)
+    np.testing.assert_allclose(p2[1] - p[1], 0.01 * np.exp(omega * 0.3), rtol=1e-9)
+    # never closer to the stance foot than min_width, never across it
+    p3 = planner.plan(0, 1, stance, dcm - (0.0, 0.2), omega, 0.3, T, 0.0, v)
+    assert p3[1] - stance[1] >= 0.15 - 1e-12
+
+
+def test_lipm_reference_follows_the_dcm():
+    from stridelab.mpc.dcm import lipm_reference
+    omega, T, W = 4.0, 0.5, 0.2
+    steps = np.array([[0.0, W], [0.0, -W], [0.0, W], [0.0, -W]])
+    times = np.linspace(0.0, 0.9, 10)
+    c, v, xi = lipm_reference(np.zeros(2), np.array([0.0, W / 2]), 0.0, T, steps, omega, times)
+    np.testing.assert_allclose(v, omega * (xi - c), atol=1e-12)        # c' = omega (xi - c)
+    a = np.exp(omega * T)
+    np.testing.assert_allclose(xi[0], (0.0, W / 2 - W / (1 + a)), atol=1e-12)   # W/(1+a) inward
+    # from the middle of the feet, the CoM first moves toward the support foot
+    assert c[2, 1] > 0.01
+
+
+def test_early_touch_down_starts_the_stance():
+    from stridelab.mpc import GaitScheduler, make_gait
+    robot = load_robot("t1")
+    scheduler = GaitScheduler(make_gait("walk", robot.spec), ["L", "R"])
+    scheduler.phase = 0.2 * (1 - scheduler.gait.duty)     # left foot 20 % into its swing
+    assert not scheduler.contact()[0]
+    scheduler.touch_down(0)
+    assert scheduler.contact()[0] and scheduler.stance_progress()[0] < 1e-6

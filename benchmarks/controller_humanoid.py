@@ -1,0 +1,199 @@
+"""The humanoid reference controller's acceptance runs (issue 4), at full length, on one core.
+
+    python benchmarks/controller_humanoid.py [--out benchmarks/results/controller_humanoid.json]
+                                             [--only RUN,RUN]
+
+Every run reports the metrics of ../shared/METRICS.md (walk's JSON keys); each target of the issue
+is checked against the measured value and listed with `pass` true or false. Nothing is tuned here:
+the controllers run with their defaults, exactly as `stridelab walk --robot t1 ...` does.
+
+The arms study (the seed's hypothesis: the arm configuration moves the CoM and changes how hard
+the ankles work) compares retracted vs rested walking at 0.3 m/s: CoM offset from the feet's
+centre (heading frame, mean over the scored window), vx_tracking_error, RMS ankle torque (pitch and
+roll joints, the torque the motors applied) and min_stability_margin_m.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import machine_info  # noqa: E402
+
+from stridelab.control import make_reference_controller  # noqa: E402
+from stridelab.envs import Simulator  # noqa: E402
+from stridelab.models import Command, load_robot  # noqa: E402
+from stridelab.studies import CommandSchedule, RunOptions, run_controller  # noqa: E402
+
+SETTLE_S = 2.0          # METRICS.md: statistics skip the first 2 s
+KICK = (0.0, 0.3)       # the issue's lateral velocity kick (m/s, world frame)
+
+# name, robot, variant, gait, vx, vy, yaw_rate, seconds, push (t, (vx, vy)) or None
+RUNS = []
+for _v in ("retracted", "rested"):
+    RUNS += [
+        (f"t1_{_v}_stand", "t1", _v, "stand", 0.0, 0.0, 0.0, 30.0, None),
+        (f"t1_{_v}_step", "t1", _v, "step", 0.0, 0.0, 0.0, 20.0, None),
+        (f"t1_{_v}_walk", "t1", _v, "walk", 0.3, 0.0, 0.0, 20.0, None),
+        (f"t1_{_v}_backward", "t1", _v, "walk", -0.15, 0.0, 0.0, 10.0, None),
+        (f"t1_{_v}_sideways", "t1", _v, "walk", 0.0, 0.1, 0.0, 10.0, None),
+        (f"t1_{_v}_turn", "t1", _v, "walk", 0.0, 0.0, 0.3, 10.0, None),
+        (f"t1_{_v}_stand_kick", "t1", _v, "stand", 0.0, 0.0, 0.0, 10.0, (5.0, KICK)),
+        (f"t1_{_v}_walk_kick", "t1", _v, "walk", 0.2, 0.0, 0.0, 10.0, (5.0, KICK)),
+    ]
+RUNS += [
+    ("t1_manip_stand", "t1_manip", None, "stand", 0.0, 0.0, 0.0, 30.0, None),
+    ("t1_manip_walk", "t1_manip", None, "walk", 0.2, 0.0, 0.0, 20.0, None),
+]
+STUDY_RUNS = ("t1_retracted_walk", "t1_rested_walk")
+
+
+class StudyRecorder:
+    """Wraps a controller's act() to sample, every `every` ticks after the settle window, the
+    CoM offset from the feet's centre (heading frame) and the ankle torques the motors apply."""
+
+    def __init__(self, controller, robot, every: int = 5):
+        self.controller, self.every = controller, every
+        names = robot.spec.joint_names
+        self.ankles = np.array([i for i, n in enumerate(names) if "ankle" in n])
+        self.effort = robot.spec.effort
+        self.offsets, self.ankle_tau = [], []
+        self._act, self._tick = controller.act, 0
+        controller.act = self.act
+
+    def act(self, state, command):
+        cmd = self._act(state, command)
+        self._tick += 1
+        if state.t >= SETTLE_S and self._tick % self.every == 0:
+            dyn = self.controller.dyn
+            c, s = np.cos(state.yaw), np.sin(state.yaw)
+            d = dyn.com[:2] - dyn.foot_pos[:, :2].mean(axis=0)
+            self.offsets.append((c * d[0] + s * d[1], -s * d[0] + c * d[1]))
+            tau = cmd.tau_ff + cmd.kp * (cmd.q_des - state.q) + cmd.kd * (cmd.dq_des - state.dq)
+            self.ankle_tau.append(np.clip(tau, -self.effort, self.effort)[self.ankles])
+        return cmd
+
+    def summary(self) -> dict:
+        off = np.array(self.offsets) if self.offsets else np.zeros((1, 2))
+        tau = np.array(self.ankle_tau) if self.ankle_tau else np.zeros((1, len(self.ankles)))
+        return {"com_offset_x_m": float(off[:, 0].mean()), "com_offset_y_m": float(off[:, 1].mean()),
+                "rms_ankle_torque_nm": float(np.sqrt(np.mean(tau ** 2)))}
+
+
+def run(name, robot_name, variant, gait, vx, vy, yaw_rate, seconds, push):
+    robot = load_robot(robot_name, variant)
+    sim = Simulator(robot)
+    command = Command(vx=vx, vy=vy, yaw_rate=yaw_rate, gait=gait)
+    controller = make_reference_controller(robot, gait)
+    study = StudyRecorder(controller, robot) if name in STUDY_RUNS else None
+    options = RunOptions(seconds=seconds)
+    if push:
+        options.push_at, options.push_vel = push
+    t0 = time.perf_counter()
+    result = run_controller(sim, controller, CommandSchedule.constant_command(command), options)
+    result["wall_s"] = round(time.perf_counter() - t0, 2)
+    result["command"] = {"gait": gait, "vx": vx, "vy": vy, "yaw_rate": yaw_rate, "push": push}
+    heights = np.array(options.trace["height"])
+    t = np.array(options.trace["t"])
+    scored = heights[t >= SETTLE_S] if np.any(t >= SETTLE_S) else heights
+    result["max_height_error_m"] = float(np.max(np.abs(scored - robot.spec.nominal_base_height))) if len(scored) else None
+    if study is not None:
+        result["study"] = study.summary()
+    return result
+
+
+def check(r: dict) -> list[dict]:
+    """The issue's targets against the measured values (missing runs are skipped)."""
+    t = []
+
+    def add(target, run, key, value, ok):
+        t.append({"target": target, "run": run, "key": key, "measured": value, "pass": bool(ok)})
+
+    def ok_run(name):
+        return name in r and not r[name]["fell"]
+
+    for v in ("retracted", "rested"):
+        n = f"t1_{v}_stand"
+        if n in r:
+            add(f"T1 {v}: stand 30 s, no fall", n, "fell", r[n]["fell"], ok_run(n))
+            h = r[n]["max_height_error_m"]
+            add(f"T1 {v}: stand, trunk height within 2 cm of the spec's", n, "max_height_error_m", h,
+                h is not None and h <= 0.02 and ok_run(n))
+        for suffix, label in (("step", "step in place 20 s"), ("backward", "walk backward 0.15 m/s 10 s"),
+                              ("sideways", "walk sideways 0.1 m/s 10 s"), ("turn", "turn 0.3 rad/s 10 s"),
+                              ("stand_kick", "standing, survives a 0.3 m/s lateral kick"),
+                              ("walk_kick", "walking 0.2 m/s, survives a 0.3 m/s lateral kick")):
+            n = f"t1_{v}_{suffix}"
+            if n in r:
+                add(f"T1 {v}: {label}: no fall", n, "fell", r[n]["fell"], ok_run(n))
+        n = f"t1_{v}_walk"
+        if n in r:
+            add(f"T1 {v}: walk forward 0.3 m/s 20 s: no fall", n, "fell", r[n]["fell"], ok_run(n))
+            e = r[n].get("vx_tracking_error")
+            add(f"T1 {v}: walk 0.3 m/s: vx_tracking_error <= 0.25", n, "vx_tracking_error", e,
+                e is not None and e <= 0.25 and ok_run(n))
+    for n, label in (("t1_manip_stand", "t1_manip: stand 30 s"), ("t1_manip_walk", "t1_manip: walk 0.2 m/s 20 s")):
+        if n in r:
+            add(f"{label}: no fall", n, "fell", r[n]["fell"], ok_run(n))
+    n = "t1_retracted_walk"
+    if n in r:
+        s = r[n]
+        add("speed, T1 walk 0.3 m/s, one core: mpc_solve_ms_median <= 2.0", n, "mpc_solve_ms_median",
+            s["mpc_solve_ms_median"], (s["mpc_solve_ms_median"] or 9e9) <= 2.0)
+        add("speed: wbc_solve_ms_median <= 1.0", n, "wbc_solve_ms_median", s["wbc_solve_ms_median"],
+            (s["wbc_solve_ms_median"] or 9e9) <= 1.0)
+        add("speed: real_time_factor >= 2", n, "real_time_factor", s["real_time_factor"],
+            (s["real_time_factor"] or 0) >= 2)
+    return t
+
+
+def arms_table(r: dict) -> list[dict]:
+    rows = []
+    for v in ("retracted", "rested"):
+        n = f"t1_{v}_walk"
+        if n in r and "study" in r[n]:
+            s = r[n]["study"]
+            rows.append({"variant": v, "fell": r[n]["fell"],
+                         "com_offset_x_m": round(s["com_offset_x_m"], 4), "com_offset_y_m": round(s["com_offset_y_m"], 4),
+                         "vx_tracking_error": r[n].get("vx_tracking_error"),
+                         "rms_ankle_torque_nm": round(s["rms_ankle_torque_nm"], 3),
+                         "min_stability_margin_m": r[n].get("min_stability_margin_m")})
+    return rows
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "controller_humanoid.json"))
+    parser.add_argument("--only", default=None, help="comma-separated run names")
+    args = parser.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})   # one core, as the issue asks
+    results = {}
+    for spec in RUNS:
+        if args.only and spec[0] not in args.only.split(","):
+            continue
+        results[spec[0]] = r = run(*spec)
+        print(f"{spec[0]:<26} fell={r['fell']!s:<5} {r['seconds']:5.1f} s  dist {r['distance_m']:.2f} m  "
+              f"vx {r.get('mean_vx') or 0:.3f} vy {r.get('mean_vy') or 0:.3f} yaw {r.get('mean_yaw_rate') or 0:.3f}  "
+              f"err {r.get('vx_tracking_error') if r.get('vx_tracking_error') is not None else '-'}  "
+              f"qp_fail {r['qp_failures']}  rtf {r['real_time_factor']}  ({r['wall_s']} s)", flush=True)
+    payload = {"benchmark": "controller_humanoid", "machine": machine_info(), "one_core": True, "runs": results,
+               "targets": check(results), "arms_study": arms_table(results)}
+    for row in payload["targets"]:
+        print(f"  [{'PASS' if row['pass'] else 'MISS'}] {row['target']}: {row['key']} = {row['measured']}")
+    for row in payload["arms_study"]:
+        print("  arms:", row)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(payload, indent=2, default=str) + "\n")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
