@@ -1,5 +1,6 @@
-"""Regenerate the README's pictures: every robot at home, and a LittleDog trot (a still, the plot,
-the summary). Run from the repository root: python docs/make_figures.py"""
+"""Regenerate the README's pictures: every robot at home, a LittleDog trot and a T1 walk (a still,
+the plot, the summary). Run from the repository root: python docs/make_figures.py [t1_walk]
+(with `t1_walk`: only the T1 walk)."""
 from __future__ import annotations
 
 import json
@@ -21,22 +22,29 @@ def main() -> int:
     from stridelab.models import Command, load_robot
     from stridelab.studies import CommandSchedule, RunOptions, run_controller
 
+    def walk_figure(name, variant, gait, vx, seconds, stem):
+        robot = load_robot(name, variant)
+        sim = Simulator(robot)
+        controller = make_reference_controller(robot, gait)
+        video = DOCS / f"{stem}.mp4"
+        result = run_controller(sim, controller, CommandSchedule.constant_command(Command(vx=vx, gait=gait)),
+                                RunOptions(seconds=seconds, video=str(video), plot=str(DOCS / f"{stem}_plot.png")))
+        frames = iio.imread(video, index=None)
+        save_image(frames[len(frames) * 2 // 3], DOCS / f"{stem}.png")
+        (DOCS / f"{stem}.json").write_text(json.dumps(result, indent=2) + "\n")
+        print(json.dumps(result, indent=2))
+
+    if sys.argv[1:] == ["t1_walk"]:
+        walk_figure("t1", "retracted", "walk", 0.3, 12.0, "t1_walk")
+        return 0
     (DOCS / "robots").mkdir(exist_ok=True)
     for name, variant in ROBOTS:
         out = DOCS / "robots" / (name + (f"_{variant}" if variant else "") + ".png")
         subprocess.run([sys.executable, "-m", "stridelab", "show", "--robot", name, *(["--variant", variant] if variant else []),
                         "--out", str(out), "--width", "400", "--height", "300"], check=True)
 
-    robot = load_robot("littledog")
-    sim = Simulator(robot)
-    controller = make_reference_controller(robot, "trot")
-    video = DOCS / "littledog_trot.mp4"
-    result = run_controller(sim, controller, CommandSchedule.constant_command(Command(vx=0.3, gait="trot")),
-                            RunOptions(seconds=10.0, video=str(video), plot=str(DOCS / "littledog_trot_plot.png")))
-    frames = iio.imread(video, index=None)
-    save_image(frames[len(frames) * 2 // 3], DOCS / "littledog_trot.png")
-    (DOCS / "littledog_trot.json").write_text(json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
+    walk_figure("littledog", None, "trot", 0.3, 10.0, "littledog_trot")
+    walk_figure("t1", "retracted", "walk", 0.3, 12.0, "t1_walk")
     return 0
 
 
