@@ -119,16 +119,16 @@ def test_a_quadruped_written_in_the_test_trots_10_s(tmp_path):
 
 # --- faults ----------------------------------------------------------------------------------------
 def test_failed_mpc_solves_keep_the_last_plan_then_stand(monkeypatch, caplog):
-    import qpsolvers
+    from stridelab.mpc.convex_mpc import ConvexMPC
     robot = load_robot("littledog")
     calls = {"n": 0}
-    real = qpsolvers.solve_qp
+    real = ConvexMPC._solve_proxqp          # the MPC's QP call (proxsuite, direct)
 
     def flaky(*args, **kwargs):
         calls["n"] += 1
         return None if calls["n"] > 3 else real(*args, **kwargs)   # from the 4th solve on: failure
 
-    monkeypatch.setattr("stridelab.mpc.convex_mpc.qpsolvers.solve_qp", flaky)
+    monkeypatch.setattr(ConvexMPC, "_solve_proxqp", flaky)
     result, controller = walk(None, "trot", 2.0, vx=0.2, robot=robot)
     assert not result["fell"]
     assert controller.mpc_failures > 5 and result["qp_failures"] >= controller.mpc_failures
