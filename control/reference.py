@@ -76,7 +76,7 @@ class ReferenceConfig:
     early_contact_after: float = 0.6         # swing progress after which measured contact = stance
     touchdown_depth_share: float = 0.02      # swings end this far (/ height) below the ground so
                                              # the foot really lands when its stance begins
-    # flat soles land flat and early at that depth (0.07 s early on the T1: every step came up
+    # flat soles land flat and early at that depth (0.07 s early in the humanoid runs: every step came up
     # short and the gait walked ~20 % under its command); 3 mm is enough for them
     flat_touchdown_depth_share: float = 0.005
     # --- body reference -----------------------------------------------------------------------
@@ -90,7 +90,7 @@ class ReferenceConfig:
     # --- bipeds ---------------------------------------------------------------------------------
     # Body reference moved this far toward the stance foot. Off (0): with a horizon that sees the
     # next single support the MPC shifts the weight where its CoP limits need it; on top of that
-    # the sway (0.6) overshot and the T1 fell stepping in place within 3-7 s.
+    # the sway (0.6) overshot and the biped fell stepping in place within 3-7 s.
     biped_sway_share: float = 0.0
     biped_sway_tau: float = 0.08             # ... filtered with this time constant (s)
     # the T1's home pose has its CoM 5 cm ahead of the soles; with the CoP held at the toe by a
