@@ -52,9 +52,20 @@ def check_effort(log):
     assert np.all(np.abs(pred[ok]) <= eff[None].repeat(len(pred), 0)[ok] + 1e-6)
 
 
+def stand_config(name="littledog"):
+    """A ready config with the `stand` controller (PD hold of the default pose): the mode and fault
+    tests need a controller that cannot itself be the reason for a trip."""
+    import yaml
+    from stridelab.sdk.deploy import CONFIG_DIR
+    raw = yaml.safe_load((CONFIG_DIR / f"{name}.yaml").read_text())
+    raw["controller"] = {"name": "stand", "control_dt": raw["common"]["dt"]}
+    raw.pop("command", None)
+    return load_deploy_config(raw)
+
+
 @pytest.mark.parametrize("name", ["littledog", "t1_retracted"])
 def test_prepare_then_stand_in_custom_mode(name):
-    config = load_deploy_config(name)
+    config = stand_config(name)
     bridge, runner = lockstep(config, config.prepare_duration_s + 2.0)
     log = runner.log_arrays()
     assert runner.safety_trips == []
@@ -82,7 +93,7 @@ class Greedy(Controller):
 
 
 def test_commands_are_clipped_to_the_effort_limits(tmp_path):
-    config = load_deploy_config("littledog")
+    config = stand_config()
     greedy = Greedy(config.default_qpos, config.robot.spec.n_joints)
     _, runner = lockstep(config, config.prepare_duration_s + 0.1, controller=greedy)
     assert runner.clip_events.sum() > 0
@@ -118,10 +129,15 @@ def test_config_errors_are_clear(tmp_path):
     raw["controller"] = {"name": "policy"}
     with pytest.raises(UserError, match="needs controller.policy_path"):
         load_deploy_config(raw)
-    raw["controller"] = {"name": "reference"}
+    policy = tmp_path / "policy.pt"
+    policy.write_bytes(b"not a policy")
+    raw["controller"] = {"name": "residual", "policy_path": str(policy)}
     config = load_deploy_config(raw)
-    with pytest.raises(UserError, match="'reference' is not available yet"):
+    with pytest.raises(UserError, match="is not a TorchScript policy"):
         DeployRunner(config, make_channel_factory("inprocess"))
+    raw["controller"] = {"name": "reference", "gait": "gallop"}
+    with pytest.raises(UserError, match="controller.gait: unknown gait 'gallop'"):
+        load_deploy_config(raw)
     raw["controller"] = {"name": "mpc9000"}
     with pytest.raises(UserError, match="controller.name is 'mpc9000'"):
         load_deploy_config(raw)
@@ -151,7 +167,7 @@ def stop(proc):
 def dds_runner():
     pytest.importorskip("cyclonedds")
     domain = random.randint(20, 200)
-    return domain, DeployRunner(load_deploy_config("littledog"), make_channel_factory("dds", domain_id=domain))
+    return domain, DeployRunner(stand_config(), make_channel_factory("dds", domain_id=domain))
 
 
 def test_dds_killed_bridge_trips_stale_and_commands_stay_in_limits():
@@ -207,12 +223,13 @@ def test_dds_frozen_or_nan_low_state_trips(flag, reason):
     check_effort(runner.log_arrays())
 
 
-@pytest.mark.parametrize("fault, reason", [("stop", "stale"), ("nan", "NaN")])
+@pytest.mark.parametrize("fault, reason", [("stop", "stale"), ("freeze", "stale"), ("nan", "NaN")])
 def test_inprocess_threads_trip_like_dds(fault, reason):
     """The same fault checks without DDS: the bridge in its own thread at wall-clock pace."""
-    config = load_deploy_config("littledog")
+    config = stand_config()
     factory = make_channel_factory("inprocess")
-    bridge = Bridge(config.robot, factory, realtime=True, nan_after=400 if fault == "nan" else None)
+    bridge = Bridge(config.robot, factory, realtime=True, nan_after=400 if fault == "nan" else None,
+                    freeze_after=400 if fault == "freeze" else None)
     runner = DeployRunner(config, factory)
     halt = threading.Event()
     thread = threading.Thread(target=bridge.run, kwargs={"seconds": 10.0, "stop": halt}, daemon=True)
@@ -235,3 +252,136 @@ def test_inprocess_threads_trip_like_dds(fault, reason):
     assert trips[0]["state_age_s"] < 0.1
     assert bridge.commands_applied > 0
     check_effort(runner.log_arrays())
+
+
+# --------------------------------------------------------------------------------------------
+# the reference controller behind the estimator, commands, and bad input at the command line
+
+
+def test_reference_trot_in_process_on_the_estimate():
+    """The in-process transport, lock-step: the LittleDog config trots on what a robot reports; the
+    deploy JSON's distance (estimator) agrees with the bridge's ground truth over the same window."""
+    config = load_deploy_config("littledog")
+    factory = make_channel_factory("inprocess")
+    bridge = Bridge(config.robot, factory, hold_until_command=True)
+    runner = DeployRunner(config, factory, clock=lambda: bridge.sim.t)
+    try:
+        bridge.publish_initial()
+        while bridge.sim.t < config.prepare_duration_s + 3.0:
+            runner.tick()
+            bridge.tick()
+        runner.shutdown()
+        bridge.tick()
+    finally:
+        runner.close()
+        bridge.close()
+    est, truth = runner.summary(), bridge.ground_truth()
+    print(f"estimator {est['distance_m']:.3f} m, truth {truth['distance_m']:.3f} m, mean vx {truth['mean_vx']:.3f}")
+    assert est["safety_trips"] == [] and not est["fell"] and not truth["fell"]
+    assert truth["seconds"] == pytest.approx(3.0, abs=0.01)
+    assert truth["mean_vx"] == pytest.approx(0.3, rel=0.15)            # it trots at the config's 0.3 m/s
+    assert est["distance_m"] == pytest.approx(truth["distance_m"], rel=0.08)
+    for key in ("fell", "distance_m", "mean_vx", "mean_vy", "mean_yaw_rate", "velocity_rmse", "vx_tracking_error",
+                "min_stability_margin_m", "mpc_solve_ms_median", "wbc_solve_ms_p99", "qp_failures", "safety_trips"):
+        assert key in est, key
+    check_effort(runner.log_arrays())
+
+
+def test_command_schedule_and_keyboard(tmp_path):
+    from stridelab.models import Command
+    from stridelab.sdk.deploy import KeyboardCommands, load_commands
+
+    config = stand_config()
+    spec = config.robot.spec
+    path = tmp_path / "cmds.toml"
+    path.write_text("[[command]]\nt = 0.5\nvx = 0.1\n\n[[command]]\nt = 0.8\nyaw_rate = 0.2\n")
+    schedule = load_commands(path, spec, Command())
+    factory = make_channel_factory("inprocess")
+    bridge = Bridge(config.robot, factory)
+    seen = []
+    runner = DeployRunner(config, factory, command=schedule, clock=lambda: bridge.sim.t)
+    try:
+        bridge.publish_initial()
+        while bridge.sim.t < config.prepare_duration_s + 1.0:
+            runner.tick()
+            bridge.tick()
+            seen.append((runner.command.vx, runner.command.yaw_rate))
+    finally:
+        runner.close()
+        bridge.close()
+    assert seen[0] == (0.0, 0.0) and (0.1, 0.0) in seen and seen[-1] == (0.1, 0.2)
+    assert seen.index((0.1, 0.0)) * config.command_dt == pytest.approx(config.prepare_duration_s + 0.5, abs=0.01)
+
+    messages = []
+    keys = KeyboardCommands(spec, Command(), stream=iter([]), echo=messages.append)
+    assert keys.apply("ww").vx == pytest.approx(0.1)
+    assert keys.apply("a q").vy == pytest.approx(0.05) and keys(0.0).yaw_rate == pytest.approx(0.1)
+    assert keys.apply("0.2 0 -0.3") == Command(0.2, 0.0, -0.3)
+    assert keys.apply("x") == Command()
+    before = keys.current
+    assert keys.apply("99 0 0") == before and "beyond" in messages[-1]          # refused, kept
+    assert keys.apply("z") == before and "unknown key" in messages[-1]
+
+
+def write_config(tmp_path, change):
+    import yaml
+    raw = base_config()
+    change(raw)
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda r: r.__setitem__("joints", ["FL_hip_yaw"] + r["joints"][1:]), "FL_hip_yaw are not joints of littledog"),
+    (lambda r: r["common"].__setitem__("damping", [0.1] * 11), "common.damping has 11 values"),
+    (lambda r: r.__setitem__("controller", {"name": "policy", "policy_path": "no_such_policy.pt"}),
+     "policy file .*no_such_policy.pt.* not found"),
+    (lambda r: r.__setitem__("command", {"vx": 9.0}), "vx 9.0 is beyond littledog's limit"),
+])
+def test_deploy_cli_bad_config_is_one_line_exit_2(tmp_path, capsys, change, message):
+    """Refused before any channel opens (nothing can move): one line, exit code 2."""
+    import re
+    from stridelab.cli import main
+    path = write_config(tmp_path, change)
+    code = main(["deploy", "--config", str(path), "--transport", "inprocess", "--seconds", "0.1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1 and re.search(message, err[0]) and err[0].startswith("stridelab deploy: error:"), err
+
+
+def test_deploy_cli_bad_flags_exit_2(tmp_path, capsys):
+    from stridelab.cli import main
+    assert main(["deploy", "--config", "littledog", "--commands", str(tmp_path / "none.toml"),
+                 "--transport", "inprocess"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert main(["deploy", "--config", "littledog", "--vx", "5", "--transport", "inprocess"]) == 2
+    assert "beyond" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["deploy", "--config", "littledog", "--commands", "a.toml", "--keyboard"])
+    assert exc.value.code == 2
+
+
+def test_reference_trot_survives_a_loop_that_misses_every_other_low_state():
+    """A deploy loop on a busy CPU acts on every 2nd LowState only: the gait is kept in step with
+    the robot's clock (control/estimated.py), so the trot goes on (without that it breaks within
+    0.7 s: a joint leaves its limits)."""
+    config = load_deploy_config("littledog")
+    factory = make_channel_factory("inprocess")
+    bridge = Bridge(config.robot, factory, hold_until_command=True)
+    runner = DeployRunner(config, factory, clock=lambda: bridge.sim.t)
+    k = 0
+    try:
+        bridge.publish_initial()
+        while bridge.sim.t < config.prepare_duration_s + 3.0 and not runner.safety_trips:
+            if runner.mode != MODE_CUSTOM or k % 2 == 0:
+                runner.tick()
+            bridge.tick()
+            k += 1
+    finally:
+        runner.close()
+        bridge.close()
+    truth = bridge.ground_truth()
+    assert runner.safety_trips == [] and not truth["fell"]
+    assert runner.controller.missed_s == pytest.approx(1.5, abs=0.05)        # half of the 3 s was missed
+    assert truth["distance_m"] > 0.6                                          # still trotting (~0.26 m/s)
