@@ -32,6 +32,7 @@ class Gait:
     static: bool = False            # crawl: shift the CoM over the support triangle before each lift
     nominal_vx: float = 0.0         # m/s, the speed used when the user gives none
     swing_height: float | None = None  # m; None = the spec's / controller's default
+    body_height: float | None = None   # m, base height while in this gait; None = the spec's nominal
 
     @property
     def swing_time(self) -> float:
@@ -70,10 +71,10 @@ def make_gait(name: str, spec) -> Gait:
         raise UserError(f"unknown gait '{name}' for {spec.kind} '{spec.name}'; choose one of: {', '.join(table)}")
     params = dict(table[name])
     override = dict(spec.gaits.get(name, {}))
-    unknown = set(override) - {"period", "duty", "nominal_vx", "swing_height"}
+    unknown = set(override) - {"period", "duty", "nominal_vx", "swing_height", "body_height"}
     if unknown:
         raise UserError(f"robot spec '{spec.name}', [gaits.{name}]: unknown key(s) {sorted(unknown)}; "
-                        "valid: period, duty, nominal_vx, swing_height")
+                        "valid: period, duty, nominal_vx, swing_height, body_height")
     params.update(override)
     if not (0 < params["duty"] <= 1) or params["period"] <= 0:
         raise UserError(f"gait '{name}' of '{spec.name}': duty must be in (0, 1] and period > 0")
@@ -129,6 +130,12 @@ class GaitScheduler:
             self.gait, self.pending = self.pending, None
             self.phase = self.start_phase() if self.gait.duty < 1 else 0.0
             self.switches.append((t, self.gait.name))
+
+    def touch_down(self, foot: int) -> None:
+        """A swinging foot met the ground early: the phase jumps ahead to its touch-down, so
+        that the plan (and every other foot's timing) goes on from the contact that happened."""
+        if self.gait.duty < 1.0 and self.swing_progress()[foot] >= 0:
+            self.phase = (self.offsets()[foot] + (1.0 - self.gait.duty) + 1e-9) % 1.0
 
     def start_phase(self) -> float:
         """The phase at which this gait should begin: just before its first swing, or with
