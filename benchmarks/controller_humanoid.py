@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -24,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import machine_info  # noqa: E402
+from machine import machine_info, pin_to_one_core  # noqa: E402
 
 from stridelab.control import make_reference_controller  # noqa: E402
 from stridelab.envs import Simulator  # noqa: E402
@@ -172,8 +171,7 @@ def main() -> int:
     parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "controller_humanoid.json"))
     parser.add_argument("--only", default=None, help="comma-separated run names")
     args = parser.parse_args()
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})   # one core, as the issue asks
+    pin_to_one_core()
     results = {}
     for spec in RUNS:
         if args.only and spec[0] not in args.only.split(","):

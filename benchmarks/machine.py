@@ -32,3 +32,9 @@ def machine_info() -> dict:
         "packages": versions,
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
+
+
+def pin_to_one_core() -> None:
+    """Run this process on one core, as the controller issues' speed targets ask."""
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})

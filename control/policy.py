@@ -130,7 +130,34 @@ class _PolicyClock:
         return self.action
 
 
-class PolicyController(Controller):
+class _LearnedController(Controller):
+    """What both learned controllers share: the held action (and the one before it, which the
+    observation reports), and the policy clock that refreshes it every policy_dt at deploy time."""
+
+    def _init_policy(self, policy, policy_dt: float, base_velocity: bool) -> None:
+        self.clock = _PolicyClock(policy, policy_dt, self.control_dt, self.map.dim) if policy is not None else None
+        self.action = np.zeros(self.map.dim)
+        self.last_action = np.zeros(self.map.dim)
+        self.base_velocity = base_velocity
+
+    def _reset_policy(self) -> None:
+        self.action[:] = 0.0
+        self.last_action[:] = 0.0
+        if self.clock is not None:
+            self.clock.reset()
+
+    def set_action(self, action: np.ndarray) -> None:
+        self.last_action = self.action.copy()
+        self.action = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+
+    def _run_policy_if_due(self, state: RobotState, command: Command) -> None:
+        if self.clock is not None and self.clock.due():
+            obs = actor_observation(state, self.map.home, command_vector(command), self.phase, self.action,
+                                    self.base_velocity)
+            self.set_action(self.clock.evaluate(obs))
+
+
+class PolicyController(_LearnedController):
     """Pure RL: the policy's action is the joint command (ActionMap.direct). Phase: a clock with
     `phase_period` (the gait period the policy was trained with)."""
 
@@ -142,28 +169,15 @@ class PolicyController(Controller):
         self.map = ActionMap(replace(action, mode="direct"), robot.spec)
         self.control_dt = control_dt
         self.phase_period = phase_period
-        self.clock = _PolicyClock(policy, policy_dt, control_dt, self.map.dim) if policy is not None else None
-        self.action = np.zeros(self.map.dim)
-        self.last_action = np.zeros(self.map.dim)
         self.phase = 0.0
-        self.base_velocity = base_velocity
+        self._init_policy(policy, policy_dt, base_velocity)
 
     def reset(self, state: RobotState) -> None:
-        self.action[:] = 0.0
-        self.last_action[:] = 0.0
+        self._reset_policy()
         self.phase = 0.0
-        if self.clock is not None:
-            self.clock.reset()
-
-    def set_action(self, action: np.ndarray) -> None:
-        self.last_action = self.action.copy()
-        self.action = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
 
     def act(self, state: RobotState, command: Command) -> JointCommand:
-        if self.clock is not None and self.clock.due():
-            obs = actor_observation(state, self.map.home, command_vector(command), self.phase, self.action,
-                                    self.base_velocity)
-            self.set_action(self.clock.evaluate(obs))
+        self._run_policy_if_due(state, command)
         self.phase = (self.phase + self.control_dt / self.phase_period) % 1.0
         return self.map.direct(self.action)
 
@@ -173,7 +187,7 @@ class PolicyController(Controller):
                 "wbc_solve_ms_p99": None, "qp_failures": 0}
 
 
-class ResidualController(Controller):
+class ResidualController(_LearnedController):
     """The reference controller plus a bounded learned correction (ActionMap, residual mode)."""
 
     def __init__(self, reference: Controller, action: ActionConfig, policy=None, policy_dt: float = 0.02,
@@ -182,12 +196,8 @@ class ResidualController(Controller):
         self.robot, self.spec = reference.robot, reference.robot.spec
         self.map = ActionMap(replace(action, mode="residual"), self.spec)
         self.control_dt = reference.control_dt
-        self.clock = (_PolicyClock(policy, policy_dt, self.control_dt, self.map.dim)
-                      if policy is not None else None)
-        self.action = np.zeros(self.map.dim)
-        self.last_action = np.zeros(self.map.dim)
         self.last_reference: JointCommand | None = None
-        self.base_velocity = base_velocity
+        self._init_policy(policy, policy_dt, base_velocity)
 
     @property
     def phase(self) -> float:
@@ -195,20 +205,10 @@ class ResidualController(Controller):
 
     def reset(self, state: RobotState) -> None:
         self.reference.reset(state)
-        self.action[:] = 0.0
-        self.last_action[:] = 0.0
-        if self.clock is not None:
-            self.clock.reset()
-
-    def set_action(self, action: np.ndarray) -> None:
-        self.last_action = self.action.copy()
-        self.action = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+        self._reset_policy()
 
     def act(self, state: RobotState, command: Command) -> JointCommand:
-        if self.clock is not None and self.clock.due():
-            obs = actor_observation(state, self.map.home, command_vector(command), self.phase, self.action,
-                                    self.base_velocity)
-            self.set_action(self.clock.evaluate(obs))
+        self._run_policy_if_due(state, command)
         cmd = self.reference.act(state, self.map.command(command, self.action))
         self.last_reference = cmd
         return self.map.residual(cmd, self.action)

@@ -21,7 +21,11 @@ class NonFiniteError(RuntimeError):
     """NaN or inf in observations, rewards or losses; the message names the env step."""
 
 
-def resolve_device(device: str) -> torch.device:
+def resolve_device(device: str, torch_threads: int = 0) -> torch.device:
+    """The torch device ("auto": CUDA when available, else CPU); torch_threads > 0 also sets the
+    number of CPU threads torch uses (0 leaves torch's default)."""
+    if torch_threads > 0:
+        torch.set_num_threads(torch_threads)
     if device == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     return torch.device(device)

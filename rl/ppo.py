@@ -59,9 +59,7 @@ def train(env: Any, config: PPOConfig, out_dir: str | Path | None = None,
           callback: Callable[[int, dict], bool | None] | None = None, resume: bool = False) -> History:
     """Train PPO; arguments as rl.td3.train."""
     cfg = config
-    device = resolve_device(cfg.device)
-    if cfg.torch_threads > 0:
-        torch.set_num_threads(cfg.torch_threads)
+    device = resolve_device(cfg.device, cfg.torch_threads)
     rng = seed_everything(cfg.seed)
     envs = make_vector_env(env, cfg.envs, cfg.vectorization)
     n_envs, T = envs.num_envs, cfg.rollout_steps

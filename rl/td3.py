@@ -104,9 +104,7 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
     `callback(step, scalars)` is called at each log row; returning True stops training.
     `resume=True` continues from out_dir/checkpoint.pt when it exists (its layout must match)."""
     cfg = config
-    device = resolve_device(cfg.device)
-    if cfg.torch_threads > 0:
-        torch.set_num_threads(cfg.torch_threads)
+    device = resolve_device(cfg.device, cfg.torch_threads)
     rng = seed_everything(cfg.seed)
     envs = make_vector_env(env, cfg.envs, cfg.vectorization)
     n_envs = envs.num_envs
