@@ -32,7 +32,7 @@ import numpy as np
 
 from stridelab.control import ControllerFault, make_reference_controller
 from stridelab.control.observation import actor_names, actor_observation, controller_phase
-from stridelab.control.policy import ActionConfig, ActionMap, PolicyController, ResidualController
+from stridelab.control.policy import ActionConfig, PolicyController, ResidualController
 from stridelab.models import Command, UserError, load_robot
 
 from .randomization import DomainRandomization, Perturbation, restore_nominal
@@ -88,6 +88,14 @@ class EnvConfig:
         return asdict(self)
 
 
+def _from_table(build, table: dict, name: str):
+    """A config table turned into its object, a wrong key or value being the user's error."""
+    try:
+        return build(table)
+    except TypeError as exc:
+        raise UserError(f"{name}: {exc}; see envs/randomization.py for its fields") from None
+
+
 class LocomotionEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
 
@@ -106,10 +114,12 @@ class LocomotionEnv(gym.Env):
         self.biped = spec.kind == "biped"
         self.sim = Simulator(self.robot, terrain=c.terrain, dt=c.physics_dt)
         self.gait_name = c.gait or ("walk" if self.biped else "trot")
-        self.perturbation = Perturbation(**{k: tuple(v) if isinstance(v, list) else v
-                                            for k, v in c.perturbation.items()})
-        self.dr = DomainRandomization.from_dict(c.randomization)
-        weights = dict(REWARD_SETS[c.reward_set or self._default_reward_set()])
+        self.perturbation = _from_table(Perturbation.from_dict, c.perturbation, "perturbation")
+        self.dr = _from_table(DomainRandomization.from_dict, c.randomization, "randomization")
+        reward_set = c.reward_set or self._default_reward_set()
+        if reward_set not in REWARD_SETS:
+            raise UserError(f"unknown reward_set {reward_set!r}; choose one of {', '.join(REWARD_SETS)}")
+        weights = dict(REWARD_SETS[reward_set])
         weights.update(c.reward_weights)
         check_weights(weights)
         self.weights = weights

@@ -57,6 +57,10 @@ class Perturbation:
     com_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     friction: float | None = None
 
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "Perturbation":
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in (d or {}).items()})
+
     def apply(self, sim) -> None:
         b = _base_id(sim)
         _scale_body(sim, b, self.base_mass_scale)

@@ -79,6 +79,11 @@ def train_policy(robot: str, mode: str, algo: str, steps: int, envs: int = 2, co
     """Train; stops at `steps` env steps or after `budget_s` seconds of training, whichever first.
     Returns rl's History (steps, return, wall_s, losses; .checkpoint)."""
     config = config or {}
+    if out is not None:
+        try:
+            Path(out).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UserError(f"cannot create the output folder '{out}': {exc.strerror}; choose a writable --out") from None
     ecfg = env_config(robot, mode, config.get("env"), variant)
     probe = LocomotionEnv(ecfg)           # names and metadata for the checkpoint's layout
     names, metadata = probe.obs_names, probe.layout_metadata()
