@@ -108,6 +108,32 @@ def test_same_seed_same_episode_other_seed_other_episode():
     assert np.abs(rollout(5) - rollout(6)).max() > 1e-3
 
 
+def test_residual_reset_is_bit_exact_wherever_the_solvers_memory_lands():
+    """The MPC and WBC build fresh proxsuite solvers after a reset; with proxsuite's AVX builds
+    their answers moved in the last bits with the heap layout, and gymnasium's checker (exact
+    reward equality) failed about one run in two. Allocations between the runs move the heap."""
+    env = make("littledog", "residual", episode_s=0.5)
+    action = np.random.default_rng(3).uniform(-1, 1, env.act_dim)
+    heap_shuffle, rng = [], np.random.default_rng(0)
+
+    def first_step():
+        heap_shuffle.append([np.empty(int(rng.integers(1, 5000))) for _ in range(int(rng.integers(1, 20)))])
+        env.reset(seed=11)
+        obs, reward, *_ = env.step(action)
+        return obs["actor"].copy(), obs["critic"].copy(), reward
+    reference = first_step()
+    for _ in range(12):
+        actor, critic, reward = first_step()
+        assert reward == reference[2]
+        np.testing.assert_array_equal(actor, reference[0])
+        np.testing.assert_array_equal(critic, reference[1])
+
+
+def test_stridelab_loads_proxsuites_sse_build():
+    import proxsuite
+    assert proxsuite._submodule.__name__ == "proxsuite.proxsuite_pywrap"
+
+
 def test_async_vector_env_with_two_workers_steps():
     envs = make_vector("littledog", "direct", num_envs=2, vectorization="async", episode_s=0.2)
     try:
