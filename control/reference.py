@@ -456,18 +456,22 @@ class ReferenceController(Controller):
         base_acc = total / self.mass + np.array([0.0, 0.0, -GRAVITY]) if contact.any() else np.zeros(3)
 
         # --- WBC every tick --------------------------------------------------------------------
+        base_position = self.p_des + self.com_offset
+        base_position[:2] += self.sway
+        base_velocity = self.v_des.copy()
+        base_velocity[:2] += self.sway_rate
         references = {
             "base_rotation": _rz(self.yaw_des) @ self.R_home_tilt,
             "base_omega": np.array([0.0, 0.0, command.yaw_rate]),
-            "base_position": self.p_des + self.com_offset + np.r_[self.sway, 0.0],
-            "base_velocity": self.v_des + np.r_[self.sway_rate, 0.0],
+            "base_position": base_position,
+            "base_velocity": base_velocity,
             # the MPC's planned acceleration, executed by the QP; the PD only corrects around it
             "base_acceleration": np.clip(base_acc, -2 * GRAVITY, 2 * GRAVITY) * (cfg.static_mpc_feedforward if gait.static else cfg.mpc_feedforward),
             "swing": swing_refs,
             "sole_rotation": _rz(self.yaw_des),       # flat soles swing level, heading with the body
             "posture": self.spec.home,
             # flat soles get the MPC's moment too (their QP block is a 6-D wrench)
-            "wrenches": {i: (np.r_[f_ref[i], m_ref[i]] if self.dyn.flat[i] else f_ref[i])
+            "wrenches": {i: (np.concatenate((f_ref[i], m_ref[i])) if self.dyn.flat[i] else f_ref[i])
                          for i in range(self.n_feet)},
         }
         # Early touchdown: a swinging foot late in its swing that already touches the ground is

@@ -56,7 +56,14 @@ class Simulator:
         self._is_ground[self._ground] = True
         self._is_allowed = np.zeros(m.ngeom, dtype=bool)
         self._is_allowed[allowed] = True
+        # geom id -> foot index (-1: not a foot); one entry more, so that index -1 reads -1 too
+        self._foot_of_geom = np.full(m.ngeom + 1, -1)
+        self._foot_of_geom[self._foot_geoms] = np.arange(len(self._foot_geoms))
         self._cos_tilt_fall = float(np.cos(TILT_FALL_RAD))
+        not_allowed = ~self._is_allowed
+        self._bad_pair = np.outer(self._is_ground, not_allowed) | np.outer(not_allowed, self._is_ground)
+        self._flat = self.terrain.kind == "flat"
+        self._fall_height = float(robot.spec.fall_height)
         self._gyro_adr = m.sensor_adr[m.sensor("imu_gyro").id]
         self._acc_adr = m.sensor_adr[m.sensor("imu_acc").id]
         self._force6 = np.zeros(6)
@@ -187,14 +194,13 @@ class Simulator:
         if d.ncon == 0:
             return contact, force
         geoms = d.contact.geom[: d.ncon]
-        for i in range(d.ncon):
-            g1, g2 = geoms[i]
-            other = g2 if g1 in self._ground else g1 if g2 in self._ground else -1
-            hits = np.nonzero(self._foot_geoms == other)[0]
-            if hits.size:
-                mujoco.mj_contactForce(self.model, d, i, self._force6)
-                contact[hits[0]] = True
-                force[hits[0]] += self._force6[0]
+        g1, g2 = geoms[:, 0], geoms[:, 1]
+        other = np.where(self._is_ground[g1], g2, np.where(self._is_ground[g2], g1, -1))
+        foot = self._foot_of_geom[other]          # -1 (the table's last entry) for no foot
+        for i in np.nonzero(foot >= 0)[0]:
+            mujoco.mj_contactForce(self.model, d, int(i), self._force6)
+            contact[foot[i]] = True
+            force[foot[i]] += self._force6[0]
         return contact, force
 
     def com(self) -> np.ndarray:
@@ -243,25 +249,26 @@ class Simulator:
         return self._fall_reason
 
     def _update_fall(self, steps: int = 1) -> None:
+        # Runs after every physics step (or every `check_every` of step_servo): kept to scalar
+        # arithmetic where it can be, since on the direct env it was a third of the Python time.
         if self._fall_reason is not None:
             return
         d = self.data
-        height = self.base_height()
-        if height < self.robot.spec.fall_height:
-            self._fall_reason = f"base height {height:.3f} m below fall height {self.robot.spec.fall_height} m"
+        x, y, z, _, qx, qy, _ = d.qpos[0:7].tolist()
+        height = z if self._flat else z - self.terrain.height(x, y)
+        if height < self._fall_height:
+            self._fall_reason = f"base height {height:.3f} m below fall height {self._fall_height} m"
             return
-        _, qx, qy, _ = d.qpos[3:7]
         cos_tilt = 1.0 - 2.0 * (qx * qx + qy * qy)   # R[2, 2] of the base rotation
         if cos_tilt < self._cos_tilt_fall:
             self._fall_reason = f"base tilt {np.degrees(np.arccos(np.clip(cos_tilt, -1, 1))):.0f} deg above 57 deg"
             return
         touching = False
-        if d.ncon:
-            geoms = d.contact.geom[: d.ncon]
-            g1, g2 = geoms[:, 0], geoms[:, 1]
-            ground1, ground2 = self._is_ground[g1], self._is_ground[g2]
-            bad = (ground1 & ~self._is_allowed[g2]) | (ground2 & ~self._is_allowed[g1])
-            touching = bool(bad.any())
+        ncon = d.ncon
+        if ncon:
+            geoms = d.contact.geom[:ncon]
+            # a ground contact of a geom not allowed there: one lookup in a per-pair table
+            touching = bool(self._bad_pair[geoms[:, 0], geoms[:, 1]].any())
         self._body_contact_s = self._body_contact_s + steps * self.dt if touching else 0.0
         if self._body_contact_s > BODY_CONTACT_FALL_S:
             self._fall_reason = f"a non-foot body touched the ground for more than {BODY_CONTACT_FALL_S} s"

@@ -154,11 +154,17 @@ class GaitScheduler:
     def swing_progress(self, phase: float | None = None) -> np.ndarray:
         """Per foot: progress through its swing in [0, 1), or -1 when in stance."""
         phase = self.phase if phase is None else phase
+        memo = getattr(self, "_progress_memo", None)     # asked several times a tick at one phase
+        if memo is not None and memo[0] == phase and memo[1] is self.gait:
+            return memo[2].copy()
         if self.gait.duty >= 1.0:
-            return -np.ones(len(self.roles))
-        local = (phase - self.offsets()) % 1.0
-        swing_frac = 1.0 - self.gait.duty
-        return np.where(local < swing_frac, local / swing_frac, -1.0)
+            progress = -np.ones(len(self.roles))
+        else:
+            local = (phase - self.offsets()) % 1.0
+            swing_frac = 1.0 - self.gait.duty
+            progress = np.where(local < swing_frac, local / swing_frac, -1.0)
+        self._progress_memo = (phase, self.gait, progress)
+        return progress.copy()
 
     def stance_progress(self, phase: float | None = None) -> np.ndarray:
         """Per foot: progress through its stance in [0, 1), or -1 when swinging."""

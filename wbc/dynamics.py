@@ -23,14 +23,21 @@ class RobotDynamics:
         self.foot_frames = robot.foot_frame_ids
         self._zero = np.zeros(self.nv)
         self._lower = np.tril_indices(self.nv, -1)
+        # rows of each foot in the stacked Jacobian J_all: 6 for a flat sole, 3 for a point foot
+        sizes = [6 if flat else 3 for flat in self.flat]
+        starts = np.cumsum([0] + sizes)
+        self.foot_rows = [np.arange(starts[i], starts[i + 1]) for i in range(len(sizes))]
+        self._qpos_adr = np.asarray(robot.mj_qpos_adr)
+        self._dof_adr = np.asarray(robot.mj_dof_adr)
+        self._qpos = np.zeros(robot.nq)
+        self._qvel = np.zeros(robot.nv)
 
     def update(self, state: RobotState) -> None:
-        qpos = np.empty(self.robot.nq)
-        qvel = np.empty(self.robot.nv)
+        qpos, qvel = self._qpos, self._qvel
         qpos[0:3], qpos[3:7] = state.base_pos, state.base_quat
-        qpos[self.robot.mj_qpos_adr] = state.q
+        qpos[self._qpos_adr] = state.q
         qvel[0:3], qvel[3:6] = state.base_lin_vel, state.base_ang_vel
-        qvel[self.robot.mj_dof_adr] = state.dq
+        qvel[self._dof_adr] = state.dq
         self.q, self.v = self.robot.mj_to_pin(qpos, qvel)
         m, d = self.model, self.data
         pin.computeAllTerms(m, d, self.q, self.v)
@@ -40,17 +47,25 @@ class RobotDynamics:
         M[self._lower] = M.T[self._lower]
         self.M = M
         self.h = d.nle.copy()
-        self.R = d.oMi[1].rotation.copy()          # base rotation (world <- body)
-        self.J, self.Jdot_v, self.foot_pos, self.foot_rot = [], [], [], []
+        self.R = d.oMi[1].rotation.copy()          # base rotation (world <- body); Pinocchio gives views
+        self.J, self.Jdot_v, foot_pos, self.foot_rot = [], [], [], []
         for fid, flat in zip(self.foot_frames, self.flat):
             J = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
             acc = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
-            rows = 6 if flat else 3
-            self.J.append(J[:rows].copy())
-            self.Jdot_v.append(np.concatenate((acc.linear, acc.angular)) if flat else acc.linear.copy())
-            self.foot_pos.append(d.oMf[fid].translation.copy())
-            self.foot_rot.append(d.oMf[fid].rotation.copy())
-        self.foot_pos = np.array(self.foot_pos)
+            oMf = d.oMf[fid]
+            if flat:
+                self.J.append(J)
+                self.Jdot_v.append(acc.vector.copy())
+            else:
+                self.J.append(J[:3])
+                self.Jdot_v.append(acc.linear.copy())
+            foot_pos.append(oMf.translation)      # copied by np.array below
+            self.foot_rot.append(oMf.rotation.copy())
+        # all feet's rows stacked (foot_rows says whose rows are whose): the QP takes the stance
+        # feet's rows in one slice instead of one small product per foot
+        self.J_all = np.concatenate(self.J)
+        self.Jdot_v_all = np.concatenate(self.Jdot_v)
+        self.foot_pos = np.array(foot_pos)
         self.com = d.com[0].copy()
         self.vcom = d.vcom[0].copy()                # computeAllTerms fills both
 

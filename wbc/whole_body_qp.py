@@ -29,6 +29,8 @@ from .tasks import Task, TaskContext
 
 GRAVITY = 9.81
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+_SOLE_AXES = [1, 1, 0, 0, 2, 2]                 # rows of R^T: the sole's y, x and z axes
+_SOLE_SIGNS = np.array([[1.0], [-1.0], [1.0], [-1.0], [1.0], [-1.0]])
 
 
 @dataclass
@@ -66,6 +68,7 @@ class WholeBodyQP:
     def __post_init__(self):
         self._solvers: dict = {}
         self._templates: dict = {}
+        self._layouts: dict = {}
         self.failures = 0
         self.solve_times: list[float] = []
 
@@ -74,19 +77,25 @@ class WholeBodyQP:
         self._solvers.clear()
 
     def _inequality_template(self, offsets, n, nv, nj, torque_limits):
-        """Contact rows (friction, CoP, normal-force bounds) and room for the torque rows."""
-        c, dyn = self.config.contact, self.dynamics
+        """Contact rows (friction, CoP, normal-force bounds) and room for the torque rows, built
+        once per contact pattern. A flat sole's CoP rows turn with the sole: their moment
+        columns are refilled every tick (`_turn_soles`); `soles` lists where they are."""
+        c, dyn = self.config, self.dynamics
+        c = c.contact
         fz_max = c.fz_max_weight_share * self.mass * GRAVITY
         fz_min = c.fz_min_weight_share * self.mass * GRAVITY
-        blocks = []
+        blocks, soles = [], []
+        r = 0
         for i, col in offsets.items():
             if dyn.flat[i]:
-                Ci, li, ui = flat_contact_rows(c.mu, fz_min, fz_max, dyn.foot_rot[i], c.toe, c.heel,
+                Ci, li, ui = flat_contact_rows(c.mu, fz_min, fz_max, np.eye(3), c.toe, c.heel,
                                                c.half_width, c.mu_z)
+                soles.append((i, r + 5, col + 3))
             else:
                 Ci, li, ui = point_contact_rows(c.mu, fz_min, fz_max)
             blocks.append((col, Ci, li, ui))
-        n_contact_rows = sum(len(bl[2]) for bl in blocks)
+            r += len(li)
+        n_contact_rows = r
         n_in = n_contact_rows + (nj if torque_limits else 0)
         C = np.zeros((n_in, n))
         lo = np.zeros(n_in)
@@ -96,7 +105,13 @@ class WholeBodyQP:
             C[r:r + len(li), col:col + Ci.shape[1]] = Ci
             lo[r:r + len(li)], up[r:r + len(li)] = li, ui
             r += len(li)
-        return C, lo, up, r
+        return C, lo, up, r, soles
+
+    def _turn_soles(self, C: np.ndarray, soles) -> None:
+        """The CoP rows' moment columns in the sole's current axes (flat_contact_rows' order:
+        +-y, +-x, +-z of the sole)."""
+        for i, row, col in soles:
+            C[row:row + 6, col:col + 3] = self.dynamics.foot_rot[i].T[_SOLE_AXES] * _SOLE_SIGNS
 
     def solve(self, stance: np.ndarray, references: dict) -> WBCResult:
         """One tick. If the QP is infeasible (usually the torque limits, with stretched legs), it
@@ -116,57 +131,74 @@ class WholeBodyQP:
         self.solve_times.append(result.solve_ms)
         return result
 
+    def _layout(self, stance: np.ndarray):
+        """Per contact pattern, built once: the wrench columns of the stance feet, their rows in
+        the dynamics' stacked Jacobian, and the constant start of H."""
+        key = np.asarray(stance, dtype=bool).tobytes()
+        layout = self._layouts.get(key)
+        if layout is None:
+            dyn = self.dynamics
+            offsets, off, rows = {}, dyn.nv, []
+            for i, down in enumerate(stance):
+                if down:
+                    offsets[i] = off
+                    off += 6 if dyn.flat[i] else 3
+                    rows.append(dyn.foot_rows[i])
+            rows = np.concatenate(rows) if rows else np.zeros(0, dtype=int)
+            layout = self._layouts[key] = (key, offsets, off, rows, np.eye(off) * self.config.regularization)
+        return layout
+
     def _solve(self, stance: np.ndarray, references: dict, torque_limits: bool) -> WBCResult:
         t0 = time.perf_counter()
         dyn, c = self.dynamics, self.config
         nv = dyn.nv
-        offsets, off = {}, nv
-        for i, down in enumerate(stance):
-            if down:
-                offsets[i] = off
-                off += 6 if dyn.flat[i] else 3
-        n = off
+        stance_key, offsets, n, rows, H0 = self._layout(stance)
+        # the stance feet's Jacobian rows, in the order of their wrench blocks in x
+        Js = dyn.J_all[rows]
         ctx = TaskContext(dyn=dyn, n_vars=n, force_offsets=offsets, references=references)
 
-        H = np.eye(n) * c.regularization
+        H = H0.copy()
         g = np.zeros(n)
         for task in self.tasks:
             obj = task.objective(ctx)
             if obj is None:
                 continue
-            k = obj.start + obj.A.shape[1]
+            s0, k = obj.start, obj.start + obj.A.shape[-1]
             WA = obj.weight * obj.A
-            H[obj.start:k, obj.start:k] += WA.T @ obj.A
-            g[obj.start:k] -= WA.T @ obj.b
+            if obj.A.ndim == 1:            # diagonal rows: add to H's diagonal (a strided view)
+                H.reshape(-1)[s0 * (n + 1):k * (n + 1):n + 1] += WA * obj.A
+                g[s0:k] -= WA * obj.b
+            else:
+                H[s0:k, s0:k] += WA.T @ obj.A
+                g[s0:k] -= WA.T @ obj.b
 
-        # equality: the floating-base rows of the equation of motion
+        # equality: the floating-base rows of the equation of motion, M_b qdd - J_b^T w = -h_b
         n_eq = 6
-        A = np.zeros((n_eq, n))
-        A[:6, :nv] = dyn.M[:6]
-        b = -dyn.h[:6].copy()
-        for i, col in offsets.items():
-            J = dyn.J[i]
-            A[:6, col:col + J.shape[0]] = -J[:, :6].T
-            # stance foot acceleration J qdd + Jdot v = 0, as a heavy cost
-            H[:nv, :nv] += c.contact_weight * (J.T @ J)
-            g[:nv] += c.contact_weight * (J.T @ dyn.Jdot_v[i])
+        A = np.empty((n_eq, n))
+        A[:, :nv] = dyn.M[:6]
+        A[:, nv:] = -Js[:, :6].T
+        b = -dyn.h[:6]
+        # stance foot acceleration J qdd + Jdot v = 0, as a heavy cost
+        if len(rows):
+            H[:nv, :nv] += c.contact_weight * (Js.T @ Js)
+            g[:nv] += c.contact_weight * (Js.T @ dyn.Jdot_v_all[rows])
 
         # inequalities: contacts, then torque limits. The contact rows of point feet depend only
         # on the contact pattern: built once per pattern and kept.
-        key = (np.asarray(stance, dtype=bool).tobytes(), torque_limits)
+        key = (stance_key, torque_limits)
         nj = nv - 6
         template = self._templates.get(key)
-        if template is None or any(dyn.flat):
+        if template is None:
             template = self._inequality_template(offsets, n, nv, nj, torque_limits)
             self._templates[key] = template
-        C, lo, up, r = template
+        C, lo, up, r, soles = template
         C, lo, up = C.copy(), lo.copy(), up.copy()
+        if soles:
+            self._turn_soles(C, soles)
         n_in = len(lo)
         if torque_limits:
             C[r:, :nv] = dyn.M[6:]
-            for i, col in offsets.items():
-                J = dyn.J[i]
-                C[r:, col:col + J.shape[0]] = -J[:, 6:].T
+            C[r:, nv:] = -Js[:, 6:].T
             lo[r:] = -self.effort - dyn.h[6:]
             up[r:] = self.effort - dyn.h[6:]
 
@@ -199,8 +231,6 @@ class WholeBodyQP:
 
         qdd = x[:nv].copy()
         wrenches = {i: x[col:col + (6 if dyn.flat[i] else 3)].copy() for i, col in offsets.items()}
-        tau = dyn.M[6:] @ qdd + dyn.h[6:]
-        for i, w in wrenches.items():
-            tau -= dyn.J[i][:, 6:].T @ w
+        tau = dyn.M[6:] @ qdd + dyn.h[6:] - Js[:, 6:].T @ x[nv:]
         ms = (time.perf_counter() - t0) * 1e3
-        return WBCResult(qdd, wrenches, np.clip(tau, -self.effort, self.effort), True, ms, status)
+        return WBCResult(qdd, wrenches, np.minimum(np.maximum(tau, -self.effort), self.effort), True, ms, status)

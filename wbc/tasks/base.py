@@ -12,12 +12,17 @@ class Objective:
     """weight * || A x[start:start + A.shape[1]] - b ||^2
 
     `start` lets a task that touches a few variables (the base's 3 linear accelerations, one
-    foot's force) give only those columns instead of a full-width matrix of zeros."""
+    foot's force) give only those columns instead of a full-width matrix of zeros. A 1-D `A` is
+    the diagonal of a diagonal A (posture, force tracking): the QP adds it without a product."""
 
     A: np.ndarray
     b: np.ndarray
     weight: float
     start: int = 0
+
+    @property
+    def width(self) -> int:
+        return self.A.shape[-1]
 
 
 @dataclass

@@ -10,6 +10,8 @@ from .base import Objective, Task, TaskContext
 
 
 _EYE3 = np.eye(3)
+_ZERO3 = np.zeros(3)
+_ONES3 = np.ones(3)                 # the diagonal of I: the QP adds a diagonal without a product
 
 
 @dataclass
@@ -24,12 +26,13 @@ class BaseOrientationTask(Task):
         R = dyn.R
         omega_world = R @ dyn.v[3:6]
         error = pin.log3(ref["base_rotation"] @ R.T)        # world-frame rotation error
-        alpha_world = self.kp * error + self.kd * (ref.get("base_omega", np.zeros(3)) - omega_world) \
-            + ref.get("base_alpha", np.zeros(3))
+        alpha_world = self.kp * error + self.kd * (ref.get("base_omega", _ZERO3) - omega_world)
+        if "base_alpha" in ref:
+            alpha_world += ref["base_alpha"]
         # qdd[3:6] is the body-frame angular acceleration
         axis = ref.get("support_axis")
         if axis is None:
-            return Objective(_EYE3, R.T @ alpha_world, self.weight, start=3)
+            return Objective(_ONES3, R.T @ alpha_world, self.weight, start=3)
         # Two point feet: no contact force makes a moment about the line through them, so the
         # rotation about that line is not asked for (asked anyway, the QP drops the body rather
         # than roll it: pace and bound fell at once). Rows in world axes: P R qdd_ang = P alpha.

@@ -10,6 +10,9 @@ from stridelab.models.types import cross3
 from .base import Objective, Task, TaskContext
 
 
+_ZERO3 = np.zeros(3)
+
+
 @dataclass
 class BasePositionTask(Task):
     kp: float = 100.0
@@ -25,8 +28,10 @@ class BasePositionTask(Task):
         p = dyn.q[0:3]
         v_world = R @ v_local
         acc_world = self.kp * (ref["base_position"] - p) + self.kd * (ref["base_velocity"] - v_world) \
-            + ref.get("base_acceleration", np.zeros(3))
-        W = np.diag(np.sqrt(self.axes_weight))
+            + ref.get("base_acceleration", _ZERO3)
+        if getattr(self, "_W_for", None) != self.axes_weight:   # per-axis weights, kept
+            self._W_for, self._W = self.axes_weight, np.diag(np.sqrt(self.axes_weight))
+        W = self._W
         # Pinocchio's free-flyer acceleration is d/dt of the body-frame velocity:
         # qdd[0:3] = R^T a_world - omega_body x v_body
         b = R.T @ acc_world - cross3(w_local, v_local)

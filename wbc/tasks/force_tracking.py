@@ -20,12 +20,12 @@ class ForceTrackingTask(Task):
         if not ctx.force_offsets or planned is None:
             return None
         # the wrench blocks are contiguous after qdd: one identity block over all of them
-        first = min(ctx.force_offsets.values())
+        first = ctx.dyn.nv                          # wrench blocks start right after qdd
         b = np.zeros(ctx.n_vars - first)
         for i, off in ctx.force_offsets.items():
             w = planned[i]
             b[off - first:off - first + len(w)] = w
-        eye = self._eyes.get(len(b))
-        if eye is None:
-            eye = self._eyes[len(b)] = np.eye(len(b))
-        return Objective(eye, b, self.weight, start=first)
+        ones = self._eyes.get(len(b))
+        if ones is None:
+            ones = self._eyes[len(b)] = np.ones(len(b))
+        return Objective(ones, b, self.weight, start=first)       # identity rows, as a diagonal

@@ -20,7 +20,6 @@ class PostureTask(Task):
         n = dyn.nv - 6
         q_ref = ctx.references["posture"]
         qdd_des = self.kp * (q_ref - dyn.q[7:]) - self.kd * dyn.v[6:]
-        if getattr(self, "_rows", None) is None or self._rows.shape[0] != n:   # built once
+        if getattr(self, "_w", None) is None or self._w.shape[0] != n:   # built once
             self._w = np.ones(n) if self.joint_weights is None else np.sqrt(self.joint_weights)
-            self._rows = np.diag(self._w)
-        return Objective(self._rows, qdd_des * self._w, self.weight, start=6)
+        return Objective(self._w, qdd_des * self._w, self.weight, start=6)   # diagonal rows
