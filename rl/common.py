@@ -38,9 +38,11 @@ def seed_everything(seed: int) -> np.random.Generator:
     return np.random.default_rng(seed)
 
 
-def make_vector_env(env: Any, num_envs: int, vectorization: str = "sync") -> VectorEnv:
+def make_vector_env(env: Any, num_envs: int, vectorization: str = "sync", workers: int | None = None) -> VectorEnv:
     """`env` may be a VectorEnv (used as is), a list of env factories, one env factory or a
-    registered gymnasium id (each repeated `num_envs` times)."""
+    registered gymnasium id (each repeated `num_envs` times). vectorization: "sync" (this
+    process), "async" (gymnasium's, a process per env) or "batched" (`workers` processes, default
+    one per core, each stepping its share of the envs: rl/vector.py)."""
     if isinstance(env, VectorEnv):
         return env
     if isinstance(env, str):
@@ -51,7 +53,10 @@ def make_vector_env(env: Any, num_envs: int, vectorization: str = "sync") -> Vec
         return gym.vector.AsyncVectorEnv(list(fns))
     if vectorization == "sync":
         return gym.vector.SyncVectorEnv(list(fns))
-    raise ValueError(f"vectorization must be 'sync' or 'async', got {vectorization!r}")
+    if vectorization == "batched":
+        from .vector import BatchedVectorEnv
+        return BatchedVectorEnv(list(fns), workers=workers)
+    raise ValueError(f"vectorization must be 'sync', 'async' or 'batched', got {vectorization!r}")
 
 
 def _flat_box(space: gym.Space, what: str) -> gym.spaces.Box:

@@ -28,7 +28,8 @@ from .normalizer import IdentityNormalizer, RunningNormalizer
 @dataclass
 class PPOConfig:
     envs: int = 4                      # parallel envs when train() is given an env factory or id
-    vectorization: str = "sync"        # "sync" | "async"
+    vectorization: str = "sync"        # "sync" | "async" | "batched" (rl/vector.py: `workers` processes,
+    workers: int | None = None         # each stepping its share of the envs; None: one per core)
     total_steps: int = 1_000_000       # env steps, all envs together
     rollout_steps: int = 256           # steps per env per rollout
     gamma: float = 0.99
@@ -61,7 +62,7 @@ def train(env: Any, config: PPOConfig, out_dir: str | Path | None = None,
     cfg = config
     device = resolve_device(cfg.device, cfg.torch_threads)
     rng = seed_everything(cfg.seed)
-    envs = make_vector_env(env, cfg.envs, cfg.vectorization)
+    envs = make_vector_env(env, cfg.envs, cfg.vectorization, cfg.workers)
     n_envs, T = envs.num_envs, cfg.rollout_steps
     mode = autoreset_mode(envs)
     actor_space, critic_space = obs_spaces(envs.single_observation_space)

@@ -31,7 +31,8 @@ from .replay_buffer import ReplayBuffer
 @dataclass
 class TD3Config:
     envs: int = 4                      # parallel envs when train() is given an env factory or id
-    vectorization: str = "sync"        # "sync" | "async" (gymnasium.vector)
+    vectorization: str = "sync"        # "sync" | "async" | "batched" (rl/vector.py: `workers` processes,
+    workers: int | None = None         # each stepping its share of the envs; None: one per core)
     total_steps: int = 100_000         # env steps, all envs together
     batch_size: int = 256
     buffer_size: int = 1_000_000
@@ -106,7 +107,7 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
     cfg = config
     device = resolve_device(cfg.device, cfg.torch_threads)
     rng = seed_everything(cfg.seed)
-    envs = make_vector_env(env, cfg.envs, cfg.vectorization)
+    envs = make_vector_env(env, cfg.envs, cfg.vectorization, cfg.workers)
     n_envs = envs.num_envs
     mode = autoreset_mode(envs)
     actor_space, critic_space = obs_spaces(envs.single_observation_space)

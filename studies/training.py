@@ -88,7 +88,7 @@ def train_policy(robot: str, mode: str, algo: str, steps: int, envs: int = 2, co
     probe = LocomotionEnv(ecfg)           # names and metadata for the checkpoint's layout
     names, metadata = probe.obs_names, probe.layout_metadata()
     probe.close()
-    vec = vectorization or ("async" if envs > 1 else "sync")
+    vec = vectorization or ("batched" if envs > 1 else "sync")   # batched: one worker per core (rl/vector.py)
     cfg = _algo_config(algo, config.get(algo, {}), total_steps=steps, envs=envs, seed=seed, vectorization=vec)
     cfg.obs_names, cfg.metadata = names, metadata
     t0 = time.perf_counter()

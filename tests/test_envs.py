@@ -235,3 +235,42 @@ def test_envs_run_on_every_terrain_kind(terrain):
         obs, r, term, trunc, info = env.step(np.zeros(env.act_dim))
     assert np.isfinite(r) and not info["fell"]
     assert env.sim.terrain.kind == terrain.split(":")[0]
+
+
+def test_batched_workers_give_exactly_what_one_process_gives():
+    """rl/vector.py: 5 envs over 2 worker processes (3 + 2) step as a SyncVectorEnv over the same
+    factories: same observations, rewards, ends and autoresets (random actions make the direct
+    LittleDog fall, so resets happen inside the run)."""
+    from gymnasium.vector import SyncVectorEnv
+    from stridelab.rl.vector import BatchedVectorEnv
+    fns = [lambda: make("littledog", "direct", episode_s=0.3) for _ in range(5)]
+    batched, sync = BatchedVectorEnv(fns, workers=2), SyncVectorEnv(fns)
+    try:
+        assert batched.num_envs == 5 and batched.metadata["autoreset_mode"] == sync.metadata["autoreset_mode"]
+        ob, _ = batched.reset(seed=4)
+        os_, _ = sync.reset(seed=4)
+        np.testing.assert_array_equal(ob["critic"], os_["critic"])
+        rng = np.random.default_rng(1)
+        ends = 0
+        for _ in range(40):
+            a = rng.uniform(-1, 1, (5, sync.single_action_space.shape[0])).astype(np.float32)
+            ob, rb, tb, trb, _ = batched.step(a)
+            os_, rs, ts, trs, _ = sync.step(a)
+            np.testing.assert_array_equal(ob["actor"], os_["actor"])
+            np.testing.assert_array_equal(rb, rs)
+            np.testing.assert_array_equal(tb, ts)
+            np.testing.assert_array_equal(trb, trs)
+            ends += int((tb | trb).sum())
+        assert ends > 0          # the comparison went through autoresets
+    finally:
+        batched.close()
+        sync.close()
+
+
+def test_batched_worker_errors_reach_the_parent():
+    from stridelab.rl.vector import BatchedVectorEnv
+
+    def broken():
+        raise RuntimeError("no such robot here")
+    with pytest.raises(RuntimeError, match="no such robot here"):
+        BatchedVectorEnv([broken, broken], workers=2)

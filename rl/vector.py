@@ -1,0 +1,184 @@
+"""Many environments per worker process: gymnasium's vector API over `workers` processes, each
+stepping its share of the envs as a SyncVectorEnv.
+
+gymnasium's AsyncVectorEnv gives every env its own process, so every env step pays a round trip
+through a pipe (measured here: two async workers stepped the LittleDog direct env at 1226 steps/s,
+slower than one process alone at 1732). With M envs per worker, one round trip carries M steps,
+and the cores stay busy with physics instead of messages. Results are the same as a
+SyncVectorEnv over the same factories (same seeds, same actions, same observations, same
+autoreset), which the tests check.
+
+    envs = BatchedVectorEnv([lambda: make("littledog", "direct")] * 16, workers=2)
+
+Workers are forked (Linux, the default here), so the factories need not be picklable.
+"""
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import traceback
+from typing import Any, Callable, Sequence
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import SyncVectorEnv, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+
+def _worker(conn, fns) -> None:
+    try:
+        envs = SyncVectorEnv(list(fns))
+        conn.send(("ok", (envs.single_observation_space, envs.single_action_space, dict(envs.metadata))))
+    except Exception:  # noqa: BLE001  (reported to the parent, which raises it)
+        conn.send(("error", traceback.format_exc()))
+        conn.close()
+        return
+    try:
+        while True:
+            cmd, data = conn.recv()
+            if cmd == "step":
+                conn.send(("ok", envs.step(data)))
+            elif cmd == "reset":
+                seeds, options = data
+                conn.send(("ok", envs.reset(seed=seeds, options=options)))
+            elif cmd == "close":
+                envs.close()
+                conn.send(("ok", None))
+                return
+            else:
+                conn.send(("error", f"unknown command {cmd!r}"))
+    except (EOFError, KeyboardInterrupt):
+        return
+    except Exception:  # noqa: BLE001
+        conn.send(("error", traceback.format_exc()))
+
+
+def _concat(parts: list) -> Any:
+    """Concatenate batched observations (arrays or dicts of arrays) along the env axis."""
+    first = parts[0]
+    if isinstance(first, dict):
+        return {k: _concat([p[k] for p in parts]) for k in first}
+    return np.concatenate(parts, axis=0)
+
+
+def _merge_infos(infos: list[dict], sizes: list[int]) -> dict:
+    """SyncVectorEnv infos (key -> per-env array, '_key' -> mask) of several workers as one: a
+    key one worker lacks is filled with zeros and a False mask for its envs."""
+    keys = []
+    for info in infos:
+        keys.extend(k for k in info if k not in keys)
+    merged = {}
+    for key in keys:
+        example = next(info[key] for info in infos if key in info)
+        parts = []
+        for info, n in zip(infos, sizes):
+            if key in info:
+                parts.append(info[key])
+            elif isinstance(example, dict):
+                parts.append(None)
+            else:
+                example = np.asarray(example)
+                parts.append(np.zeros((n,) + example.shape[1:], dtype=example.dtype))
+        if isinstance(example, dict):
+            merged[key] = _merge_infos([p if p is not None else {} for p in parts], sizes)
+        else:
+            merged[key] = np.concatenate([np.asarray(p) for p in parts], axis=0)
+    return merged
+
+
+class BatchedVectorEnv(VectorEnv):
+    """`len(env_fns)` envs over `workers` processes (default: one per CPU core, at most one per
+    env), each worker a SyncVectorEnv over a contiguous share of the factories."""
+
+    def __init__(self, env_fns: Sequence[Callable[[], gym.Env]], workers: int | None = None,
+                 context: str | None = None):
+        fns = list(env_fns)
+        if not fns:
+            raise ValueError("BatchedVectorEnv needs at least one env factory")
+        workers = int(workers) if workers is not None else (os.cpu_count() or 1)
+        if workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        workers = min(workers, len(fns))
+        bounds = np.linspace(0, len(fns), workers + 1).round().astype(int)
+        self._slices = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+        self._sizes = [s.stop - s.start for s in self._slices]
+        ctx = mp.get_context(context or ("fork" if "fork" in mp.get_all_start_methods() else None))
+        self._conns, self._procs = [], []
+        for s in self._slices:
+            parent, child = ctx.Pipe()
+            proc = ctx.Process(target=_worker, args=(child, fns[s]), daemon=True)
+            proc.start()
+            child.close()
+            self._conns.append(parent)
+            self._procs.append(proc)
+        self.closed = False
+        spaces = self._gather()
+        obs_space, act_space, metadata = spaces[0]
+        self.num_envs = len(fns)
+        self.single_observation_space = obs_space
+        self.single_action_space = act_space
+        self.observation_space = batch_space(obs_space, self.num_envs)
+        self.action_space = batch_space(act_space, self.num_envs)
+        self.metadata = metadata
+        self.render_mode = None
+        self._np_random = None
+
+    def _gather(self) -> list:
+        out = []
+        errors = []
+        for conn in self._conns:
+            status, payload = conn.recv()
+            if status == "error":
+                errors.append(payload)
+            out.append(payload)
+        if errors:
+            self.close(terminate=True)
+            raise RuntimeError("a BatchedVectorEnv worker failed:\n" + errors[0])
+        return out
+
+    def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]   # as SyncVectorEnv does
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"{len(seeds)} seeds for {self.num_envs} envs")
+        for conn, s in zip(self._conns, self._slices):
+            conn.send(("reset", (seeds[s], options)))
+        parts = self._gather()
+        return _concat([p[0] for p in parts]), _merge_infos([p[1] for p in parts], self._sizes)
+
+    def step(self, actions):
+        actions = np.asarray(actions)
+        for conn, s in zip(self._conns, self._slices):
+            conn.send(("step", actions[s]))
+        parts = self._gather()
+        obs = _concat([p[0] for p in parts])
+        rewards, terminated, truncated = (np.concatenate([p[k] for p in parts]) for k in (1, 2, 3))
+        return obs, rewards, terminated, truncated, _merge_infos([p[4] for p in parts], self._sizes)
+
+    def close(self, terminate: bool = False, **kwargs) -> None:
+        if getattr(self, "closed", True):
+            return
+        self.closed = True
+        for conn, proc in zip(self._conns, self._procs):
+            if not terminate and proc.is_alive():
+                try:
+                    conn.send(("close", None))
+                    if conn.poll(10):
+                        conn.recv()
+                except (BrokenPipeError, EOFError, OSError):
+                    pass
+            conn.close()
+        for proc in self._procs:
+            proc.join(timeout=5 if not terminate else 0.5)
+            if proc.is_alive():
+                proc.terminate()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001  (interpreter shutdown)
+            pass
