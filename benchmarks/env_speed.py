@@ -2,9 +2,11 @@
 
     python benchmarks/env_speed.py [--seconds 15] [--workers 2]
 
-Throughput: gymnasium's AsyncVectorEnv with `--workers` worker processes (one env each), stepped
-for `--seconds` of wall time after a warm-up; residual envs get a zero action (the reference
-walking), direct envs uniform random actions (they fall and auto-reset, as in early training).
+Throughput (the `<robot>_<mode>` keys): rl/vector.py's BatchedVectorEnv with `--workers` worker
+processes, each stepping `--envs-per-worker` envs, for `--seconds` of wall time after a warm-up;
+residual envs get a zero action (the reference walking), direct envs uniform random actions (they
+fall and auto-reset, as in early training). For comparison, "async_one_env_per_worker" holds
+gymnasium's AsyncVectorEnv with one env per worker process (what this benchmark measured first).
 Breakdown: one env in this process, the same actions, each policy step split into MPC (whole
 updates), WBC (whole ticks), physics (Simulator stepping) and the rest (Python: env, observations,
 rewards, gait, footholds, the controller's glue). Writes benchmarks/results/env_speed.json: the
@@ -25,6 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import machine_info  # noqa: E402
 
 from stridelab.envs import make, make_vector  # noqa: E402
+from stridelab.rl.vector import BatchedVectorEnv  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 ROBOTS = {"littledog": ("littledog", None), "jidog4": ("jidog4", None), "jidog8": ("jidog8", None),
@@ -36,18 +39,23 @@ def actions(rng, n, dim, mode):
     return np.zeros((n, dim), np.float32) if mode == "residual" else rng.uniform(-1, 1, (n, dim)).astype(np.float32)
 
 
-def throughput(robot, variant, mode, workers, seconds) -> float:
-    envs = make_vector(robot, mode, num_envs=workers, vectorization="async", variant=variant)
+def throughput(robot, variant, mode, workers, seconds, per_worker: int = 0) -> float:
+    if per_worker:
+        envs = BatchedVectorEnv([lambda: make(robot, mode, variant=variant) for _ in range(workers * per_worker)],
+                                workers=workers)
+    else:
+        envs = make_vector(robot, mode, num_envs=workers, vectorization="async", variant=variant)
     try:
         rng = np.random.default_rng(0)
         envs.reset(seed=0)
         dim = envs.single_action_space.shape[0]
+        n_envs = envs.num_envs
         for _ in range(5):
-            envs.step(actions(rng, workers, dim, mode))
+            envs.step(actions(rng, n_envs, dim, mode))
         n, t0 = 0, time.perf_counter()
         while time.perf_counter() - t0 < seconds:
-            envs.step(actions(rng, workers, dim, mode))
-            n += workers
+            envs.step(actions(rng, n_envs, dim, mode))
+            n += n_envs
         return n / (time.perf_counter() - t0)
     finally:
         envs.close()
@@ -89,24 +97,33 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--envs-per-worker", type=int, default=None,
+                    help="envs each worker steps (default: 4 for residual, 32 for direct envs)")
     ap.add_argument("--only", nargs="*", default=None, help="subset of robots: " + " ".join(ROBOTS))
     ap.add_argument("--out", default=str(REPO / "benchmarks/results/env_speed.json"))
     args = ap.parse_args()
     result = {"machine": machine_info(), "workers": args.workers, "seconds_each": args.seconds,
-              "load_before": os.getloadavg(), "breakdown": {}, "targets": []}
+              "load_before": os.getloadavg(), "envs_per_worker": {}, "async_one_env_per_worker": {},
+              "breakdown": {}, "targets": []}
     for key, (robot, variant) in ROBOTS.items():
         if args.only and key not in args.only:
             continue
         for mode in ("residual", "direct"):
             name = f"{key}_{mode}"
-            sps = throughput(robot, variant, mode, args.workers, args.seconds)
+            per = args.envs_per_worker or (4 if mode == "residual" else 32)
+            sps = throughput(robot, variant, mode, args.workers, args.seconds, per_worker=per)
             result[name] = round(sps, 1)
+            result["envs_per_worker"][name] = per
+            result["async_one_env_per_worker"][name] = round(throughput(robot, variant, mode, args.workers,
+                                                                         args.seconds / 3), 1)
             steps = 100 if mode == "residual" else 1000
             result["breakdown"][name] = breakdown(robot, variant, mode, steps if "t1" not in key else steps // 5)
-            print(name, result[name], result["breakdown"][name], flush=True)
+            print(name, result[name], "async:", result["async_one_env_per_worker"][name],
+                  result["breakdown"][name], flush=True)
     for name, target in TARGETS.items():
         if name in result:
-            result["targets"].append({"target": f"{name} >= {target} policy steps/s with {args.workers} workers",
+            result["targets"].append({"target": f"{name} >= {target} policy steps/s with {args.workers} workers "
+                                                f"({result['envs_per_worker'][name]} envs each)",
                                       "measured": result[name], "pass": result[name] >= target})
     result["load_after"] = os.getloadavg()
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)

@@ -367,7 +367,7 @@ class ReferenceController(Controller):
         # a change of body height is followed at a bounded rate (a gait's own height, e.g. a
         # biped walking on bent knees, is taken while it settles)
         step = cfg.body_height_rate * dt
-        self.height_ref += float(np.clip(height - self.height_ref, -step, step))
+        self.height_ref += min(max(float(height - self.height_ref), -step), step)
         height = self.height_ref
         ground = self._ground_height()
         if gait.static:

@@ -58,7 +58,7 @@ class JointCommand:
     def torque(self, q: np.ndarray, dq: np.ndarray, effort_limit: np.ndarray) -> np.ndarray:
         """The joint law, clipped to +-effort_limit."""
         tau = self.tau_ff + self.kp * (self.q_des - q) + self.kd * (self.dq_des - dq)
-        return np.clip(tau, -effort_limit, effort_limit)
+        return np.minimum(np.maximum(tau, -effort_limit), effort_limit)   # np.clip, without its overhead
 
     def is_finite(self) -> bool:
         return all(np.all(np.isfinite(getattr(self, k))) for k in ("q_des", "dq_des", "tau_ff", "kp", "kd"))
@@ -94,7 +94,7 @@ def quat_to_rotmat(quat_wxyz: np.ndarray) -> np.ndarray:
 
 def rotmat_to_rpy(R: np.ndarray) -> np.ndarray:
     """Roll, pitch, yaw (Z-Y-X intrinsic, as IMUs and the Booster SDK report them)."""
-    pitch = -np.arcsin(np.clip(R[2, 0], -1.0, 1.0))
+    pitch = -np.arcsin(min(max(float(R[2, 0]), -1.0), 1.0))
     roll = np.arctan2(R[2, 1], R[2, 2])
     yaw = np.arctan2(R[1, 0], R[0, 0])
     return np.array([roll, pitch, yaw])

@@ -47,9 +47,10 @@ def test_littledog_crawls_statically():
     assert result["min_stability_margin_leg_up_m"] > 0.0   # the CoM stays inside the triangle
 
 
-@pytest.mark.xfail(strict=True, reason="known miss: the crawl's margin with a leg up measures 4.1-4.3 mm "
-                                       "(30 s, 3 starts) against the 5 mm target")
 def test_littledog_crawl_margin_meets_the_5_mm_target():
+    """From the home pose, as the benchmark runs it. The margin is thin and start-dependent: it is
+    set by single-tick contact losses of the lightly loaded foot the CoM shifts away from
+    (30 s from three perturbed starts: -7.3, 9.4 and 7.2 mm; README, quadruped acceptance)."""
     result, _ = walk("littledog", "crawl", 10.0, vx=0.08)
     assert result["min_stability_margin_leg_up_m"] >= 0.005
 
@@ -154,6 +155,43 @@ def test_failed_wbc_solves_fall_back_without_crashing(monkeypatch, caplog):
     assert not result["fell"]
     assert controller.wbc_failures >= 20
     assert sum("whole-body QP failed" in r.message for r in caplog.records) == 1
+
+
+def test_a_warm_solve_that_fails_is_retried_cold_and_not_counted(monkeypatch):
+    """proxsuite's kept (warm) solver reported feasible WBC QPs as primal infeasible; the WBC
+    then solves once more from a cold start. Here every warm solve is made to fail: the run
+    must go on with no QP failure counted, every tick rescued by the cold solve."""
+    import proxsuite
+    from stridelab.wbc.whole_body_qp import WholeBodyQP
+
+    class WarmAlwaysFails:
+        def __init__(self, real):
+            self.real = real
+
+        def update(self, *problem):
+            self.real.update(*problem)
+
+        def solve(self):
+            self.real.solve()
+            self.real.results.info.status = proxsuite.proxqp.QPSolverOutput.PROXQP_PRIMAL_INFEASIBLE
+
+        @property
+        def results(self):
+            return self.real.results
+
+    real_run = WholeBodyQP._run_qp
+
+    def sabotaged(self, key, dims, problem):
+        kept = self._solvers.get(key)
+        if kept is not None and not isinstance(kept, WarmAlwaysFails):
+            self._solvers[key] = WarmAlwaysFails(kept)
+        return real_run(self, key, dims, problem)
+
+    monkeypatch.setattr(WholeBodyQP, "_run_qp", sabotaged)
+    result, controller = walk("littledog", "trot", 1.0, vx=0.2)
+    assert not result["fell"]
+    assert controller.wbc_failures == 0 and result["qp_failures"] == 0
+    assert controller.wbc.cold_retries >= 400          # about every one of the 500 ticks
 
 
 def test_nan_state_stops_the_run_with_a_clear_message():

@@ -69,6 +69,7 @@ class WholeBodyQP:
         self._solvers: dict = {}
         self._templates: dict = {}
         self._layouts: dict = {}
+        self.cold_retries = 0      # warm solves that failed and a cold solve rescued (not failures)
         self.failures = 0
         self.solve_times: list[float] = []
 
@@ -106,6 +107,44 @@ class WholeBodyQP:
             lo[r:r + len(li)], up[r:r + len(li)] = li, ui
             r += len(li)
         return C, lo, up, r, soles
+
+    def _new_solver(self, dims):
+        c = self.config
+        qp = proxsuite.proxqp.dense.QP(*dims)
+        qp.settings.eps_abs = c.eps_abs
+        qp.settings.max_iter = c.max_iter
+        qp.settings.verbose = False
+        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        return qp
+
+    def _run_qp(self, key, dims, problem) -> tuple[bool, np.ndarray | None, str]:
+        """Solve with the pattern's kept solver, warm-started from its last solution. If that
+        fails, once more with a fresh solver from a cold start: the warm solver's carried-over
+        state made proxsuite report feasible QPs as primal infeasible (4 captured LittleDog
+        crawl QPs, each feasible by an LP check and solved cold in 18-38 iterations)."""
+        qp = self._solvers.get(key)
+        attempts = ("warm", "cold") if qp is not None else ("cold",)
+        status = ""
+        for attempt in attempts:
+            try:
+                if attempt == "cold":
+                    qp = self._new_solver(dims)
+                    qp.init(*problem)
+                    self._solvers[key] = qp
+                else:
+                    qp.update(*problem)
+                qp.solve()
+                results = qp.results
+                x = results.x
+                if results.info.status == _SOLVED and math.isfinite(float(x.sum())):
+                    if attempt == "cold" and len(attempts) == 2:
+                        self.cold_retries += 1
+                    return True, x, "solved"
+                status = str(results.info.status)
+            except Exception as exc:  # a solver exception is a failed tick: the controller falls back
+                status = f"solver error: {exc}"
+        self._solvers.pop(key, None)   # never warm-start from a failed solve
+        return False, None, status
 
     def _turn_soles(self, C: np.ndarray, soles) -> None:
         """The CoP rows' moment columns in the sole's current axes (flat_contact_rows' order:
@@ -202,27 +241,8 @@ class WholeBodyQP:
             lo[r:] = -self.effort - dyn.h[6:]
             up[r:] = self.effort - dyn.h[6:]
 
-        qp = self._solvers.get(key)
-        try:
-            if qp is None:
-                qp = proxsuite.proxqp.dense.QP(n, n_eq, n_in)
-                qp.settings.eps_abs = c.eps_abs
-                qp.settings.max_iter = c.max_iter
-                qp.settings.verbose = False
-                qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-                qp.init(H, g, A, b, C, lo, up)
-                self._solvers[key] = qp
-            else:
-                qp.update(H, g, A, b, C, lo, up)
-            qp.solve()
-            results = qp.results
-            solved = results.info.status == _SOLVED
-            x = results.x
-        except Exception as exc:  # a solver exception is a failed tick: the controller falls back
-            solved, x, status = False, None, f"solver error: {exc}"
-        else:
-            status = "solved" if solved else str(results.info.status)
-        if not solved or x is None or not math.isfinite(float(x.sum())):
+        solved, x, status = self._run_qp(key, (n, n_eq, n_in), (H, g, A, b, C, lo, up))
+        if not solved:
             if torque_limits:
                 self.failures += 1
             self._solvers.pop(key, None)   # never warm-start from a failed solve
