@@ -96,6 +96,18 @@ class ReferenceConfig:
     # the T1's home pose has its CoM 5 cm ahead of the soles; with the CoP held at the toe by a
     # 20 N m ankle the shift back over the soles takes ~0.6 s
     biped_settle_s: float = 1.0
+    # A biped that starts off balance first re-centres in double support. The deploy runner hands
+    # over after a PD-held prepare pose: the T1 then has its CoM 6.2 cm ahead of the sole centres
+    # and still tipping forward (trunk pitch 0.095 rad, not the home 0.05), beyond the 5.2 cm CoP
+    # reach one 20 N m ankle has under the whole weight, so with the single-support limits the
+    # QP's CoP stayed behind the CoM and the robot fell forward in 1 s (measured, with ground
+    # truth as with the estimator). Re-centring starts when the DCM is outside the single-support
+    # CoP limits around the feet's centre and plans with double support over the whole horizon
+    # and the double-support CoP limits (each ankle carries half the weight); it ends once the DCM
+    # is within `biped_recentre_share` of those single-support limits, and the settle below starts
+    # then. A start inside them (the home keyframe at rest: 4.2 cm) does not re-centre.
+    biped_recentre_share: float = 0.5
+    biped_recentre_max_s: float = 3.0        # then the settle starts anyway (logged once)
     biped_min_width_share: float = 0.75      # feet at least this share of their home distance apart
     biped_step_gain: float = 1.0             # share of the DCM's orbit error a step corrects
     # share of the sole's CoP range the step planner credits to the stance ankle. 0.3 measured:
@@ -198,6 +210,13 @@ class ReferenceController(Controller):
         limits = ContactLimits.for_spec(self.spec, cfg.sole_margin_share, mu=cfg.mu)
         self._limit_cop_by_torque(limits, q, data)
         cfg.mpc.contact = cfg.mpc_biped.contact = cfg.wbc.contact = limits
+        # Flat soles in double support (standing, re-centring): each ankle holds its moment under
+        # half the weight, so the CoP reaches twice as far (up to the sole's margin). Used only
+        # while the whole MPC horizon is in double support (see _select_contact_limits).
+        self.limits_single = self.limits_double = limits
+        if any(f.type == "flat" for f in self.spec.feet) and self.n_feet == 2:
+            self.limits_double = ContactLimits.for_spec(self.spec, cfg.sole_margin_share, mu=cfg.mu)
+            self._limit_cop_by_torque(self.limits_double, q, data, load_share=0.5)
         self.capture.cop_range = (limits.toe, limits.heel, limits.half_width)
         self.capture.ankle_share = cfg.biped_ankle_share
         self.mpc_config = cfg.mpc_biped if self.spec.kind == "biped" else cfg.mpc
@@ -217,17 +236,18 @@ class ReferenceController(Controller):
         self._logged: set[str] = set()
         self.reset_counters()
 
-    def _limit_cop_by_torque(self, limits, q, data) -> None:
+    def _limit_cop_by_torque(self, limits, q, data, load_share: float = 1.0) -> None:
         """Flat soles: a centre of pressure is only reachable if the leg's motors can hold the
-        moment it needs with the whole weight on that foot. A sole moment M loads the leg joints
-        by J_angular^T M; the largest |My|, |Mx| the efforts allow, over the weight, bound the
-        toe/heel and side limits (the T1's 20 N m ankle under 310 N: 6.5 cm, not the sole's 9)."""
+        moment it needs with the whole weight (`load_share` of it) on that foot. A sole moment M
+        loads the leg joints by J_angular^T M; the largest |My|, |Mx| the efforts allow, over the
+        load, bound the toe/heel and side limits (the T1's 20 N m ankle under 310 N: 6.5 cm, not
+        the sole's 9)."""
         flat = [i for i, f in enumerate(self.spec.feet) if f.type == "flat"]
         if not flat:
             return
         model = self.robot.pin_model
         pin.computeJointJacobians(model, data, q)
-        weight = self.mass * GRAVITY
+        weight = load_share * self.mass * GRAVITY
         for i in flat:
             J = pin.getFrameJacobian(model, data, self.robot.foot_frame_ids[i], pin.LOCAL)[3:6]
             idx = 6 + np.array([self.spec.joint_names.index(j) for j in self.spec.feet[i].joints])
@@ -268,6 +288,9 @@ class ReferenceController(Controller):
             # 5 cm ahead of them, at the edge of what one ankle can hold in single support
             self.p_des[:2] = self.dyn.foot_pos[:, :2].mean(axis=0)
         self.com_offset = state.base_pos - self.dyn.com
+        # bipeds started off balance re-centre first (ReferenceConfig.biped_recentre_share)
+        self.settle_t0 = 0.0
+        self.recentring = self.biped and self._off_balance(1.0)
         self.v_des = np.zeros(3)
         self.prev_contact = np.ones(self.n_feet, dtype=bool)
         self.swing: dict[int, SwingTrajectory] = {}
@@ -297,6 +320,28 @@ class ReferenceController(Controller):
         self.crawl_next = -1
         self.last_cmd = JointCommand.hold(self.spec.home, self.spec.kp, self.spec.kd)
 
+    def _off_balance(self, share: float) -> bool:
+        """Is the DCM (CoM + its velocity / omega) outside `share` of the single-support CoP
+        limits around the centre of the soles, in the heading frame?"""
+        dyn = self.dyn
+        ground = float(np.mean(dyn.foot_pos[:, 2]))
+        omega = np.sqrt(GRAVITY / max(dyn.com[2] - ground, 0.1 * self.h_nominal))
+        offset = dyn.com[:2] + dyn.vcom[:2] / omega - dyn.foot_pos[:, :2].mean(axis=0)
+        yaw = float(np.arctan2(dyn.R[1, 0], dyn.R[0, 0]))
+        forward, left = _rz(yaw)[:2, :2].T @ offset
+        lim = self.limits_single
+        return bool(forward > share * lim.toe or forward < -share * lim.heel or abs(left) > share * lim.half_width)
+
+    def _settling(self) -> bool:
+        """A biped in double support before its first step: re-centring, then the settle."""
+        return self.biped and (self.recentring or self.t - self.settle_t0 < self.config.biped_settle_s)
+
+    def _select_contact_limits(self, double_support_ahead: bool) -> None:
+        """The CoP limits MPC and QP share: the double-support ones while the whole horizon is in
+        double support (standing, re-centring), else those one foot can hold under the weight."""
+        limits = self.limits_double if double_support_ahead else self.limits_single
+        self.mpc_config.contact = self.config.wbc.contact = limits
+
     def _log_once(self, key: str, message: str) -> None:
         if key not in self._logged:
             self._logged.add(key)
@@ -316,7 +361,13 @@ class ReferenceController(Controller):
         if not self.fault_stand and command.gait is not None and command.gait != self.scheduler.gait.name:
             if self.scheduler.pending is None or self.scheduler.pending.name != command.gait:
                 self.scheduler.request(make_gait(command.gait, self.spec))
-        if self.biped and self.t < cfg.biped_settle_s:
+        if self.recentring and not self._off_balance(cfg.biped_recentre_share):
+            self.recentring, self.settle_t0 = False, self.t      # over the soles: now the settle
+        elif self.recentring and self.t >= cfg.biped_recentre_max_s:
+            self._log_once("recentre", f"t={state.t:.3f} s: the CoM was not re-centred over the soles within "
+                                       f"{cfg.biped_recentre_max_s} s; settling anyway (logged once)")
+            self.recentring, self.settle_t0 = False, self.t
+        if self._settling():
             pass   # bipeds first settle their weight over the soles, in double support
         elif (self.scheduler.gait.static and self.hold_s < cfg.crawl_max_hold_s
                 and not self._ready_to_lift(state, dt)):
@@ -342,7 +393,8 @@ class ReferenceController(Controller):
         self.stance_pos[contact] = dyn.foot_pos[contact]
 
         # --- body reference: integrate the command, stay near the robot ----------------------
-        settling = self.biped and self.t < cfg.biped_settle_s
+        settling = self._settling()
+        self._select_contact_limits(self.recentring or gait.duty >= 1.0)
         if gait.duty >= 1.0 or settling:   # standing, or a biped settling before its first step:
             # no body velocity (a reference that walks off while the feet stay falls forward)
             command = Command(vx=0.0, vy=0.0, yaw_rate=0.0, gait=command.gait, body_height=command.body_height)
@@ -682,6 +734,8 @@ class ReferenceController(Controller):
         # unwrap yaw reference around the measured yaw
         x_ref[:, 2] = rpy[2] + (x_ref[:, 2] - rpy[2] + np.pi) % (2 * np.pi) - np.pi
         schedule = self.scheduler.horizon(dt, N)
+        if self.recentring:      # the feet stay down until the CoM is back over them
+            schedule[:] = True
         schedule[0] = contact
         positions = np.where(contact[:, None], dyn.foot_pos, self.landing)
         contacts = [Contact(positions[i], flat=self.spec.feet[i].type == "flat") for i in range(self.n_feet)]
