@@ -14,7 +14,8 @@ differ). A controller without a scheduler (e.g. the joint-space gait) counts eve
 
 Missed LowStates: the inner controller advances its gait one control_dt per call; when the LowState
 stamps say more time passed (a busy deploy loop skipped states), the gait schedule is advanced by
-the missed time through the scheduler's public `advance` (see `_keep_gait_time`; `missed_s` sums it).
+the missed time through the scheduler's public `advance` (see `_keep_gait_time`; `missed_s` sums it),
+except while the controller holds its gait phase itself (`holds_gait_phase()`, a biped settling).
 A LowState seen again (same stamp) gets the last command back without a controller call
 (`repeated` counts them): acting on it would move the gait ahead of the robot.
 
@@ -29,15 +30,19 @@ from stridelab.models import Command, JointCommand, RobotState
 from .base import Controller
 
 
-def gait_scheduler(controller):
-    """The GaitScheduler a controller executes: its own, or that of the reference controller it
-    wraps (a ResidualController's `reference`); None for controllers without one."""
-    sched = getattr(controller, "scheduler", None)
+def gait_owner(controller):
+    """The controller that executes a GaitScheduler: itself, or the reference controller it wraps
+    (a ResidualController's `reference`); None for controllers without one."""
     inner = controller
-    while sched is None and inner is not None:
+    while inner is not None and getattr(inner, "scheduler", None) is None:
         inner = getattr(inner, "reference", None) or getattr(inner, "inner", None)
-        sched = getattr(inner, "scheduler", None) if inner is not None else None
-    return sched
+    return inner
+
+
+def gait_scheduler(controller):
+    """The GaitScheduler a controller executes (see gait_owner), or None."""
+    owner = gait_owner(controller)
+    return owner.scheduler if owner is not None else None
 
 
 def planned_contact(controller, n_feet: int, trust_window: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
@@ -99,8 +104,15 @@ class EstimatedController(Controller):
         t = float(state.t)
         gap = t - getattr(self, "_last_t", t)
         self._last_t = t
-        sched = gait_scheduler(self.inner)
+        owner = gait_owner(self.inner)
+        sched = owner.scheduler if owner is not None else None
         if sched is None or sched.gait.static or sched.gait.duty >= 1.0:
+            return
+        held = getattr(owner, "holds_gait_phase", None)
+        if held is not None and held():
+            # the controller holds the phase itself (a biped re-centring and settling in double
+            # support): advancing it here lifted a foot of a T1 still re-centring, and it fell
+            # 1 s into custom mode when every other LowState was missed (measured)
             return
         extra = gap - self.control_dt
         if extra > 0.5 * self.control_dt:

@@ -336,6 +336,11 @@ class ReferenceController(Controller):
         """A biped in double support before its first step: re-centring, then the settle."""
         return self.biped and (self.recentring or self.t - self.settle_t0 < self.config.biped_settle_s)
 
+    def holds_gait_phase(self) -> bool:
+        """Does the controller hold its gait phase still (a biped re-centring or settling before
+        its first step)? A wrapper that keeps the gait on the robot's clock must not advance it."""
+        return self._settling()
+
     def _select_contact_limits(self, double_support_ahead: bool) -> None:
         """The CoP limits MPC and QP share: the double-support ones while the whole horizon is in
         double support (standing, re-centring), else those one foot can hold under the weight."""
