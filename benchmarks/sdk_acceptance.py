@@ -2,7 +2,8 @@
 real processes, against the same controller run directly in `stridelab walk`.
 
     python benchmarks/sdk_acceptance.py [--seconds 20] [--out benchmarks/results/sdk_acceptance.json]
-                                        [--figure docs/sdk_littledog_compare.png] [--work DIR]
+                                        [--figure docs/sdk_littledog_compare.png]
+                                        [--t1-figure docs/sdk_t1_compare.png] [--work DIR] [--only littledog|t1]
 
 Per robot:
 - `walk`: `stridelab walk` (ground truth into the controller, no SDK), the reference JSON, run for
@@ -13,15 +14,15 @@ Per robot:
   random DDS domain (loopback). Distances are compared on the bridge's ground truth over the
   Custom-mode window (the honest measurement; the deploy JSON's own numbers are the estimator's
   and are recorded next to it);
-- `sim` (LittleDog): `stridelab deploy --sim` (the same runner against an in-process bridge,
-  lock-step on simulated time), whose log is the "direct" log for `stridelab compare-logs`
-  (`stridelab walk` writes no joint log).
+- `sim`: `stridelab deploy --sim` (the same runner against an in-process bridge, lock-step on
+  simulated time), whose log is the "direct" log for `stridelab compare-logs` (`stridelab walk`
+  writes no joint log).
 Targets: no fall; |distance_dds - distance_walk| <= 15% of distance_walk.
 
-LittleDog trots at 0.3 m/s (sdk/configs/littledog.yaml). The T1's reference controller only
-stands (and falls after a PD-held prepare pose: see sdk/configs/t1_rested.yaml), so the T1 row runs
-the t1_rested config's `stand` controller for S s, and a short extra row records what the
-reference `stand` does through the same path.
+LittleDog trots at 0.3 m/s (sdk/configs/littledog.yaml); the T1 (arms rested) walks at 0.3 m/s
+(sdk/configs/t1_rested.yaml, gait walk). Each row's gait and speed come from its config; `walk`
+runs the same gait and speed from the home keyframe at rest, the deploy run from the PD-held
+prepare pose (the T1's controller first re-centres its CoM there, see control/reference.py).
 The CPU is shared: the load average is recorded with every row, and `--nice -10` raises the two
 processes' priority (recorded as `nice`) where the other load would starve a 500 Hz loop.
 """
@@ -37,12 +38,10 @@ import sys
 import time
 from pathlib import Path
 
-import yaml
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import machine_info  # noqa: E402
 
-from stridelab.sdk.deploy import CONFIG_DIR, load_deploy_config  # noqa: E402
+from stridelab.sdk.deploy import load_deploy_config  # noqa: E402
 
 PY = sys.executable
 NICE: list[str] = []       # --nice N: prefix for the bridge and deploy processes
@@ -140,12 +139,37 @@ def verdict(walk_row: dict, dds_row: dict) -> dict:
             "no_safety_trips": not dds_row["safety_trips"]}
 
 
+def robot_row(config: str, S: float, work: Path, tag: str, fig: Path, root: Path) -> dict:
+    """dds, walk (the config's gait and speed, for the DDS run's custom-mode time), sim, the
+    verdict and compare-logs of the DDS log against the sim log (figure `fig`)."""
+    cfg = load_deploy_config(config)
+    row = {"machine": machine_info(), "dds": dds(config, S, work, tag)}
+    # the same duration of controller time as the bridge's Custom-mode window (simulated time:
+    # on a busy CPU the bridge lets simulated time slip rather than burst, see bridge.run)
+    row["walk"] = walk(cfg.robot_name, cfg.variant, cfg.gait, cfg.command.vx, custom_seconds(row["dds"], S),
+                       work / f"{tag}_walk.json")
+    row["sim"] = sim(config, S, work, tag)
+    row["verdict"] = verdict(row["walk"], row["dds"])
+    cmp = run([PY, "-m", "stridelab", "compare-logs", row["dds"]["log"], row["sim"]["log"], "--out", str(fig),
+               "--labels", "bridge + deploy over DDS (real time),deploy --sim (lock-step)"])
+    print(cmp.stdout)
+    if cmp.returncode == 0:
+        row["compare_logs"] = {k: v for k, v in json.loads(fig.with_suffix(".json").read_text()).items()
+                               if k in ("window_s", "period_s", "overall", "cycle")}
+        for part in ("overall", "cycle"):
+            if part in row["compare_logs"]:
+                row["compare_logs"][part].pop("per_joint", None)
+        row["compare_logs"]["figure"] = str(fig.relative_to(root)) if fig.is_relative_to(root) else str(fig)
+    return row
+
+
 def main() -> int:
     here = Path(__file__).resolve().parent
     p = argparse.ArgumentParser()
     p.add_argument("--seconds", type=float, default=20.0)
     p.add_argument("--out", default=str(here / "results" / "sdk_acceptance.json"))
     p.add_argument("--figure", default=str(here.parent / "docs" / "sdk_littledog_compare.png"))
+    p.add_argument("--t1-figure", default=str(here.parent / "docs" / "sdk_t1_compare.png"))
     p.add_argument("--work", default="/tmp/stridelab_sdk_acceptance")
     p.add_argument("--only", choices=("littledog", "t1"), default=None)
     p.add_argument("--nice", type=int, default=0,
@@ -159,43 +183,19 @@ def main() -> int:
     S = args.seconds
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() and args.only else {}
+    for row in result.get("robots", {}).values():   # rows kept from an earlier run keep its machine and date
+        row.setdefault("machine", result.get("machine"))
     result.update({"benchmark": "sdk_acceptance", "machine": machine_info(), "seconds": S})
     rows = result.setdefault("robots", {})
 
     if args.only in (None, "littledog"):
-        ld = {"dds": dds("littledog", S, work, "littledog")}
-        # the same duration of controller time as the bridge's Custom-mode window (simulated time:
-        # on a busy CPU the bridge lets simulated time slip rather than burst, see bridge.run)
-        ld["walk"] = walk("littledog", None, "trot", 0.3, custom_seconds(ld["dds"], S), work / "littledog_walk.json")
-        ld["sim"] = sim("littledog", S, work, "littledog")
-        ld["verdict"] = verdict(ld["walk"], ld["dds"])
-        fig = Path(args.figure)
-        cmp = run([PY, "-m", "stridelab", "compare-logs", ld["dds"]["log"], ld["sim"]["log"], "--out", str(fig),
-                   "--labels", "bridge + deploy over DDS (real time),deploy --sim (lock-step)"])
-        print(cmp.stdout)
-        if cmp.returncode == 0:
-            ld["compare_logs"] = {k: v for k, v in json.loads(fig.with_suffix(".json").read_text()).items()
-                                  if k in ("window_s", "period_s", "overall", "cycle")}
-            for part in ("overall", "cycle"):
-                if part in ld["compare_logs"]:
-                    ld["compare_logs"][part].pop("per_joint", None)
-            ld["compare_logs"]["figure"] = str(fig.relative_to(here.parent)) if fig.is_relative_to(here.parent) else str(fig)
-        rows["littledog_trot"] = ld
-
+        rows["littledog_trot"] = robot_row("littledog", S, work, "littledog", Path(args.figure), here.parent)
     if args.only in (None, "t1"):
-        t1 = {"dds": dds("t1_rested", S, work, "t1")}
-        t1["walk"] = walk("t1", "rested", "stand", 0.0, custom_seconds(t1["dds"], S), work / "t1_walk.json")
-        t1["verdict"] = verdict(t1["walk"], t1["dds"])
-        t1["verdict"]["note"] = ("standing: distances are millimetres, so the 15% rule is not meaningful; "
-                                 "the T1 reference controller does not step yet")
-        rows["t1_rested_stand"] = t1
-        # what the T1 reference controller (gait stand) does through the same path
-        raw = yaml.safe_load((CONFIG_DIR / "t1_rested.yaml").read_text())
-        raw["controller"] = {"name": "reference", "gait": "stand", "control_dt": 0.002}
-        cfg = work / "t1_rested_reference.yaml"
-        cfg.write_text(yaml.safe_dump(raw))
-        ref = dds(str(cfg), 4.0, work, "t1_reference")
-        rows["t1_rested_reference_stand_4s"] = ref
+        # the T1 rows of the runs before the T1 walked through the deploy path (PD stand; the
+        # reference controller falling after the prepare pose) are replaced by the walk row
+        rows.pop("t1_rested_stand", None)
+        rows.pop("t1_rested_reference_stand_4s", None)
+        rows["t1_rested_walk"] = robot_row("t1_rested", S, work, "t1", Path(args.t1_figure), here.parent)
 
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2) + "\n")

@@ -413,3 +413,83 @@ def test_gait_stays_on_the_robot_clock_when_states_repeat():
     assert runner.controller.repeated > 400
     assert abs((sched.phase - expected + 0.5) % 1.0 - 0.5) < 0.02
     assert runner.safety_trips == []
+
+
+# prepare poses for the T1 walk test: joint -> angle (both legs; roll joints mirrored)
+T1_PREPARE_POSES = {
+    "config": {},                                                          # the spec's home pose
+    "knees_bent": {"hip_pitch": -0.35, "knee": 0.7, "ankle_pitch": -0.4},   # CoM lower, over the soles
+    "leaning_back": {"ankle_pitch": -0.15},                                 # trunk pitched back 0.1 rad
+}
+
+
+def t1_walk_config(pose: dict | None = None):
+    """The ready t1_rested config (reference walk, 0.3 m/s), with another prepare pose if given."""
+    import yaml
+    from stridelab.sdk.deploy import CONFIG_DIR
+    raw = yaml.safe_load((CONFIG_DIR / "t1_rested.yaml").read_text())
+    q = raw["prepare"]["default_qpos"]
+    for joint, angle in (pose or {}).items():
+        q[raw["joints"].index("L_" + joint)] = angle
+        q[raw["joints"].index("R_" + joint)] = -angle if "roll" in joint else angle
+    config = load_deploy_config(raw)
+    assert config.controller == "reference" and config.gait == "walk" and config.command.vx == 0.3
+    return config
+
+
+@pytest.mark.parametrize("pose", sorted(T1_PREPARE_POSES))
+def test_t1_walks_after_the_prepare_pose(pose):
+    """The T1 config (reference controller, walk at 0.3 m/s, behind the estimator) after the
+    runner's PD-held prepare pose, in-process and lock-step: it re-centres, settles and walks 4.5 s
+    of custom mode without a fall or a trip. From the config's pose (CoM 6 cm ahead of the soles,
+    still tipping forward) the controller fell about 1 s into custom mode before it re-centred in
+    double support (control/reference.py, biped_recentre_share)."""
+    config = t1_walk_config(T1_PREPARE_POSES[pose])
+    factory = make_channel_factory("inprocess")
+    bridge = Bridge(config.robot, factory, hold_until_command=True)
+    runner = DeployRunner(config, factory, clock=lambda: bridge.sim.t)
+    try:
+        bridge.publish_initial()
+        while bridge.sim.t < config.prepare_duration_s + 4.5 and not runner.safety_trips:
+            runner.tick()
+            bridge.tick()
+    finally:
+        runner.close()
+        bridge.close()
+    truth = bridge.ground_truth()
+    log = runner.log_arrays()
+    custom = log["mode"] == MODE_CUSTOM
+    assert runner.safety_trips == [] and not truth["fell"]
+    assert truth["seconds"] == pytest.approx(4.5, abs=0.01)
+    assert np.max(np.abs(log["low_state"][custom][:, 3:5])) < 0.3    # IMU roll and pitch
+    assert runner.controller.inner.scheduler.phase != runner.controller.inner.scheduler.start_phase()  # it steps
+    assert truth["distance_m"] > 0.1 and truth["mean_vx"] > 0.05      # walking forward (0.18-0.53 m, 0.11-0.19 m/s)
+    check_effort(log)
+
+
+def test_t1_settle_is_not_advanced_by_missed_low_states():
+    """A loop that acts on every 2nd LowState: the T1's gait phase stays held while it re-centres
+    and settles (the estimated controller advances the gait by the missed time only once the
+    controller runs it; advancing it during the settle lifted a foot of a robot still re-centring,
+    which fell about 1 s into custom mode)."""
+    config = t1_walk_config()
+    factory = make_channel_factory("inprocess")
+    bridge = Bridge(config.robot, factory, hold_until_command=True)
+    runner = DeployRunner(config, factory, clock=lambda: bridge.sim.t)
+    sched = runner.controller.inner.scheduler
+    k = 0
+    try:
+        bridge.publish_initial()
+        while bridge.sim.t < config.prepare_duration_s + 3.0 and not runner.safety_trips:
+            if runner.mode != MODE_CUSTOM or k % 2 == 0:
+                runner.tick()
+                if runner.mode == MODE_CUSTOM and runner.controller.inner.holds_gait_phase():
+                    assert sched.all_in_stance()
+            bridge.tick()
+            k += 1
+    finally:
+        runner.close()
+        bridge.close()
+    log = runner.log_arrays()
+    assert runner.safety_trips == [] and not bridge.ground_truth()["fell"]
+    assert np.max(np.abs(log["low_state"][log["mode"] == MODE_CUSTOM][:, 3:5])) < 0.3

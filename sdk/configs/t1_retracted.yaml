@@ -22,17 +22,17 @@ damping_mode:               # zero stiffness, these damping gains (start, exit, 
   damping: [0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 5, 5, 5, 5, 5, 4, 2, 5, 5, 5, 5, 4, 2]
 
 controller:
-  name: stand               # stand (PD hold of default_qpos) | reference | policy / residual (policy_path)
-  # The T1's reference controller (name: reference, gait: stand) stands when started from the home
-  # keyframe at rest, but falls ~1 s after a PD-held prepare pose (pitch 0.07-0.1 rad), with ground
-  # truth as with the estimator: the humanoid controller is being fixed in its own worktree. Switch
-  # to it (and `gait: walk`) once it stands from there.
+  name: reference           # stand (PD hold of default_qpos) | reference | policy / residual (policy_path)
+  gait: walk                # the T1's stepping gait from its spec (1.2 s period, trunk at 0.62 m)
+  # From the PD-held prepare pose the CoM is ~6 cm ahead of the soles; the reference controller
+  # first re-centres it in double support (~0.7 s), settles 1 s, then steps (control/reference.py,
+  # biped_recentre_share).
   control_dt: 0.002         # the reference controller ticks with the 500 Hz commands; a policy runs at 0.02
   policy_path: null
   filter_targets: false     # low-pass joint targets 0.8 old + 0.2 new (policies)
 
 command:                    # the velocity command unless --vx/--vy/--yaw-rate, --commands or --keyboard
-  vx: 0.0
+  vx: 0.3
   vy: 0.0
   yaw_rate: 0.0
 
