@@ -134,7 +134,10 @@ def verdict(walk_row: dict, dds_row: dict) -> dict:
     rel = abs(dd - dw) / dw if dw > 1e-3 else None
     return {"distance_walk_m": dw, "distance_dds_m": dd, "relative_gap": rel,
             "custom_seconds_dds": dds_row["ground_truth"].get("seconds"), "walk_seconds": walk_row.get("seconds"),
-            "no_fall": not dds_row["ground_truth"]["fell"] and not walk_row["fell"],
+            # the bridge's truth covers custom mode only; the deploy's IMU check covers its whole run
+            # (a safety trip to damping that ends in a fall is a fall)
+            "no_fall": not dds_row["ground_truth"]["fell"] and not walk_row["fell"]
+                       and not dds_row.get("deploy_estimator", {}).get("fell", False),
             "within_15pct": (rel is not None and rel <= 0.15),
             "no_safety_trips": not dds_row["safety_trips"]}
 
@@ -150,6 +153,10 @@ def robot_row(config: str, S: float, work: Path, tag: str, fig: Path, root: Path
                        work / f"{tag}_walk.json")
     row["sim"] = sim(config, S, work, tag)
     row["verdict"] = verdict(row["walk"], row["dds"])
+    # the lock-step deploy path (deploy --sim: S s of custom mode) against `walk` for S s
+    walk_s = row["walk"] if abs((row["walk"].get("seconds") or 0) - S) < 1e-6 else \
+        walk(cfg.robot_name, cfg.variant, cfg.gait, cfg.command.vx, S, work / f"{tag}_walk_full.json")
+    row["verdict_sim"] = {**verdict(walk_s, row["sim"]), "walk_command": walk_s["command"]}
     cmp = run([PY, "-m", "stridelab", "compare-logs", row["dds"]["log"], row["sim"]["log"], "--out", str(fig),
                "--labels", "bridge + deploy over DDS (real time),deploy --sim (lock-step)"])
     print(cmp.stdout)
