@@ -561,8 +561,8 @@ class DeployRunner:
                     q_des = np.where(use_kp, q + (target - tau - damp) / np.where(kp > 0, kp, 1.0), q_des)
                     # kp = 0: lower kd until tau_ff + the damping torque fits; where tau_ff alone
                     # is already at the target (|tau_ff| in (0.999, 1] effort), no damping of that
-                    # sign is left (the unsigned ratio gave such a joint a small kd that pushed past
-                    # the limit: seen on the T1's stance knees)
+                    # sign is left (the unsigned ratio gave such a joint a small kd that pushed the
+                    # torque past the limit: seen in the T1 walk, whose QP joints have kp 0)
                     rest = bad & ~use_kp
                     delta = np.where(np.abs(dq_des - dq) > 1e-12, dq_des - dq, 1e-12)
                     need = np.clip((target - tau) / delta, 0.0, None)

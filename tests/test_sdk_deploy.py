@@ -103,6 +103,25 @@ def test_commands_are_clipped_to_the_effort_limits(tmp_path):
     check_effort(log)
 
 
+def test_effort_clip_with_zero_kp_and_tau_ff_at_the_limit():
+    """kp = 0, tau_ff just under the effort limit and damping of the same sign: kd goes to 0 (an
+    unsigned ratio left a small kd that pushed the torque past the limit)."""
+    config = stand_config()
+    runner = DeployRunner(config, make_channel_factory("inprocess"), controller=Greedy(config.default_qpos, 12))
+    from stridelab.sdk.messages import low_state_from_robot_state
+    from stridelab.envs.simulator import Simulator
+    low = low_state_from_robot_state(Simulator(config.robot).reset(), config.robot)
+    runner._low, runner._low_arr = low, low.to_array()
+    n, eff = runner.n, runner.effort
+    dq = np.array([m.dq for m in low.motor_state_serial])
+    cmd = JointCommand(low.q(), dq + 1.0, 0.9995 * eff, np.zeros(n), np.full(n, 2.0))
+    safe, changed = runner.make_safe(cmd)
+    torque = safe.tau_ff + safe.kp * (safe.q_des - low.q()) + safe.kd * (safe.dq_des - dq)
+    assert changed and np.all(np.abs(torque) <= eff + 1e-9)
+    assert np.allclose(safe.kd, 0.0)
+    runner.close()
+
+
 def base_config():
     import yaml
     from stridelab.sdk.deploy import CONFIG_DIR
