@@ -222,9 +222,10 @@ class WholeBodyQP:
             H[:nv, :nv] += c.contact_weight * (Js.T @ Js)
             g[:nv] += c.contact_weight * (Js.T @ dyn.Jdot_v_all[rows])
 
-        # inequalities: contacts, then torque limits. The contact rows of point feet depend only
-        # on the contact pattern: built once per pattern and kept.
-        key = (stance_key, torque_limits)
+        # inequalities: contacts, then torque limits. The contact rows depend only on the contact
+        # pattern and the contact model (a biped's controller switches between its single- and
+        # double-support limits, two long-lived objects): built once per pair and kept.
+        key = (stance_key, torque_limits, id(c.contact))
         nj = nv - 6
         template = self._templates.get(key)
         if template is None:
