@@ -97,6 +97,12 @@ class ReferenceConfig:
     # 20 N m ankle the shift back over the soles takes ~0.6 s
     biped_settle_s: float = 1.0
     biped_min_width_share: float = 0.75      # feet at least this share of their home distance apart
+    # Tandem steps (push recovery): a DCM pushed past the stance foot asks the swing foot to
+    # cross its line; beside the stance foot it stops at biped_min_width_share, but landing a
+    # sole length plus this clearance (/ base height) ahead of the stance sole it may come this
+    # share of the home foot distance to the stance foot's line. None: never.
+    biped_tandem_width_share: float | None = 0.3
+    biped_sole_clearance_share: float = 0.03
     biped_step_gain: float = 1.0             # share of the DCM's orbit error a step corrects
     # share of the sole's CoP range the step planner credits to the stance ankle. 0.3 measured:
     # a 0.3 m/s side kick during a 0.2 m/s walk survived when it came mid-swing (5.3 s) and
@@ -200,6 +206,11 @@ class ReferenceController(Controller):
         cfg.mpc.contact = cfg.mpc_biped.contact = cfg.wbc.contact = limits
         self.capture.cop_range = (limits.toe, limits.heel, limits.half_width)
         self.capture.ankle_share = cfg.biped_ankle_share
+        # tandem steps (push recovery): clear of the stance sole by its length plus a clearance
+        soles = [f.size[0] for f in self.spec.feet if f.type == "flat"]
+        if soles and cfg.biped_tandem_width_share is not None:
+            self.capture.tandem_length = max(soles) + cfg.biped_sole_clearance_share * self.h_nominal
+            self.capture.tandem_width = cfg.biped_tandem_width_share * separation
         self.mpc_config = cfg.mpc_biped if self.spec.kind == "biped" else cfg.mpc
         self.mpc = ConvexMPC(self.mass, self.mpc_config)
         self.tasks = [

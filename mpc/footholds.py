@@ -86,12 +86,57 @@ class CapturePointPlanner:
     # corrects the rest (0: the step corrects everything).
     ankle_share: float = 0.0
     cop_range: tuple = (0.0, 0.0, 0.0)   # toe, heel, half_width (m)
+    # tandem steps (see _clamp): sole clearance ahead/behind (0: off) and the least lateral
+    # distance between the feet then (m)
+    tandem_length: float = 0.0
+    tandem_width: float = 0.0
 
     def plan(self, swing: int, stance: int, stance_pos: np.ndarray, dcm: np.ndarray, omega: float,
              time_to_touchdown: float, step_time: float, yaw_td: float, v_des_heading: np.ndarray,
              terrain_height=None) -> np.ndarray:
         """Landing position (3,) in the world of foot `swing` while `stance` carries the robot.
         dcm: (2,) world; v_des_heading: (2,) commanded velocity in the heading frame."""
+        local, nominal, side, p_st, rot = self._step(swing, stance, stance_pos, dcm, omega, time_to_touchdown,
+                                                     step_time, yaw_td, v_des_heading)
+        local = self._clamp(local, nominal, side)
+        out = np.zeros(3)
+        out[:2] = p_st + rot @ local
+        if terrain_height is not None:
+            out[2] = terrain_height(out[0], out[1])
+        return out
+
+    def _clamp(self, local, nominal, side):
+        """The landing place (heading frame, from the stance foot) nearest the DCM's step that
+        the clamps allow. Beside the stance foot: within `reach` of the nominal step and at
+        least `min_width` out to the swing foot's side. With `tandem_length` > 0 a step that
+        would cross that line may instead land ahead of (or behind) the stance sole, clear of
+        it by `tandem_length`, and then come as close as `tandem_width` to its line (a tandem or
+        crossover step, for a DCM pushed past the stance foot); the nearer of the places wins."""
+        def within_reach(p):
+            delta = p - nominal
+            norm = np.linalg.norm(delta)
+            return nominal + delta * (self.reach / norm) if norm > self.reach else p.copy()
+        beside = within_reach(local)
+        if side * beside[1] < self.min_width:
+            beside[1] = side * self.min_width
+        if self.tandem_length <= 0 or side * local[1] >= self.min_width:
+            return beside
+        best, best_d = beside, float(np.linalg.norm(beside - local))
+        for sign in (1.0, -1.0):                    # ahead of the stance sole, behind it
+            p = local.copy()
+            p[0] = sign * max(sign * p[0], self.tandem_length)
+            p[1] = side * max(side * p[1], self.tandem_width)
+            p = within_reach(p)
+            clear = sign * p[0] >= self.tandem_length - 1e-9 and side * p[1] >= self.tandem_width - 1e-9
+            d = float(np.linalg.norm(p - local))
+            if clear and d < best_d:
+                best, best_d = p, d
+        return best
+
+    def _step(self, swing, stance, stance_pos, dcm, omega, time_to_touchdown, step_time, yaw_td, v_des_heading):
+        """The unclamped landing place in the heading frame at touch-down, relative to the stance
+        foot, with the nominal step, the side the swing foot belongs to, the stance foot (world)
+        and the heading rotation."""
         c, s = np.cos(yaw_td), np.sin(yaw_td)
         rot = np.array([[c, -s], [s, c]])
         lateral = self.nominal_feet_body[swing, :2] - self.nominal_feet_body[stance, :2]
@@ -111,18 +156,6 @@ class CapturePointPlanner:
             absorb = self.ankle_share * grow * np.array([toe if deviation[0] > 0 else heel, half_width])
             deviation = np.sign(deviation) * np.maximum(np.abs(deviation) - absorb, 0.0)
         target = nominal_world + self.gain * (rot @ deviation)
-        # clamps, in the heading frame at touch-down, relative to the stance foot
         local = rot.T @ (target - p_st)
-        nominal = d_now
-        delta = local - nominal
-        norm = np.linalg.norm(delta)
-        if norm > self.reach:
-            local = nominal + delta * (self.reach / norm)
         side = np.sign(lateral[1]) if abs(lateral[1]) > 1e-9 else 1.0
-        if side * local[1] < self.min_width:
-            local[1] = side * self.min_width
-        out = np.zeros(3)
-        out[:2] = p_st + rot @ local
-        if terrain_height is not None:
-            out[2] = terrain_height(out[0], out[1])
-        return out
+        return local, d_now, side, p_st, rot
