@@ -100,8 +100,13 @@ class ReferenceConfig:
     # Tandem steps (push recovery): a DCM pushed past the stance foot asks the swing foot to
     # cross its line; beside the stance foot it stops at biped_min_width_share, but landing a
     # sole length plus this clearance (/ base height) ahead of the stance sole it may come this
-    # share of the home foot distance to the stance foot's line. None: never.
-    biped_tandem_width_share: float | None = 0.3
+    # share of the home foot distance to the stance foot's line. None: never. Measured on the
+    # T1 walking 0.2 m/s, 0.3 m/s side kicks at 3.8 and 4.6-5.6 s and -0.3 m/s at 5.0, 5.6,
+    # 6.2 s (20 runs, both arm variants): 0.25 survived all; 0.2 and 0.3 fell in one or two,
+    # 0.4 in two of four; without tandem steps 7 of 16 fell. The swing path is the straight
+    # one: in plan view the swing sole passes up to 3.4 cm over the stance sole's toe corner
+    # (the MJCF has no self-collision), both soles down they stay >= 1 cm apart.
+    biped_tandem_width_share: float | None = 0.25
     biped_sole_clearance_share: float = 0.03
     biped_step_gain: float = 1.0             # share of the DCM's orbit error a step corrects
     # share of the sole's CoP range the step planner credits to the stance ankle. 0.3 measured:

@@ -119,6 +119,49 @@ def test_t1_standing_takes_a_lateral_kick():
     assert not result["fell"]
 
 
+@pytest.mark.parametrize("variant", ["retracted", "rested"])
+def test_t1_walking_takes_a_lateral_kick_at_a_touch_down(variant):
+    """Shortened form of the benchmark's walk_kick (issue 4): 0.3 m/s to the left at 3.8 s, as the
+    left foot touches down walking at 0.2 m/s. The DCM lands past the left sole and the right
+    foot's step must cross it; clamped beside the left foot (no tandem step) the T1 fell at
+    5.2 s in both variants, with one it steps ahead of the left sole and walks on."""
+    result, _ = _run_t1("t1", variant, "walk", 6.5, vx=0.2, push=(3.8, (0.0, 0.3)))
+    assert not result["fell"]
+    assert result["qp_failures"] == 0
+    assert result["mean_vx"] > 0.1                    # still walking forward after the kick
+
+
+def test_capture_point_planner_takes_a_tandem_step_when_the_dcm_crosses_the_stance_foot():
+    from stridelab.mpc import CapturePointPlanner
+    from stridelab.mpc.dcm import dcm_offsets
+    nominal = np.array([[0.0, 0.1, -0.6], [0.0, -0.1, -0.6]])
+    beside_only = CapturePointPlanner(nominal, reach=0.3, min_width=0.15)
+    tandem = CapturePointPlanner(nominal, reach=0.3, min_width=0.15, tandem_length=0.25, tandem_width=0.05)
+    free = CapturePointPlanner(nominal, reach=1e9, min_width=-1e9)          # no clamps at all
+    omega, T, v = 4.0, 0.5, np.array([0.2, 0.0])
+    a = np.exp(omega * T)
+    stance = np.array([0.0, -0.1])                  # the right foot carries; the left one swings
+    d_now, d_next = v * T + (0.0, 0.2), v * T - (0.0, 0.2)
+    on_orbit = stance + dcm_offsets(np.array([d_next, d_now, d_next]), a)[0] * np.exp(omega * (T - 0.3))
+    args = (0, 1, stance, None, omega, 0.3, T, 0.0, v)
+
+    def plan(planner, dcm):
+        return planner.plan(*args[:3], dcm, *args[4:])[:2]
+    # pushed right, past the stance foot: the DCM's step would land 5 cm across its line
+    pushed = on_orbit - (0.0, 0.25 / np.exp(omega * 0.3))
+    assert plan(free, pushed)[1] - stance[1] == pytest.approx(-0.05)
+    beside, ahead = plan(beside_only, pushed), plan(tandem, pushed)
+    assert beside[1] - stance[1] == pytest.approx(0.15)                    # held at min_width
+    assert ahead[0] - stance[0] >= 0.25 - 1e-9                              # clear of the stance sole
+    assert 0.05 - 1e-9 <= ahead[1] - stance[1] < 0.15                       # closer than beside it
+    assert np.linalg.norm(ahead - plan(free, pushed)) < np.linalg.norm(beside - plan(free, pushed))
+    # a step just inside the line stays beside the foot, as without tandem steps
+    nudged = on_orbit - (0.0, 0.08 / np.exp(omega * 0.3))
+    np.testing.assert_allclose(plan(tandem, nudged), plan(beside_only, nudged), atol=1e-12)
+    # and undisturbed steps are the same with or without
+    np.testing.assert_allclose(plan(tandem, on_orbit), plan(beside_only, on_orbit), atol=1e-12)
+
+
 def test_capture_point_planner_steps_on_the_periodic_orbit():
     from stridelab.mpc import CapturePointPlanner
     from stridelab.mpc.dcm import dcm_offsets
