@@ -109,6 +109,17 @@ class ReferenceConfig:
     biped_recentre_share: float = 0.5
     biped_recentre_max_s: float = 3.0        # then the settle starts anyway (logged once)
     biped_min_width_share: float = 0.75      # feet at least this share of their home distance apart
+    # Tandem steps (push recovery): a DCM pushed past the stance foot asks the swing foot to
+    # cross its line; beside the stance foot it stops at biped_min_width_share, but landing a
+    # sole length plus this clearance (/ base height) ahead of the stance sole it may come this
+    # share of the home foot distance to the stance foot's line. None: never. Measured on the
+    # T1 walking 0.2 m/s, 0.3 m/s side kicks at 3.8 and 4.6-5.6 s and -0.3 m/s at 5.0, 5.6,
+    # 6.2 s (20 runs, both arm variants): 0.25 survived all; 0.2 and 0.3 fell in one or two,
+    # 0.4 in two of four; without tandem steps 7 of 16 fell. The swing path is the straight
+    # one: in plan view the swing sole passes up to 3.4 cm over the stance sole's toe corner
+    # (the MJCF has no self-collision), both soles down they stay >= 1 cm apart.
+    biped_tandem_width_share: float | None = 0.25
+    biped_sole_clearance_share: float = 0.03
     biped_step_gain: float = 1.0             # share of the DCM's orbit error a step corrects
     # share of the sole's CoP range the step planner credits to the stance ankle. 0.3 measured:
     # a 0.3 m/s side kick during a 0.2 m/s walk survived when it came mid-swing (5.3 s) and
@@ -219,6 +230,11 @@ class ReferenceController(Controller):
             self._limit_cop_by_torque(self.limits_double, q, data, load_share=0.5)
         self.capture.cop_range = (limits.toe, limits.heel, limits.half_width)
         self.capture.ankle_share = cfg.biped_ankle_share
+        # tandem steps (push recovery): clear of the stance sole by its length plus a clearance
+        soles = [f.size[0] for f in self.spec.feet if f.type == "flat"]
+        if soles and cfg.biped_tandem_width_share is not None:
+            self.capture.tandem_length = max(soles) + cfg.biped_sole_clearance_share * self.h_nominal
+            self.capture.tandem_width = cfg.biped_tandem_width_share * separation
         self.mpc_config = cfg.mpc_biped if self.spec.kind == "biped" else cfg.mpc
         self.mpc = ConvexMPC(self.mass, self.mpc_config)
         self.tasks = [
