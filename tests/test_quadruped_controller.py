@@ -60,8 +60,9 @@ def test_littledog_walk_gait_does_not_fall():
     assert not result["fell"]
 
 
-@pytest.mark.xfail(strict=True, reason="known miss: pace collapses within 0.2 s (two same-side point "
-                                       "feet cannot hold roll; needs a lateral-sway reference)")
+@pytest.mark.xfail(strict=True, reason="known miss: pace rolls over within 0.2 s (at the home stance, holding "
+                                       "roll over a same-side pair needs lateral force 0.55 of vertical, beyond "
+                                       "friction 0.4; needs a narrow stance and a lateral sway, README)")
 def test_littledog_pace_does_not_fall():
     result, _ = walk("littledog", "pace", 4.0, vx=0.15)
     assert not result["fell"]
