@@ -381,25 +381,33 @@ def test_deploy_cli_bad_flags_exit_2(tmp_path, capsys):
     assert exc.value.code == 2
 
 
-def test_reference_trot_survives_a_loop_that_misses_every_other_low_state():
-    """A deploy loop on a busy CPU acts on every 2nd LowState only: the gait is kept in step with
-    the robot's clock (control/estimated.py), so the trot goes on (without that it breaks within
-    0.7 s: a joint leaves its limits)."""
-    config = load_deploy_config("littledog")
+def run_acting_on_every_other_low_state(config, seconds, after_tick=None):
+    """In-process bridge + runner; in custom mode the runner acts on every 2nd LowState only, as a
+    deploy loop on a busy CPU does. Runs `seconds` of custom mode (or to a safety trip)."""
     factory = make_channel_factory("inprocess")
     bridge = Bridge(config.robot, factory, hold_until_command=True)
     runner = DeployRunner(config, factory, clock=lambda: bridge.sim.t)
     k = 0
     try:
         bridge.publish_initial()
-        while bridge.sim.t < config.prepare_duration_s + 3.0 and not runner.safety_trips:
+        while bridge.sim.t < config.prepare_duration_s + seconds and not runner.safety_trips:
             if runner.mode != MODE_CUSTOM or k % 2 == 0:
                 runner.tick()
+                if after_tick is not None:
+                    after_tick(runner)
             bridge.tick()
             k += 1
     finally:
         runner.close()
         bridge.close()
+    return bridge, runner
+
+
+def test_reference_trot_survives_a_loop_that_misses_every_other_low_state():
+    """A deploy loop on a busy CPU acts on every 2nd LowState only: the gait is kept in step with
+    the robot's clock (control/estimated.py), so the trot goes on (without that it breaks within
+    0.7 s: a joint leaves its limits)."""
+    bridge, runner = run_acting_on_every_other_low_state(load_deploy_config("littledog"), 3.0)
     truth = bridge.ground_truth()
     assert runner.safety_trips == [] and not truth["fell"]
     assert runner.controller.missed_s == pytest.approx(1.5, abs=0.05)        # half of the 3 s was missed
@@ -491,24 +499,10 @@ def test_t1_settle_is_not_advanced_by_missed_low_states():
     and settles (the estimated controller advances the gait by the missed time only once the
     controller runs it; advancing it during the settle lifted a foot of a robot still re-centring,
     which fell about 1 s into custom mode)."""
-    config = t1_walk_config()
-    factory = make_channel_factory("inprocess")
-    bridge = Bridge(config.robot, factory, hold_until_command=True)
-    runner = DeployRunner(config, factory, clock=lambda: bridge.sim.t)
-    sched = runner.controller.inner.scheduler
-    k = 0
-    try:
-        bridge.publish_initial()
-        while bridge.sim.t < config.prepare_duration_s + 3.0 and not runner.safety_trips:
-            if runner.mode != MODE_CUSTOM or k % 2 == 0:
-                runner.tick()
-                if runner.mode == MODE_CUSTOM and runner.controller.inner.holds_gait_phase():
-                    assert sched.all_in_stance()
-            bridge.tick()
-            k += 1
-    finally:
-        runner.close()
-        bridge.close()
+    def feet_stay_down_while_held(runner):
+        if runner.mode == MODE_CUSTOM and runner.controller.inner.holds_gait_phase():
+            assert runner.controller.inner.scheduler.all_in_stance()
+    bridge, runner = run_acting_on_every_other_low_state(t1_walk_config(), 3.0, feet_stay_down_while_held)
     log = runner.log_arrays()
     assert runner.safety_trips == [] and not bridge.ground_truth()["fell"]
     assert np.max(np.abs(log["low_state"][log["mode"] == MODE_CUSTOM][:, 3:5])) < 0.3
