@@ -72,8 +72,13 @@ def main() -> int:
     ap.add_argument("--out", default=str(REPO / "benchmarks/results/residual_learning.json"))
     ap.add_argument("--runs", default=str(REPO / "runs/residual_learning"))
     ap.add_argument("--plot", default=str(REPO / "docs/residual_learning.png"))
+    ap.add_argument("--eval-only", action="store_true",
+                    help="no training: evaluate the reference and the kept checkpoints in --runs on the current "
+                         "code, into the JSON's 'reevaluated' table (the training rows stay as they were)")
     args = ap.parse_args()
     names = args.only or ["reference", *METHODS]
+    if args.eval_only:
+        return reevaluate(args, names)
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() and args.only else {}
     result.update({"scenario": SCENARIO, "perturbation": PERTURBATION, "budget_s": args.budget_s,
@@ -127,6 +132,34 @@ def main() -> int:
     result["load_after"] = os.getloadavg()
     out.write_text(json.dumps(result, indent=2) + "\n")
     plot(result, args.plot)
+    return 0
+
+
+def reevaluate(args, names) -> int:
+    """Evaluate without training: did the code since the training run change the result?"""
+    import subprocess
+    out = Path(args.out)
+    result = json.loads(out.read_text()) if out.exists() else {}
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                            cwd=REPO).stdout.strip()
+    table = result.setdefault("reevaluated", {})
+    table.update({"note": "kept checkpoints evaluated on later code, no training; same scenario and seeds",
+                  "machine": machine_info(), "commit": commit})
+    for name in names:
+        if name == "reference":
+            cfg = EnvConfig.from_dict({"robot": "littledog", "mode": "residual", **env_table("residual", {})})
+            ev = evaluate(cfg, None, episodes=args.episodes)
+        else:
+            mode, algo, env_extra, _ = METHODS[name]
+            run_dir = Path(args.runs) / name
+            if not (run_dir / "checkpoint.pt").exists():
+                print(f"{name}: no checkpoint in {run_dir}; skipped", flush=True)
+                continue
+            cfg = EnvConfig.from_dict({"robot": "littledog", "mode": mode, **env_table(mode, env_extra)})
+            ev = evaluate(cfg, policy_from_checkpoint(run_dir), episodes=args.episodes)
+        table[name] = {k: ev.get(k) for k in KEYS}
+        print(name, json.dumps(table[name]), flush=True)
+        out.write_text(json.dumps(result, indent=2) + "\n")
     return 0
 
 
