@@ -14,8 +14,6 @@ roll joints, the torque the motors applied) and min_stability_margin_m.
 """
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -23,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import machine_info, pin_to_one_core  # noqa: E402
+from acceptance import acceptance_main  # noqa: E402
 
 from stridelab.control import make_reference_controller  # noqa: E402
 from stridelab.envs import Simulator  # noqa: E402
@@ -166,31 +164,22 @@ def arms_table(r: dict) -> list[dict]:
     return rows
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "controller_humanoid.json"))
-    parser.add_argument("--only", default=None, help="comma-separated run names")
-    args = parser.parse_args()
-    pin_to_one_core()
-    results = {}
-    for spec in RUNS:
-        if args.only and spec[0] not in args.only.split(","):
-            continue
-        results[spec[0]] = r = run(*spec)
-        print(f"{spec[0]:<26} fell={r['fell']!s:<5} {r['seconds']:5.1f} s  dist {r['distance_m']:.2f} m  "
-              f"vx {r.get('mean_vx') or 0:.3f} vy {r.get('mean_vy') or 0:.3f} yaw {r.get('mean_yaw_rate') or 0:.3f}  "
-              f"err {r.get('vx_tracking_error') if r.get('vx_tracking_error') is not None else '-'}  "
-              f"qp_fail {r['qp_failures']}  rtf {r['real_time_factor']}  ({r['wall_s']} s)", flush=True)
-    payload = {"benchmark": "controller_humanoid", "machine": machine_info(), "one_core": True, "runs": results,
-               "targets": check(results), "arms_study": arms_table(results)}
-    for row in payload["targets"]:
-        print(f"  [{'PASS' if row['pass'] else 'MISS'}] {row['target']}: {row['key']} = {row['measured']}")
-    for row in payload["arms_study"]:
+def line(name: str, r: dict) -> str:
+    return (f"{name:<26} fell={r['fell']!s:<5} {r['seconds']:5.1f} s  dist {r['distance_m']:.2f} m  "
+            f"vx {r.get('mean_vx') or 0:.3f} vy {r.get('mean_vy') or 0:.3f} yaw {r.get('mean_yaw_rate') or 0:.3f}  "
+            f"err {r.get('vx_tracking_error') if r.get('vx_tracking_error') is not None else '-'}  "
+            f"qp_fail {r['qp_failures']}  rtf {r['real_time_factor']}  ({r['wall_s']} s)")
+
+
+def arms_rows(results: dict) -> dict:
+    rows = arms_table(results)
+    for row in rows:
         print("  arms:", row)
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(payload, indent=2, default=str) + "\n")
-    print(f"wrote {args.out}")
-    return 0
+    return {"arms_study": rows}
+
+
+def main() -> int:
+    return acceptance_main("controller_humanoid", __doc__, RUNS, run, line, check, extra=arms_rows)
 
 
 if __name__ == "__main__":

@@ -8,8 +8,6 @@ the controllers run with their defaults, exactly as `stridelab walk` does.
 """
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import sys
 import tempfile
@@ -17,7 +15,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import machine_info, pin_to_one_core  # noqa: E402
+from acceptance import acceptance_main  # noqa: E402
 
 from stridelab.control import make_reference_controller  # noqa: E402
 from stridelab.envs import Simulator  # noqa: E402
@@ -132,30 +130,14 @@ def check(results: dict) -> list[dict]:
     return t
 
 
+def line(name: str, r: dict) -> str:
+    return (f"{name:<22} fell={r['fell']!s:<5} dist {r['distance_m']:.2f} m  vx {r.get('mean_vx') or 0:.3f}  "
+            f"err {r.get('vx_tracking_error') if r.get('vx_tracking_error') is not None else '-'}  "
+            f"rtf {r['real_time_factor']}  ({r['wall_s']} s)")
+
+
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "controller_quadruped.json"))
-    parser.add_argument("--only", default=None, help="comma-separated run names")
-    args = parser.parse_args()
-    pin_to_one_core()
-    results = {}
-    for spec in RUNS:
-        if args.only and spec[0] not in args.only.split(","):
-            continue
-        results[spec[0]] = run(*spec)
-        r = results[spec[0]]
-        print(f"{spec[0]:<22} fell={r['fell']!s:<5} dist {r['distance_m']:.2f} m  vx {r.get('mean_vx') or 0:.3f}  "
-              f"err {r.get('vx_tracking_error') if r.get('vx_tracking_error') is not None else '-'}  "
-              f"rtf {r['real_time_factor']}  ({r['wall_s']} s)", flush=True)
-    payload = {"benchmark": "controller_quadruped", "machine": machine_info(), "one_core": True, "runs": results}
-    if not args.only:
-        payload["targets"] = check(results)
-        for row in payload["targets"]:
-            print(f"  [{'PASS' if row['pass'] else 'MISS'}] {row['target']}: {row['key']} = {row['measured']}")
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(payload, indent=2, default=str) + "\n")
-    print(f"wrote {args.out}")
-    return 0
+    return acceptance_main("controller_quadruped", __doc__, RUNS, run, line, check, targets_on_subset=False)
 
 
 if __name__ == "__main__":

@@ -193,10 +193,7 @@ class Simulator:
         force = np.zeros(nf)
         if d.ncon == 0:
             return contact, force
-        geoms = d.contact.geom[: d.ncon]
-        g1, g2 = geoms[:, 0], geoms[:, 1]
-        other = np.where(self._is_ground[g1], g2, np.where(self._is_ground[g2], g1, -1))
-        foot = self._foot_of_geom[other]          # -1 (the table's last entry) for no foot
+        foot = self._contact_feet()
         for i in np.nonzero(foot >= 0)[0]:
             mujoco.mj_contactForce(self.model, d, int(i), self._force6)
             contact[foot[i]] = True
@@ -224,15 +221,21 @@ class Simulator:
                 pts.append(pos.copy())
         return np.array(pts).reshape(-1, 3)
 
+    def _contact_feet(self) -> np.ndarray:
+        """Per active contact: the index of the foot it puts on the ground, -1 for any other."""
+        geoms = self.data.contact.geom[: self.data.ncon]
+        g1, g2 = geoms[:, 0], geoms[:, 1]
+        other = np.where(self._is_ground[g1], g2, np.where(self._is_ground[g2], g1, -1))
+        return self._foot_of_geom[other]          # -1 (the table's last entry) for no foot
+
     def center_of_pressure(self) -> np.ndarray | None:
         """Centre of pressure of the feet's ground contacts (x, y), None in flight."""
         d = self.data
         total, moment = 0.0, np.zeros(2)
-        for i in range(d.ncon):
-            g1, g2 = d.contact.geom[i]
-            other = g2 if self._is_ground[g1] else g1 if self._is_ground[g2] else -1
-            if other < 0 or other not in self._foot_geoms:
-                continue
+        if d.ncon == 0:
+            return None
+        for i in np.nonzero(self._contact_feet() >= 0)[0]:
+            i = int(i)
             mujoco.mj_contactForce(self.model, d, i, self._force6)
             fz = self._force6[0]
             total += fz

@@ -51,6 +51,9 @@ def load_train_config(path: str | Path | None) -> dict:
     return raw
 
 
+VECTORIZATIONS = ("sync", "async", "batched")
+
+
 def _algo_config(algo: str, table: dict, **fixed):
     if algo not in ALGOS:
         raise UserError(f"unknown algorithm '{algo}'; use one of {', '.join(ALGOS)}")
@@ -61,6 +64,11 @@ def _algo_config(algo: str, table: dict, **fixed):
         raise UserError(f"[{algo}] has unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in table.items()}
     values.update({k: v for k, v in fixed.items() if v is not None})
+    if values.get("vectorization", "sync") not in VECTORIZATIONS:
+        raise UserError(f"[{algo}] vectorization = {values['vectorization']!r}: use one of {', '.join(VECTORIZATIONS)}")
+    workers = values.get("workers")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise UserError(f"[{algo}] workers = {workers!r}: give a whole number of worker processes >= 1")
     return cls(**values)
 
 
@@ -88,7 +96,8 @@ def train_policy(robot: str, mode: str, algo: str, steps: int, envs: int = 2, co
     probe = LocomotionEnv(ecfg)           # names and metadata for the checkpoint's layout
     names, metadata = probe.obs_names, probe.layout_metadata()
     probe.close()
-    vec = vectorization or ("batched" if envs > 1 else "sync")   # batched: one worker per core (rl/vector.py)
+    # batched: one worker per core (rl/vector.py); a config's own [algo] vectorization is kept
+    vec = vectorization or config.get(algo, {}).get("vectorization") or ("batched" if envs > 1 else "sync")
     cfg = _algo_config(algo, config.get(algo, {}), total_steps=steps, envs=envs, seed=seed, vectorization=vec)
     cfg.obs_names, cfg.metadata = names, metadata
     t0 = time.perf_counter()

@@ -123,12 +123,18 @@ def test_eval_of_a_missing_checkpoint_is_a_clear_error(tmp_path, capsys):
     assert "not a stridelab checkpoint" in capsys.readouterr().err
 
 
-def test_a_bad_train_config_is_a_clear_error(tmp_path, capsys):
+@pytest.mark.parametrize("table,message", [
+    ("learning_rate = 1", "[td3] has unknown key(s) learning_rate"),
+    ("workers = 0", "[td3] workers = 0: give a whole number of worker processes >= 1"),
+    ('workers = "two"', "[td3] workers = 'two'"),
+    ('vectorization = "fast"', "[td3] vectorization = 'fast': use one of sync, async, batched"),
+])
+def test_a_bad_train_config_is_a_clear_error(tmp_path, capsys, table, message):
     path = tmp_path / "c.toml"
-    path.write_text("[td3]\nlearning_rate = 1\n")
+    path.write_text(f"[td3]\n{table}\n")
     assert main(["train", "--robot", "littledog", "--mode", "direct", "--algo", "td3", "--steps", "10",
                  "--config", str(path)]) == 2
-    assert "[td3] has unknown key(s) learning_rate" in capsys.readouterr().err
+    assert message in capsys.readouterr().err
 
 
 def test_an_exported_policy_acts_the_same_in_deploy_as_in_training(tmp_path, tiny):

@@ -81,8 +81,7 @@ class WholeBodyQP:
         """Contact rows (friction, CoP, normal-force bounds) and room for the torque rows, built
         once per contact pattern. A flat sole's CoP rows turn with the sole: their moment
         columns are refilled every tick (`_turn_soles`); `soles` lists where they are."""
-        c, dyn = self.config, self.dynamics
-        c = c.contact
+        c, dyn = self.config.contact, self.dynamics
         fz_max = c.fz_max_weight_share * self.mass * GRAVITY
         fz_min = c.fz_min_weight_share * self.mass * GRAVITY
         blocks, soles = [], []

@@ -20,9 +20,6 @@ class Objective:
     weight: float
     start: int = 0
 
-    @property
-    def width(self) -> int:
-        return self.A.shape[-1]
 
 
 @dataclass

@@ -13,7 +13,7 @@ class ForceTrackingTask(Task):
     weight: float = 1e-2
 
     def __post_init__(self):
-        self._eyes: dict[int, np.ndarray] = {}
+        self._ones: dict[int, np.ndarray] = {}
 
     def objective(self, ctx: TaskContext) -> Objective | None:
         planned = ctx.references.get("wrenches")    # foot -> wrench (3 or 6)
@@ -25,7 +25,7 @@ class ForceTrackingTask(Task):
         for i, off in ctx.force_offsets.items():
             w = planned[i]
             b[off - first:off - first + len(w)] = w
-        ones = self._eyes.get(len(b))
+        ones = self._ones.get(len(b))
         if ones is None:
-            ones = self._eyes[len(b)] = np.ones(len(b))
+            ones = self._ones[len(b)] = np.ones(len(b))
         return Objective(ones, b, self.weight, start=first)       # identity rows, as a diagonal
