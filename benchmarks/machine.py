@@ -19,7 +19,7 @@ def cpu_model() -> str:
 
 def machine_info() -> dict:
     versions = {}
-    for pkg in ("numpy", "mujoco", "pin", "proxsuite", "qpsolvers", "osqp", "torch", "gymnasium"):
+    for pkg in ("numpy", "mujoco", "pin", "proxsuite", "qpsolvers", "daqp", "osqp", "torch", "gymnasium"):
         try:
             versions[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:

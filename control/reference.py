@@ -19,6 +19,7 @@ Faults and fallbacks (counted in `qp_failures`, logged once each):
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -375,7 +376,9 @@ class ReferenceController(Controller):
         cfg = self.config
         dt = self.control_dt
         dyn = self.dyn
+        t_dyn = time.perf_counter()
         dyn.update(state)
+        dyn_ms = (time.perf_counter() - t_dyn) * 1e3
 
         if self.fault_stand and self.consecutive_mpc_failures == 0 and self.consecutive_wbc_failures == 0:
             self.fault_stand = False          # solves succeed again: the user's gait is back
@@ -563,7 +566,7 @@ class ReferenceController(Controller):
         if plan_lost:
             references["base_acceleration"] = np.zeros(3)
         result = self.wbc.solve(stance, references)
-        self.wbc_times.append(result.solve_ms)
+        t_cmd = time.perf_counter()
         if result.ok:
             self.consecutive_wbc_failures = 0
             cmd = self._joint_command(state, result.tau, result.qdd, stance)
@@ -581,6 +584,8 @@ class ReferenceController(Controller):
                 cmd = self._fallback_command(state, f_ref, contact)
             if self.consecutive_wbc_failures >= cfg.max_consecutive_wbc_failures:
                 self._to_stand("whole-body QP failed repeatedly")
+        # METRICS.md: one whole WBC tick is the dynamics terms, the QP and the joint command
+        self.wbc_times.append(dyn_ms + result.solve_ms + (time.perf_counter() - t_cmd) * 1e3)
         self.tick += 1
         self.t += dt
         self.last_cmd = cmd

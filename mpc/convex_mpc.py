@@ -15,8 +15,11 @@ the foot's yaw frame: -toe fz <= My <= heel fz, |Mx| <= half_width fz, |Mz| <= m
 Exact discretisation: A^3 = 0 and A^2 B = 0 for this model, so
     Ad = I + A dt + A^2 dt^2 / 2,     Bd = B dt + A B dt^2 / 2.
 The horizon is condensed (X = Sx x0 + Su U) over the forces of feet planned in contact only, and
-solved as one QP through qpsolvers (proxqp by default; osqp selectable), warm-started from the
-previous solution shifted by one step.
+solved as one QP through qpsolvers, warm-started from the previous solution shifted by one step.
+The default solver is DAQP (a dual active-set method): on QPs captured from LittleDog's trot and
+the T1's walk it solves 2.3-2.9x faster than proxqp, with no worse objective (the active-set
+solution is exact; proxqp stops at its tolerance), benchmarks/mpc_solvers.py. proxqp (called
+directly) and osqp stay selectable.
 """
 from __future__ import annotations
 
@@ -45,7 +48,7 @@ class MPCConfig:
     r_force: float = 4e-5
     r_reference_weight: float = 88.0
     r_moment_factor: float = 10.0         # moment weight relative to the force weight (flat feet)
-    solver: str = "proxqp"                # proxsuite dense, called directly; others via qpsolvers
+    solver: str = "daqp"                  # via qpsolvers; "proxqp" calls proxsuite dense directly
     eps_abs: float = 1e-5                 # proxqp's absolute tolerance (its default, as qpsolvers used)
 
 
@@ -143,15 +146,16 @@ class ConvexMPC:
         if nu == 0:  # nothing on the ground over the whole horizon: no force can be planned
             return self._result(np.zeros((n_feet, 3)), np.zeros((n_feet, 3)), np.zeros((N, 13)), t0, True, "flight")
 
+        # The foot's lever arm is held over the horizon, so its input block is the same at every
+        # step: its responses Ad^j Bd (j = 0..N-1) are computed once per foot and sliced per step.
         Su = np.zeros((13 * N, nu))
-        Bcache = {}
+        response = {}
         for k, i, off, size in blocks:
-            key = i
-            if key not in Bcache:
+            if i not in response:
                 Bc = self._input_block(contacts[i].position - com, I_inv, contacts[i].flat)
-                Bcache[key] = Bc * dt + (A @ Bc) * (dt * dt / 2)
-            Bd = Bcache[key]
-            Su[13 * k:, off:off + size] = (Apow[: N - k] @ Bd).reshape(13 * (N - k), size)
+                Bd = Bc * dt + (A @ Bc) * (dt * dt / 2)
+                response[i] = (Apow[:N] @ Bd).reshape(13 * N, size)
+            Su[13 * k:, off:off + size] = response[i][:13 * (N - k)]
         free = (Apow[1:] @ x0).reshape(-1)
         err = free - x_ref.reshape(-1)
 
@@ -175,10 +179,7 @@ class ConvexMPC:
         G, h, lb, ub = self._constraints(blocks, contacts, nu)
         init = self._warm_start(blocks, nu)
         try:
-            if c.solver == "proxqp":
-                U = self._solve_proxqp(H, g, G, h, lb, ub, init)
-            else:
-                U = qpsolvers.solve_qp(H, g, G, h, lb=lb, ub=ub, solver=c.solver, initvals=init)
+            U = self._solve_qp(H, g, G, h, lb, ub, init)
         except Exception as exc:  # a solver error is a failed solve: the caller falls back
             U, status = None, f"solver error: {exc}"
         else:
@@ -199,6 +200,13 @@ class ConvexMPC:
         sol.force_plan = plan
         sol.moment_plan = moment_plan
         return sol
+
+    def _solve_qp(self, H, g, G, h, lb, ub, init):
+        """The horizon's QP (min 1/2 U'HU + g'U, G U <= h, lb <= U <= ub) with the configured
+        solver; None when it finds no solution."""
+        if self.config.solver == "proxqp":
+            return self._solve_proxqp(H, g, G, h, lb, ub, init)
+        return qpsolvers.solve_qp(H, g, G, h, lb=lb, ub=ub, solver=self.config.solver, initvals=init)
 
     def _solve_proxqp(self, H, g, G, h, lb, ub, init):
         """proxsuite's dense solver called directly, with only the real bounds (fz) as rows: the

@@ -15,6 +15,8 @@ shows up as a velocity error (c' - c'_ref = omega (xi - xi_ref)).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -31,31 +33,44 @@ def lipm_reference(com: np.ndarray, support: np.ndarray, elapsed: float, step_ti
 
     support: (2,) the foot carrying the current step; elapsed: time since that step began (its
     touch-down); steps: (K + 1, 2) displacements, steps[0] the one that put `support` down,
-    steps[1:] the coming ones (world frame); times: sample times from now (ascending, >= 0)."""
+    steps[1:] the coming ones (world frame); times: sample times from now (ascending, >= 0).
+
+    c' = omega (xi - c) is integrated exactly over substeps (at most `substep` long, ending on
+    every sample time) with xi held at each substep's midpoint. Over a substep [t_n, t_n+1]
+    that gives c_n+1 = xi_n + (c_n - xi_n) e^(-omega h), and unrolled from c_0:
+
+        c_n = e^(-omega t_n) (c_0 + sum_(k<n) (e^(omega t_k+1) - e^(omega t_k)) xi_k)
+
+    one cumulative sum instead of a Python loop over substeps (this runs every control tick)."""
     a = np.exp(omega * step_time)
     offsets = dcm_offsets(steps, a)
     feet = np.asarray(support, dtype=float) + np.vstack([np.zeros(2), np.cumsum(steps[1:-1], axis=0)]) \
         if len(steps) > 2 else np.asarray(support, dtype=float)[None, :]
-    n_steps = len(offsets)
+    last = len(offsets) - 1
 
     def xi_at(t):
         s = elapsed + t
-        k = min(int(s // step_time), n_steps - 1)
-        return feet[k] + offsets[k] * np.exp(omega * (s - k * step_time))
+        k = np.minimum((s // step_time).astype(int), last)
+        return feet[k] + offsets[k] * np.exp(omega * (s - k * step_time))[:, None]
 
     times = np.asarray(times, dtype=float)
-    c = np.asarray(com, dtype=float)[:2].copy()
-    t = 0.0
-    c_ref = np.empty((len(times), 2))
-    v_ref = np.empty((len(times), 2))
-    xi_ref = np.empty((len(times), 2))
-    for j, target in enumerate(times):
-        while t < target - 1e-12:      # c' = omega (xi - c), exact over each substep for fixed xi
-            h = min(substep, target - t)
-            xi = xi_at(t + h / 2)
-            c = xi + (c - xi) * np.exp(-omega * h)
-            t += h
-        xi = xi_at(t)
-        c_ref[j], xi_ref[j] = c, xi
-        v_ref[j] = omega * (xi - c)
-    return c_ref, v_ref, xi_ref
+    c = np.asarray(com, dtype=float)[:2]
+    if len(times) == 1 and times[0] <= 0:                     # "now" only (every tick): no grid
+        k = min(int(elapsed // step_time), last)
+        xi_ref = (feet[k] + offsets[k] * math.exp(omega * (elapsed - k * step_time)))[None, :]
+        c_ref = c[None, :].copy()
+        return c_ref, omega * (xi_ref - c_ref), xi_ref
+    # substep grid: from each sample time (and 0) toward the next in steps of `substep`
+    starts = np.r_[0.0, times[:-1]]
+    counts = np.maximum(np.ceil((times - starts) / substep - 1e-9).astype(int), 0)
+    grid = np.concatenate([[0.0]] + [start + substep * np.arange(1, n) for start, n in zip(starts, counts)
+                                     if n > 1] + [times])
+    grid.sort(kind="stable")
+    sample = np.searchsorted(grid, times)                     # each sample time's grid index
+    growth = np.exp(omega * grid)
+    xi_mid = xi_at((grid[:-1] + grid[1:]) / 2)
+    pulls = np.cumsum((growth[1:] - growth[:-1])[:, None] * xi_mid, axis=0)
+    c_grid = (c[None, :] + np.vstack([np.zeros(2), pulls])) / growth[:, None]
+    c_ref = c_grid[sample]
+    xi_ref = xi_at(times)
+    return c_ref, omega * (xi_ref - c_ref), xi_ref

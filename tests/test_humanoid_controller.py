@@ -197,6 +197,37 @@ def test_lipm_reference_follows_the_dcm():
     assert c[2, 1] > 0.01
 
 
+def test_lipm_reference_integrates_the_com_as_the_pendulum_moves():
+    """The closed-form sum in lipm_reference against c' = omega (xi - c) stepped finely (Euler,
+    0.01 ms steps, xi from the same DCM plan): they agree to 0.02 mm over a
+    0.6 s horizon that crosses two touch-downs (measured 4e-6 m)."""
+    from stridelab.mpc.dcm import dcm_offsets, lipm_reference
+    omega, T = 4.2, 0.35
+    steps = np.array([[0.1, 0.2], [0.12, -0.2], [0.1, 0.2], [0.12, -0.2]])
+    support, elapsed, com = np.array([0.0, 0.1]), 0.1, np.array([0.02, 0.03])
+    times = (np.arange(10) + 1) * 0.06
+    c_ref, v_ref, xi_ref = lipm_reference(com, support, elapsed, T, steps, omega, times)
+    a = np.exp(omega * T)
+    offsets = dcm_offsets(steps, a)
+    feet = support + np.vstack([np.zeros(2), np.cumsum(steps[1:-1], axis=0)])
+
+    def xi(t):
+        k = min(int((elapsed + t) // T), len(offsets) - 1)
+        return feet[k] + offsets[k] * np.exp(omega * (elapsed + t - k * T))
+    h, c, t, out = 1e-5, com.copy(), 0.0, []
+    for target in times:
+        while t < target - h / 2:
+            c = c + h * omega * (xi(t) - c)
+            t += h
+        out.append(c.copy())
+    np.testing.assert_allclose(c_ref, out, atol=2e-5)
+    np.testing.assert_allclose(xi_ref, [xi(t) for t in times], atol=1e-12)
+    np.testing.assert_allclose(v_ref, omega * (xi_ref - c_ref), atol=1e-12)
+    now = lipm_reference(com, support, elapsed, T, steps, omega, np.zeros(1))
+    np.testing.assert_allclose(now[0][0], com)
+    np.testing.assert_allclose(now[2][0], xi(0.0), atol=1e-12)
+
+
 def test_early_touch_down_starts_the_stance():
     from stridelab.mpc import GaitScheduler, make_gait
     robot = load_robot("t1")

@@ -81,7 +81,7 @@ def _stand_problem(mass=3.0, z=0.15):
     return x0, np.tile(x0, (10, 1)), np.array([0, 0, z]), np.diag([0.005, 0.012, 0.014])
 
 
-@pytest.mark.parametrize("solver", ["proxqp", "osqp"])
+@pytest.mark.parametrize("solver", ["daqp", "proxqp", "osqp"])
 def test_mpc_holds_the_weight_and_balances_moments(solver):
     import warnings
     mpc = ConvexMPC(3.0)

@@ -9,8 +9,14 @@ moment (6) for flat soles, world axes at the foot site). Torques are eliminated:
     torque limits:            -tau_max <= M_j qdd + h_j - sum J_i,j^T w_i <= tau_max (inequality)
     cost:                     sum_k weight_k ||A_k x - b_k||^2 + eps ||x||^2
 
-and recovered as tau = M_j qdd + h_j - sum J_i,j^T w_i. Solved with proxsuite's dense solver, one
-solver object per contact pattern kept between ticks and warm-started from its last solution.
+and recovered as tau = M_j qdd + h_j - sum J_i,j^T w_i.
+
+Solved with DAQP (a dual active-set method, called directly: at these sizes qpsolvers' own
+set-up would cost as much as the solve). On 2000 captured LittleDog trot QPs it takes 0.067 ms
+median against 0.138 ms for proxsuite's dense solver kept warm per contact pattern, with the same
+solutions to 1e-3 (median) and no stored solver state. `solver="proxqp"` keeps the proxsuite path:
+one solver object per contact pattern, warm-started from its last solution and retried cold once
+when the warm solve fails.
 """
 from __future__ import annotations
 
@@ -18,6 +24,7 @@ import math
 import time
 from dataclasses import dataclass, field
 
+import daqp
 import numpy as np
 import proxsuite
 
@@ -29,6 +36,7 @@ from .tasks import Task, TaskContext
 
 GRAVITY = 9.81
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+_DAQP_EQUALITY = 5                              # DAQP's constraint sense for an equality row
 _SOLE_AXES = [1, 1, 0, 0, 2, 2]                 # rows of R^T: the sole's y, x and z axes
 _SOLE_SIGNS = np.array([[1.0], [-1.0], [1.0], [-1.0], [1.0], [-1.0]])
 
@@ -37,8 +45,9 @@ _SOLE_SIGNS = np.array([[1.0], [-1.0], [1.0], [-1.0], [1.0], [-1.0]])
 class WBCConfig:
     contact: ContactLimits = field(default_factory=ContactLimits)
     regularization: float = 1e-6
-    eps_abs: float = 1e-5
-    max_iter: int = 200
+    solver: str = "daqp"          # or "proxqp" (proxsuite dense, warm-started per contact pattern)
+    eps_abs: float = 1e-5         # proxqp only
+    max_iter: int = 200           # proxqp only
     # Stance feet stay put as a heavily weighted cost rather than an equality: with legs that
     # cannot move their feet in every direction (no abduction, Ji-Dog 8), several stance feet
     # over-determine the base motion and the equalities contradict each other as soon as anything
@@ -66,7 +75,7 @@ class WholeBodyQP:
     config: WBCConfig = field(default_factory=WBCConfig)
 
     def __post_init__(self):
-        self._solvers: dict = {}
+        self._solvers: dict = {}     # per QP pattern: DAQP's last solution or a proxqp solver
         self._templates: dict = {}
         self._layouts: dict = {}
         self.cold_retries = 0      # warm solves that failed and a cold solve rescued (not failures)
@@ -74,7 +83,8 @@ class WholeBodyQP:
         self.solve_times: list[float] = []
 
     def reset(self) -> None:
-        """Forget the solvers' warm starts, so a new run does not depend on the one before."""
+        """Forget the warm starts (DAQP's last solutions, proxqp's solver objects), so a new run
+        does not depend on the one before."""
         self._solvers.clear()
 
     def _inequality_template(self, offsets, n, nv, nj, torque_limits):
@@ -117,6 +127,33 @@ class WholeBodyQP:
         return qp
 
     def _run_qp(self, key, dims, problem) -> tuple[bool, np.ndarray | None, str]:
+        if self.config.solver == "daqp":
+            return self._run_daqp(key, problem)
+        return self._run_proxqp(key, dims, problem)
+
+    def _run_daqp(self, key, problem) -> tuple[bool, np.ndarray | None, str]:
+        """min 1/2 x'Hx + g'x s.t. A x = b, lo <= C x <= up, as one DAQP call (equality rows
+        last), its active set started from the pattern's last solution (T1 walk QPs: 0.074 ms
+        warm against 0.103 ms cold, same solutions)."""
+        H, g, A, b, C, lo, up = problem
+        n_in = len(lo)
+        rows = np.empty((n_in + len(b), len(g)))
+        rows[:n_in], rows[n_in:] = C, A
+        sense = np.zeros(len(rows), dtype=np.intc)
+        sense[n_in:] = _DAQP_EQUALITY
+        start = self._solvers.get(key)
+        try:
+            x, _, exitflag, _ = daqp.solve(H, g, rows, np.concatenate((up, b)), np.concatenate((lo, b)), sense,
+                                           **({} if start is None else {"primal_start": start}))
+        except Exception as exc:  # a solver exception is a failed tick: the controller falls back
+            exitflag, x = f"error: {exc}", None
+        if exitflag == 1 and math.isfinite(float(x.sum())):
+            self._solvers[key] = x
+            return True, x, "solved"
+        self._solvers.pop(key, None)
+        return False, None, f"daqp exit flag {exitflag}"
+
+    def _run_proxqp(self, key, dims, problem) -> tuple[bool, np.ndarray | None, str]:
         """Solve with the pattern's kept solver, warm-started from its last solution. If that
         fails, once more with a fresh solver from a cold start: the warm solver's carried-over
         state made proxsuite report feasible QPs as primal infeasible (4 captured LittleDog
