@@ -167,6 +167,10 @@ class ReferenceConfig:
     max_consecutive_wbc_failures: int = 25
 
 
+_STEP_INDEX = np.arange(4)
+_STEP_SIDE = np.array([-1.0, 1.0, -1.0, 1.0])     # the lateral offset alternates with the foot
+
+
 def _rz(yaw: float) -> np.ndarray:
     c, s = np.cos(yaw), np.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -623,12 +627,12 @@ class ReferenceController(Controller):
         elapsed = max(step_time - remaining, 0.0)
         travel = self.v_step * step_time
         lateral = self.nominal_feet[other, :2] - self.nominal_feet[support, :2]
-        steps = np.empty((4, 2))
-        for k in range(4):
-            yaw = self.yaw_des + command.yaw_rate * (remaining + (k - 1) * step_time) if k else self.yaw_des
-            c, s_ = np.cos(yaw), np.sin(yaw)
-            d = travel + (-lateral if k % 2 == 0 else lateral)
-            steps[k] = (c * d[0] - s_ * d[1], s_ * d[0] + c * d[1])
+        # steps[k]: the nominal step k (k = 0 the one that put `support` down), heading-rotated
+        yaw = self.yaw_des + command.yaw_rate * (remaining + (_STEP_INDEX - 1) * step_time)
+        yaw[0] = self.yaw_des
+        d = travel + _STEP_SIDE[:, None] * lateral
+        c, s_ = np.cos(yaw), np.sin(yaw)
+        steps = np.stack((c * d[:, 0] - s_ * d[:, 1], s_ * d[:, 0] + c * d[:, 1]), axis=1)
         ground = self._ground_height()
         omega = np.sqrt(GRAVITY / max(dyn.com[2] - ground, 0.1 * self.h_nominal))
         c_ref, v_ref, _ = lipm_reference(dyn.com[:2], dyn.foot_pos[support, :2], elapsed, step_time, steps,
