@@ -8,6 +8,7 @@ field in README.md ("Adding a robot"); `load_spec` checks every field and names 
 from __future__ import annotations
 
 import copy
+from functools import cached_property
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -72,6 +73,12 @@ class FootSpec:
         return np.array([[lx, ly, 0.0], [lx, -ly, 0.0], [-lx, -ly, 0.0], [-lx, ly, 0.0]])
 
 
+def _frozen(values) -> np.ndarray:
+    array = np.array(values, dtype=float)
+    array.flags.writeable = False
+    return array
+
+
 @dataclass(frozen=True)
 class RobotSpec:
     name: str
@@ -101,21 +108,23 @@ class RobotSpec:
     def n_joints(self) -> int:
         return len(self.joints)
 
-    @property
+    # Per-joint arrays, built once and read-only: controllers read them every tick (building them
+    # from the joint list cost ~8 us a read), and a caller that wants to change one copies it.
+    @cached_property
     def home(self) -> np.ndarray:
-        return np.array([j.home for j in self.joints])
+        return _frozen([j.home for j in self.joints])
 
-    @property
+    @cached_property
     def kp(self) -> np.ndarray:
-        return np.array([j.kp for j in self.joints])
+        return _frozen([j.kp for j in self.joints])
 
-    @property
+    @cached_property
     def kd(self) -> np.ndarray:
-        return np.array([j.kd for j in self.joints])
+        return _frozen([j.kd for j in self.joints])
 
-    @property
+    @cached_property
     def effort(self) -> np.ndarray:
-        return np.array([j.effort for j in self.joints])
+        return _frozen([j.effort for j in self.joints])
 
     @property
     def foot_names(self) -> list[str]:

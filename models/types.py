@@ -28,7 +28,10 @@ class JointCommand:
     def __post_init__(self) -> None:
         n = len(self.q_des)
         for name in ("q_des", "dq_des", "tau_ff", "kp", "kd"):
-            value = np.asarray(getattr(self, name), dtype=float).reshape(-1)
+            value = getattr(self, name)
+            if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,):
+                continue                      # already what it must be (every controller tick)
+            value = np.asarray(value, dtype=float).reshape(-1)
             if value.shape != (n,):
                 raise ValueError(f"JointCommand.{name} has {value.size} entries, expected {n}")
             setattr(self, name, value)
