@@ -3,11 +3,10 @@ subset), print a line per run and a PASS/MISS line per target, write the JSON.""
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Callable
 
-from machine import machine_info, pin_to_one_core
+from machine import machine_info, pin_to_one_core, write_results
 
 
 def acceptance_main(name: str, doc: str, runs: list, run: Callable, line: Callable[[str, dict], str],
@@ -33,7 +32,5 @@ def acceptance_main(name: str, doc: str, runs: list, run: Callable, line: Callab
         for row in payload["targets"]:
             print(f"  [{'PASS' if row['pass'] else 'MISS'}] {row['target']}: {row['key']} = {row['measured']}")
     payload.update(extra(results) if extra is not None else {})
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(payload, indent=2, default=str) + "\n")
-    print(f"wrote {args.out}")
+    write_results(args.out, payload)
     return 0

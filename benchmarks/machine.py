@@ -1,10 +1,12 @@
 """What every benchmark JSON records about the machine it ran on (METRICS.md, "Speed figures")."""
 from __future__ import annotations
 
+import json
 import os
 import platform
 from datetime import datetime, timezone
 from importlib import metadata
+from pathlib import Path
 
 
 def cpu_model() -> str:
@@ -32,6 +34,14 @@ def machine_info() -> dict:
         "packages": versions,
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
+
+
+def write_results(out, payload: dict) -> None:
+    """Write a benchmark's JSON (creating its folder) and say where."""
+    path = Path(out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(payload, indent=2, default=str) + "\n")
+    print(f"wrote {path}")
 
 
 def pin_to_one_core() -> None:

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import json
 import sys
 import time
 import warnings
@@ -23,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import machine_info, pin_to_one_core  # noqa: E402
+from machine import machine_info, pin_to_one_core, write_results  # noqa: E402
 
 from stridelab.control import make_reference_controller  # noqa: E402
 from stridelab.envs import Simulator  # noqa: E402
@@ -109,9 +108,7 @@ def main() -> int:
                   f"violation {s['max_violation']:.1e}  failed {s['failed']}")
         print(f"  fastest: {r['fastest']}, {r['speedup_over_proxqp']:.2f}x proxqp")
     payload = {"benchmark": "mpc_solvers", "machine": machine_info(), "one_core": True, "runs": results}
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(payload, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    write_results(args.out, payload)
     return 0
 
 

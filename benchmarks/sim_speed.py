@@ -14,7 +14,6 @@ One process on one core; medians over 5 repeats.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -24,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import machine_info  # noqa: E402
+from machine import machine_info, write_results  # noqa: E402
 
 from stridelab.envs import Simulator  # noqa: E402
 from stridelab.models import JointCommand, list_robots, load_robot  # noqa: E402
@@ -94,9 +93,7 @@ def main() -> int:
         print(f"{key:<18} mj_step {r['mj_step_per_s']:>8}/s  Simulator.step {r['simulator_step_per_s']:>7}/s  "
               f"pinocchio {r['pin_all_terms_us']:>6.1f} us", flush=True)
     payload = {"benchmark": "sim_speed", "machine": machine_info(), "results": results}
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(payload, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    write_results(args.out, payload)
     return 0
 
 
