@@ -148,6 +148,10 @@ class ReferenceConfig:
     mpc_feedforward: float = 1.0             # share of the MPC's planned base acceleration fed forward
     static_base_weight: float = 10.0
     static_force_weight: float = 1e-2
+    # ... and there the stance feet's tangential forces cost this much (ForceTrackingTask). The
+    # 30 s crawl's leg-up margin from home and 7 perturbed starts: 1.4 to -8.1 mm without, 5.2 mm
+    # or more with 2 (0.5: 5.0 or more; 1: one start at 1.6 mm; 10: a fall)
+    static_tangential_weight: float = 2.0
     static_mpc_feedforward: float = 0.0
     # A weak posture pull: it also penalises joint accelerations, and a strong one makes the QP
     # heave the whole base to lend a swinging foot its acceleration (seen as hopping).
@@ -567,6 +571,7 @@ class ReferenceController(Controller):
         position_led = gait.static or plan_lost
         self.tasks[0].weight = self.tasks[1].weight = cfg.static_base_weight if position_led else cfg.base_weight
         self.tasks[4].weight = cfg.static_force_weight if position_led else cfg.force_weight
+        self.tasks[4].tangential_weight = cfg.static_tangential_weight if position_led else 0.0
         if plan_lost:
             references["base_acceleration"] = np.zeros(3)
         result = self.wbc.solve(stance, references)

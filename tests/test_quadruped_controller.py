@@ -47,12 +47,11 @@ def test_littledog_crawls_statically():
     assert result["min_stability_margin_leg_up_m"] > 0.0   # the CoM stays inside the triangle
 
 
-@pytest.mark.xfail(strict=True, reason="known miss: the leg-up margin is set by single-tick contact losses of "
-                                       "a lightly loaded stance foot and changes sign with the start and the "
-                                       "QP solver (home and three perturbed starts: 1.4, 4.0, -8.1, 6.8 mm; "
-                                       "README, quadruped acceptance)")
 def test_littledog_crawl_margin_meets_the_5_mm_target():
-    """From the home pose, as the benchmark runs it."""
+    """From the home pose, as the benchmark runs it. The margin was set by single-tick contact
+    losses of a lightly loaded stance foot that the QP had put on its friction cone's edge; with
+    tangential stance forces costed in static gaits, 30 s from home and 7 perturbed starts keep
+    5.2 to 9.6 mm (README, quadruped acceptance)."""
     result, _ = walk("littledog", "crawl", 10.0, vx=0.08)
     assert result["min_stability_margin_leg_up_m"] >= 0.005
 

@@ -11,6 +11,12 @@ from .base import Objective, Task, TaskContext
 @dataclass
 class ForceTrackingTask(Task):
     weight: float = 1e-2
+    # > 0: the feet's tangential forces (x, y) are not tracked but pulled toward zero with weight
+    # `weight + tangential_weight`, so friction is spent only where the other tasks need it. Used
+    # when the base position task leads (static gaits): there the QP had put a lightly loaded
+    # stance foot on the edge of its friction cone ([0.32, -0.32, 0.81] N), the foot crept up
+    # 30 um and lost contact for a tick, and the crawl's support triangle went with it.
+    tangential_weight: float = 0.0
 
     def __post_init__(self):
         self._ones: dict[int, np.ndarray] = {}
@@ -28,4 +34,10 @@ class ForceTrackingTask(Task):
         ones = self._ones.get(len(b))
         if ones is None:
             ones = self._ones[len(b)] = np.ones(len(b))
-        return Objective(ones, b, self.weight, start=first)       # identity rows, as a diagonal
+        if self.tangential_weight <= 0:
+            return Objective(ones, b, self.weight, start=first)   # identity rows, as a diagonal
+        diagonal = ones.copy()
+        tangential = np.array([off - first + axis for off in ctx.force_offsets.values() for axis in (0, 1)])
+        diagonal[tangential] = np.sqrt(1.0 + self.tangential_weight / self.weight)
+        b[tangential] = 0.0
+        return Objective(diagonal, b, self.weight, start=first)
