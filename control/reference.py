@@ -148,9 +148,11 @@ class ReferenceConfig:
     mpc_feedforward: float = 1.0             # share of the MPC's planned base acceleration fed forward
     static_base_weight: float = 10.0
     static_force_weight: float = 1e-2
-    # ... and there the stance feet's tangential forces cost this much (ForceTrackingTask). The
-    # 30 s crawl's leg-up margin from home and 7 perturbed starts: 1.4 to -8.1 mm without, 5.2 mm
-    # or more with 2 (0.5: 5.0 or more; 1: one start at 1.6 mm; 10: a fall)
+    # ... and there the stance feet share the tangential force by their loads at this weight
+    # (ForceTrackingTask). From home and 7 perturbed starts (joints +-0.02 rad), the 30 s crawl's
+    # leg-up margin: 1.4 to -8.1 mm without; 5.8 mm or more with 2 (3: 7.5 or more; 1 and 5: a
+    # fall each). The stand -> crawl -> trot script from home and 4 such starts: 3 falls of 5
+    # without, none with 2 (3: 1 fall; 2.5 falls from home).
     static_tangential_weight: float = 2.0
     static_mpc_feedforward: float = 0.0
     # A weak posture pull: it also penalises joint accelerations, and a strong one makes the QP

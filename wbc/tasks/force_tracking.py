@@ -11,11 +11,12 @@ from .base import Objective, Task, TaskContext
 @dataclass
 class ForceTrackingTask(Task):
     weight: float = 1e-2
-    # > 0: the feet's tangential forces (x, y) are not tracked but pulled toward zero with weight
-    # `weight + tangential_weight`, so friction is spent only where the other tasks need it. Used
-    # when the base position task leads (static gaits): there the QP had put a lightly loaded
-    # stance foot on the edge of its friction cone ([0.32, -0.32, 0.81] N), the foot crept up
-    # 30 um and lost contact for a tick, and the crawl's support triangle went with it.
+    # > 0: the planned total tangential force (x, y) is tracked as shares in proportion to each
+    # foot's planned normal force, with weight `weight + tangential_weight`, so a lightly loaded
+    # foot is asked for little friction. Used when the base position task leads (static gaits):
+    # there the QP had put a lightly loaded stance foot on the edge of its friction cone
+    # ([0.32, -0.32, 0.81] N), the foot crept up 30 um and lost contact for a tick, and the
+    # crawl's support triangle went with it.
     tangential_weight: float = 0.0
 
     def __post_init__(self):
@@ -37,7 +38,10 @@ class ForceTrackingTask(Task):
         if self.tangential_weight <= 0:
             return Objective(ones, b, self.weight, start=first)   # identity rows, as a diagonal
         diagonal = ones.copy()
-        tangential = np.array([off - first + axis for off in ctx.force_offsets.values() for axis in (0, 1)])
+        offsets = np.array(list(ctx.force_offsets.values())) - first
+        tangential = np.concatenate((offsets, offsets + 1))
         diagonal[tangential] = np.sqrt(1.0 + self.tangential_weight / self.weight)
-        b[tangential] = 0.0
+        fz = np.maximum(b[offsets + 2], 0.0)
+        share = fz / max(fz.sum(), 1e-9)
+        b[offsets], b[offsets + 1] = share * b[offsets].sum(), share * b[offsets + 1].sum()
         return Objective(diagonal, b, self.weight, start=first)
