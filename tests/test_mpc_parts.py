@@ -129,3 +129,27 @@ def test_flat_foot_wrench_keeps_the_centre_of_pressure_on_the_sole():
         cop_x = -m[1] / f[2]
         assert -c.heel - 1e-6 <= cop_x <= c.toe + 1e-6
         assert abs(m[0]) <= c.half_width * f[2] + 1e-6
+
+
+def test_force_tracking_costs_tangential_forces_when_asked():
+    """Static gaits: each stance foot's tangential force gets weight w + tw and is pulled to
+    share / sqrt(1 + tw / w) of the plan's total tangential force (share: its planned load over the
+    total); normal forces are tracked as before."""
+    from types import SimpleNamespace
+
+    from stridelab.wbc.tasks import ForceTrackingTask, TaskContext
+    planned = {0: np.array([1.0, 0.0, 30.0]), 1: np.array([1.0, 2.0, 10.0])}
+    ctx = TaskContext(dyn=SimpleNamespace(nv=6), n_vars=12, force_offsets={0: 6, 1: 9},
+                      references={"wrenches": planned})
+    plain = ForceTrackingTask(weight=0.01).objective(ctx)
+    np.testing.assert_allclose(plain.b, np.r_[planned[0], planned[1]])
+    task = ForceTrackingTask(weight=0.01, tangential_weight=2.0)
+    obj = task.objective(ctx)
+    cost = obj.weight * obj.A ** 2                 # per-variable weight of the diagonal rows
+    target = obj.b / obj.A                         # each variable's minimiser
+    np.testing.assert_allclose(cost[[0, 1, 3, 4]], 2.01)
+    np.testing.assert_allclose(cost[[2, 5]], 0.01)
+    np.testing.assert_allclose(target[[2, 5]], [30.0, 10.0])
+    scale = np.sqrt(1 + 2.0 / 0.01)
+    np.testing.assert_allclose(target[[0, 1]], 0.75 * np.array([2.0, 2.0]) / scale)
+    np.testing.assert_allclose(target[[3, 4]], 0.25 * np.array([2.0, 2.0]) / scale)

@@ -11,12 +11,14 @@ from .base import Objective, Task, TaskContext
 @dataclass
 class ForceTrackingTask(Task):
     weight: float = 1e-2
-    # > 0: the planned total tangential force (x, y) is tracked as shares in proportion to each
-    # foot's planned normal force, with weight `weight + tangential_weight`, so a lightly loaded
-    # foot is asked for little friction. Used when the base position task leads (static gaits):
-    # there the QP had put a lightly loaded stance foot on the edge of its friction cone
-    # ([0.32, -0.32, 0.81] N), the foot crept up 30 um and lost contact for a tick, and the
-    # crawl's support triangle went with it.
+    # > 0: each foot's tangential force (x, y) costs `weight + tangential_weight` and is pulled
+    # toward its load share (planned normal force over their sum) of the plan's total tangential
+    # force, scaled by 1 / sqrt(1 + tangential_weight / weight): at the static gaits' weights
+    # (1e-2, 2) that is 7% of the share, so nearly toward zero. Used when the base position task
+    # leads (static gaits): there the QP had put a lightly loaded stance foot on the edge of its
+    # friction cone ([0.32, -0.32, 0.81] N), the foot crept up 30 um and lost contact for a tick,
+    # and the crawl's support triangle went with it. Measured alternatives (README): exactly
+    # toward zero, the stand -> crawl script fell from home; toward the full share, the crawl fell.
     tangential_weight: float = 0.0
 
     def __post_init__(self):
