@@ -15,7 +15,6 @@ rewards, gait, footholds, the controller's glue). Writes benchmarks/results/env_
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -24,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import machine_info  # noqa: E402
+from machine import machine_info, write_results  # noqa: E402
 
 from stridelab.envs import make, make_vector  # noqa: E402
 from stridelab.rl.vector import BatchedVectorEnv  # noqa: E402
@@ -126,8 +125,7 @@ def main() -> int:
                                                 f"({result['envs_per_worker'][name]} envs each)",
                                       "measured": result[name], "pass": result[name] >= target})
     result["load_after"] = os.getloadavg()
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
+    write_results(args.out, result)
     return 0
 
 

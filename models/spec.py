@@ -8,9 +8,9 @@ field in README.md ("Adding a robot"); `load_spec` checks every field and names 
 from __future__ import annotations
 
 import copy
-from functools import cached_property
 import tomllib
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np

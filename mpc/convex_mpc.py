@@ -16,8 +16,8 @@ Exact discretisation: A^3 = 0 and A^2 B = 0 for this model, so
     Ad = I + A dt + A^2 dt^2 / 2,     Bd = B dt + A B dt^2 / 2.
 The horizon is condensed (X = Sx x0 + Su U) over the forces of feet planned in contact only, and
 solved as one QP through qpsolvers, warm-started from the previous solution shifted by one step.
-The default solver is DAQP (a dual active-set method): on QPs captured from LittleDog's trot and
-the T1's walk it solves 2.3-2.9x faster than proxqp, with no worse objective (the active-set
+The default solver is DAQP (a dual active-set method): on QPs recorded from LittleDog's trot and
+the T1's walk it solves 2.6x and 2.5x faster than proxqp, with no worse objective (the active-set
 solution is exact; proxqp stops at its tolerance), benchmarks/mpc_solvers.py. proxqp (called
 directly) and osqp stay selectable.
 """

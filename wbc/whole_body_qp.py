@@ -281,8 +281,7 @@ class WholeBodyQP:
         solved, x, status = self._run_qp(key, (n, n_eq, n_in), (H, g, A, b, C, lo, up))
         if not solved:
             if torque_limits:
-                self.failures += 1
-            self._solvers.pop(key, None)   # never warm-start from a failed solve
+                self.failures += 1         # (_run_qp has dropped the pattern's warm start)
             ms = (time.perf_counter() - t0) * 1e3
             return WBCResult(np.zeros(nv), {}, np.zeros(nj), False, ms, status)
 

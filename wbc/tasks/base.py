@@ -21,7 +21,6 @@ class Objective:
     start: int = 0
 
 
-
 @dataclass
 class TaskContext:
     """What tasks read: the dynamics terms, the variable layout and the references."""
