@@ -304,6 +304,7 @@ class ReferenceController(Controller):
         self.dyn.update(state)
         self.tick = 0
         self.t = 0.0
+        self.scheduler.restart()
         gait = self.scheduler.gait
         settle = self.scheduler.settle_before_first_lift and gait.duty < 1
         self.scheduler.phase = self.scheduler.start_phase() if settle else 0.0
@@ -392,9 +393,8 @@ class ReferenceController(Controller):
 
         if self.fault_stand and self.consecutive_mpc_failures == 0 and self.consecutive_wbc_failures == 0:
             self.fault_stand = False          # solves succeed again: the user's gait is back
-        if not self.fault_stand and command.gait is not None and command.gait != self.scheduler.gait.name:
-            if self.scheduler.pending is None or self.scheduler.pending.name != command.gait:
-                self.scheduler.request(make_gait(command.gait, self.spec))
+        if not self.fault_stand and command.gait is not None and command.gait != self.scheduler.target.name:
+            self.scheduler.request(make_gait(command.gait, self.spec))
         if self.recentring and not self._off_balance(cfg.biped_recentre_share):
             self.recentring, self.settle_t0 = False, self.t      # over the soles: now the settle
         elif self.recentring and self.t >= cfg.biped_recentre_max_s:
@@ -500,7 +500,9 @@ class ReferenceController(Controller):
             else:
                 targets = self.footholds.plan(com + self.com_offset * np.array([1, 1, 0]), state.yaw, v_world,
                                               v_cmd, command.yaw_rate, time_to_td, gait.stance_time,
-                                              self._terrain_fn(), static=gait.static)
+                                              self._terrain_fn(), static=gait.static,
+                                              width_share=gait.stance_width,
+                                              capture_lateral=gait.capture_lateral)
         swing_refs = {}
         for i in range(self.n_feet):
             if not contact[i]:
@@ -568,8 +570,9 @@ class ReferenceController(Controller):
             references["swing"].pop(int(i), None)
         down = np.nonzero(stance)[0]
         if len(down) == 2 and not any(self.dyn.flat[i] for i in down):
-            line = self.dyn.foot_pos[down[1]] - self.dyn.foot_pos[down[0]]
-            references["support_axis"] = line / max(np.linalg.norm(line), 1e-9)
+            axis = self._unheld_support_axis(down)
+            if axis is not None:
+                references["support_axis"] = axis
         position_led = gait.static or plan_lost
         self.tasks[0].weight = self.tasks[1].weight = cfg.static_base_weight if position_led else cfg.base_weight
         self.tasks[4].weight = cfg.static_force_weight if position_led else cfg.force_weight
@@ -603,6 +606,26 @@ class ReferenceController(Controller):
         return cmd
 
     # --- pieces ------------------------------------------------------------------------------
+    def _unheld_support_axis(self, down) -> np.ndarray | None:
+        """Two point feet: the line through them, if their forces cannot hold the rotation about it.
+
+        Forces at two points make no moment about the line through them, so about the CoM they
+        hold that rotation only by leaning toward the CoM: a lateral-to-vertical ratio of d / h
+        (d: the CoM's horizontal distance from the line, h: its height above it), possible only
+        within the friction pyramid, d <= mu h. Beyond it (a pace at LittleDog's home stance:
+        d / h = 0.54 against mu 0.4) the QP asked for that rotation anyway drops the body instead
+        (measured: from 0.146 to 0.07 m in 0.1 s), so the rotation about the line is left free.
+        Within it (a trot's diagonal, a pace at its narrow stance) it is asked for: left free,
+        the narrow pace's roll drifted until it rolled over in 1-3 s."""
+        a, b = self.dyn.foot_pos[down[0]], self.dyn.foot_pos[down[1]]
+        line = b - a
+        axis = line / max(float(np.linalg.norm(line)), 1e-9)
+        rel = self.dyn.com - a
+        horizontal = np.array([-axis[1], axis[0]])   # across the line, in the ground plane
+        d = abs(float(horizontal @ rel[:2])) / max(float(np.hypot(axis[0], axis[1])), 1e-9)
+        h = float(rel[2] - axis[2] * (axis @ rel))
+        return axis if d > self.config.mu * max(h, 1e-6) else None
+
     def _terrain_fn(self):
         return None if self.terrain is None else self.terrain.height
 

@@ -23,24 +23,32 @@ class FootholdPlanner:
 
     def plan(self, base_pos: np.ndarray, yaw: float, v_world: np.ndarray, v_des_world: np.ndarray,
              yaw_rate_des: float, time_to_touchdown: np.ndarray, stance_time: float, terrain_height=None,
-             static: bool = False) -> np.ndarray:
+             static: bool = False, width_share: float = 1.0, capture_lateral: bool = False) -> np.ndarray:
         """Landing positions (n, 3) in the world for every foot (used for the swinging ones).
 
         `static` (crawl): the body moves in spurts and stands still while a leg swings, so the
         measured velocity says nothing about where the body will be; the v T_stance / 2 term then
-        uses the commanded velocity."""
+        uses the commanded velocity. `width_share` scales the nominal feet's lateral offsets
+        (a gait's stance width). `capture_lateral`: the lateral velocity error is corrected with
+        the capture point's gain sqrt(z / g) instead of k_velocity; on a same-side pair (a pace)
+        the body is an inverted pendulum sideways over the support line, and only the footholds
+        steer it (measured on LittleDog's pace: with 0.03 s it drifted sideways at 0.2-0.5 m/s
+        and rolled over; with 0.1 s or more it held its line)."""
         c, s = np.cos(yaw), np.sin(yaw)
         v = np.array([v_world[0], v_world[1], 0.0])
         vd = np.array([v_des_world[0], v_des_world[1], 0.0])
         # where each hip will be at touch-down, turned by the commanded yaw rate meanwhile
         yaw_td = yaw + yaw_rate_des * np.asarray(time_to_touchdown)
         ct, st = np.cos(yaw_td), np.sin(yaw_td)
-        nx, ny = self.nominal_feet_body[:, 0], self.nominal_feet_body[:, 1]
+        nx, ny = self.nominal_feet_body[:, 0], self.nominal_feet_body[:, 1] * width_share
         hips = np.empty((len(nx), 3))
         hips[:, 0] = base_pos[0] + vd[0] * time_to_touchdown + ct * nx - st * ny
         hips[:, 1] = base_pos[1] + vd[1] * time_to_touchdown + st * nx + ct * ny
         hips[:, 2] = 0.0
-        offset = (vd if static else v) * stance_time / 2 + self.k_velocity * (v - vd)
+        gain = np.array([self.k_velocity, self.k_velocity, 0.0])
+        if capture_lateral:
+            gain[1] = np.sqrt(self.base_height / self.gravity)
+        offset = (vd if static else v) * stance_time / 2 + gain * (v - vd)
         # turning: centripetal term of the capture point, 0.5 sqrt(z/g) (v x omega_des)
         k = 0.5 * np.sqrt(self.base_height / self.gravity) * yaw_rate_des
         offset = offset + np.array([v[1] * k, -v[0] * k, 0.0])

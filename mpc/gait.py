@@ -13,7 +13,7 @@ at a touchdown instant, or at once from `stand`; the new gait starts just before
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -33,6 +33,13 @@ class Gait:
     nominal_vx: float = 0.0         # m/s, the speed used when the user gives none
     swing_height: float | None = None  # m; None = the spec's / controller's default
     body_height: float | None = None   # m, base height while in this gait; None = the spec's nominal
+    # lateral foothold offsets from the body's centre line, as a share of the home stance's
+    stance_width: float = 1.0
+    # a gait that cannot start from the home stance first runs this one for a period, at its own
+    # stance width (the pace: its narrow stance is reached by a trot's steps)
+    lead_in: "Gait | None" = None
+    # footholds correct the lateral velocity with the capture point's gain (FootholdPlanner)
+    capture_lateral: bool = False
 
     @property
     def swing_time(self) -> float:
@@ -50,7 +57,12 @@ QUADRUPED_GAITS = {
     "crawl": dict(duty=0.8, swing_start={"HL": 0.0, "FR": 0.25, "HR": 0.5, "FL": 0.75}, static=True, period=1.2),
     "walk": dict(duty=0.75, swing_start={"HL": 0.0, "FL": 0.25, "HR": 0.5, "FR": 0.75}, period=0.6),
     "trot": dict(duty=0.5, swing_start={"FL": 0.0, "HR": 0.0, "FR": 0.5, "HL": 0.5}, period=0.3),
-    "pace": dict(duty=0.5, swing_start={"FL": 0.0, "HL": 0.0, "FR": 0.5, "HR": 0.5}, period=0.3),
+    # A pace stands on a same-side pair: its forces hold the roll only if the CoM is within
+    # mu x height of that side's feet (ReferenceController._unheld_support_axis). Home stances are
+    # wider (LittleDog: 0.54 x height against mu 0.4), so the pace narrows its stance, stepping
+    # there with a trot first.
+    "pace": dict(duty=0.5, swing_start={"FL": 0.0, "HL": 0.0, "FR": 0.5, "HR": 0.5}, period=0.3,
+                 stance_width=0.6, lead_in="trot", capture_lateral=True),
     "bound": dict(duty=0.5, swing_start={"FL": 0.0, "FR": 0.0, "HL": 0.5, "HR": 0.5}, period=0.3),
 }
 BIPED_GAITS = {
@@ -71,13 +83,19 @@ def make_gait(name: str, spec) -> Gait:
         raise UserError(f"unknown gait '{name}' for {spec.kind} '{spec.name}'; choose one of: {', '.join(table)}")
     params = dict(table[name])
     override = dict(spec.gaits.get(name, {}))
-    unknown = set(override) - {"period", "duty", "nominal_vx", "swing_height", "body_height"}
+    valid = ("period", "duty", "nominal_vx", "swing_height", "body_height", "stance_width")
+    unknown = set(override) - set(valid)
     if unknown:
         raise UserError(f"robot spec '{spec.name}', [gaits.{name}]: unknown key(s) {sorted(unknown)}; "
-                        "valid: period, duty, nominal_vx, swing_height, body_height")
+                        f"valid: {', '.join(valid)}")
     params.update(override)
     if not (0 < params["duty"] <= 1) or params["period"] <= 0:
         raise UserError(f"gait '{name}' of '{spec.name}': duty must be in (0, 1] and period > 0")
+    if not (0.2 <= params.get("stance_width", 1.0) <= 1.5):
+        raise UserError(f"gait '{name}' of '{spec.name}': stance_width must be in [0.2, 1.5] (a share of the home stance)")
+    lead_in = params.pop("lead_in", None)
+    if lead_in is not None:   # the lead-in steps to this gait's stance width
+        params["lead_in"] = replace(make_gait(lead_in, spec), stance_width=params.get("stance_width", 1.0))
     return Gait(name=name, **params)
 
 
@@ -114,22 +132,51 @@ class GaitScheduler:
             self._offsets_gait, self._offsets = g, np.array([g.swing_start[r] for r in self.roles])
         return self._offsets
 
+    def __post_init__(self):
+        self.after_lead_in: Gait | None = None   # the gait a running lead-in leads to
+        self.restart()
+
+    @property
+    def target(self) -> Gait:
+        """The gait the scheduler is running or heading to (past any lead-in)."""
+        return self.after_lead_in or self.pending or self.gait
+
+    def restart(self) -> None:
+        """Begin the target gait afresh (a new run): with its lead-in, if it has one."""
+        gait = self.target
+        self.gait, self.pending, self.after_lead_in, self.lead_in_left = gait, None, None, 0.0
+        if gait.lead_in is not None:
+            self.gait, self.pending, self.lead_in_left = gait.lead_in, gait, gait.lead_in.period
+
     def request(self, gait: Gait) -> None:
-        if gait.name != self.gait.name or gait != self.gait:
+        if gait == self.target:
+            return
+        self.after_lead_in = None
+        if gait.lead_in is not None and self.gait.stance_width != gait.stance_width:
+            self.pending, self.after_lead_in = gait.lead_in, gait
+        elif gait != self.gait:
             self.pending = gait
+        else:
+            self.pending = None
 
     def advance(self, dt: float, t: float = 0.0) -> None:
         before = self.contact()
         self.phase = (self.phase + dt / self.gait.period) % 1.0
+        self.lead_in_left -= dt
         touchdown = bool(np.any(self.contact() & ~before))
         # Safe phases for a switch: every foot down, or a touchdown instant (the landing feet
         # and those about to lift are all on the ground; a trot has no other four-foot moment).
-        if self.pending is not None and (self.gait.duty >= 1.0 or self.all_in_stance() or touchdown):
+        # A lead-in runs a whole period first, so that every foot has stepped to its width.
+        if self.pending is not None and self.lead_in_left <= 0 and (
+                self.gait.duty >= 1.0 or self.all_in_stance() or touchdown):
             # Start the new gait at the beginning of the all-feet-down window that precedes its
             # first swing (none for a trot): a biped or a crawl shifts its weight before lifting.
             self.gait, self.pending = self.pending, None
             self.phase = self.start_phase() if self.gait.duty < 1 else 0.0
             self.switches.append((t, self.gait.name))
+            if self.after_lead_in is not None:
+                self.pending, self.after_lead_in = self.after_lead_in, None
+                self.lead_in_left = self.gait.period
 
     def touch_down(self, foot: int) -> None:
         """A swinging foot met the ground early: the phase jumps ahead to its touch-down, so

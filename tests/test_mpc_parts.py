@@ -24,14 +24,52 @@ def test_trot_pairs_diagonals_and_crawl_lifts_one_leg_at_a_time():
 def test_gait_switch_waits_for_a_safe_phase():
     spec = load_spec("littledog")
     s = GaitScheduler(make_gait("trot", spec), ROLES, phase=0.1)
-    s.request(make_gait("pace", spec))
+    s.request(make_gait("walk", spec))
     s.advance(0.002)
     assert s.gait.name == "trot"     # mid-swing: keep trotting
     for _ in range(200):
         s.advance(0.002)
-        if s.gait.name == "pace":
+        if s.gait.name == "walk":
             break
-    assert s.gait.name == "pace"
+    assert s.gait.name == "walk"
+
+
+def test_pace_reaches_its_narrow_stance_through_a_trot_lead_in():
+    spec = load_spec("littledog")
+    pace = make_gait("pace", spec)
+    assert pace.stance_width < 1.0 and pace.lead_in.name == "trot"
+    assert pace.lead_in.stance_width == pace.stance_width     # the lead-in steps to the pace's width
+    # started as a pace: a whole trot period at the pace's width first
+    s = GaitScheduler(pace, ROLES)
+    assert s.gait.name == "trot" and s.target is pace
+    t, dt = 0.0, 0.002
+    while s.gait.name == "trot":
+        s.advance(dt, t)
+        t += dt
+        assert t < 1.0
+    assert s.gait is pace and t >= pace.lead_in.period - 1e-9
+    # asked for while trotting at the home width: the same lead-in; asking again changes nothing
+    s = GaitScheduler(make_gait("trot", spec), ROLES, phase=0.1)
+    s.request(pace)
+    s.request(make_gait("pace", spec))
+    names, t = [], 0.0
+    while s.gait is not pace and t < 2.0:
+        s.advance(dt, t)
+        t += dt
+        if not names or names[-1] != (s.gait.name, s.gait.stance_width):
+            names.append((s.gait.name, s.gait.stance_width))
+    assert names == [("trot", 1.0), ("trot", pace.stance_width), ("pace", pace.stance_width)]
+    # a reset starts the pace with its lead-in again
+    s.restart()
+    assert s.gait.name == "trot" and s.pending is pace
+
+
+def test_gait_stance_width_is_checked():
+    from types import SimpleNamespace
+    spec = load_spec("littledog")
+    bad = SimpleNamespace(kind=spec.kind, name=spec.name, gaits={"pace": {"stance_width": 0.05}})
+    with pytest.raises(UserError, match="stance_width must be in"):
+        make_gait("pace", bad)
 
 
 def test_unknown_gait_is_a_user_error():
@@ -62,6 +100,15 @@ def test_footholds_follow_raibert_and_clamp_to_reach():
     assert moving[0][0] == pytest.approx(0.1 + 0.3 * 0.2 / 2)
     fast = planner.plan(np.zeros(3), 0.0, np.array([3.0, 0, 0]), np.array([3.0, 0, 0]), 0.0, np.zeros(1), 0.2)
     assert np.hypot(fast[0][0] - 0.1, fast[0][1] - 0.07) == pytest.approx(0.05)
+    # a gait's stance width scales the lateral offset; a pace corrects its lateral velocity error
+    # with the capture point's sqrt(z / g) (a sideways inverted pendulum over its support line)
+    narrow = planner.plan(np.zeros(3), 0.0, np.zeros(3), np.zeros(3), 0.0, np.zeros(1), 0.15, width_share=0.6)
+    np.testing.assert_allclose(narrow[0], [0.1, 0.6 * 0.07, 0.0])
+    drift = np.array([0.0, 0.1, 0.0])
+    raibert = planner.plan(np.zeros(3), 0.0, drift, np.zeros(3), 0.0, np.zeros(1), 0.15)
+    capture = planner.plan(np.zeros(3), 0.0, drift, np.zeros(3), 0.0, np.zeros(1), 0.15, capture_lateral=True)
+    assert raibert[0][1] == pytest.approx(0.07 + 0.1 * 0.15 / 2 + 0.03 * 0.1)
+    assert capture[0][1] == pytest.approx(0.07 + 0.1 * 0.15 / 2 + np.sqrt(0.14 / 9.81) * 0.1)
 
 
 def test_stability_margin_and_inset_projection():

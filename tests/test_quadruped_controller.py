@@ -61,12 +61,14 @@ def test_littledog_walk_gait_does_not_fall():
     assert not result["fell"]
 
 
-@pytest.mark.xfail(strict=True, reason="known miss: pace rolls over within 0.2 s (at the home stance, holding "
-                                       "roll over a same-side pair needs lateral force 0.55 of vertical, beyond "
-                                       "friction 0.4; needs a narrow stance and a lateral sway, README)")
-def test_littledog_pace_does_not_fall():
-    result, _ = walk("littledog", "pace", 4.0, vx=0.15)
+def test_littledog_paces_on_its_narrow_stance():
+    """The pace stands on same-side pairs: it steps to its narrow stance with a trot first, then
+    holds its roll and its line (at the home stance it rolled over within 0.2 s)."""
+    result, controller = walk("littledog", "pace", 6.0, vx=0.15)
     assert not result["fell"]
+    assert [name for _, name in controller.scheduler.switches] == ["pace"]   # after the trot lead-in
+    assert abs(result["mean_vx"] - 0.15) <= 0.25 * 0.15
+    assert abs(result["mean_vy"]) <= 0.05
 
 
 def test_littledog_survives_a_lateral_kick_while_trotting():
@@ -210,3 +212,21 @@ def test_nan_state_stops_the_run_with_a_clear_message():
     state.q[3] = np.nan
     with pytest.raises(ControllerFault, match="NaN"):
         controller.act(state, Command(vx=0.1, gait="trot"))
+
+
+def test_rotation_about_two_feet_is_asked_for_only_where_friction_can_hold_it():
+    """Two point feet hold the rotation about their line only by leaning their forces toward the
+    CoM (lateral / vertical = d / h), which the friction pyramid allows while d <= mu h."""
+    robot = load_robot("littledog")
+    controller = ReferenceController(robot, "pace")
+    controller.reset(Simulator(robot).state())
+    dyn, mu = controller.dyn, controller.config.mu
+    left, diagonal = [0, 2], [0, 3]          # FL + HL (a pace pair), FL + HR (a trot pair)
+    h = dyn.com[2] - dyn.foot_pos[0, 2]
+    d_home = dyn.foot_pos[0, 1] - dyn.com[1]
+    assert d_home > mu * h                               # LittleDog at home: 0.54 h
+    axis = controller._unheld_support_axis(left)
+    np.testing.assert_allclose(np.abs(axis), [1, 0, 0], atol=0.02)   # the roll is left free
+    assert controller._unheld_support_axis(diagonal) is None          # the CoM is on the diagonal
+    dyn.foot_pos[left, 1] = dyn.com[1] + 0.9 * mu * h                # the pace's narrow stance
+    assert controller._unheld_support_axis(left) is None

@@ -33,8 +33,8 @@ class BaseOrientationTask(Task):
         axis = ref.get("support_axis")
         if axis is None:
             return Objective(_ONES3, R.T @ alpha_world, self.weight, start=3)
-        # Two point feet: no contact force makes a moment about the line through them, so the
-        # rotation about that line is not asked for (asked anyway, the QP drops the body rather
-        # than roll it: pace and bound fell at once). Rows in world axes: P R qdd_ang = P alpha.
+        # Two point feet whose forces cannot hold the rotation about the line through them (the
+        # controller sets `support_axis` then; ReferenceController._unheld_support_axis says
+        # when): that rotation is not asked for. Rows in world axes: P R qdd_ang = P alpha.
         P = _EYE3 - np.outer(axis, axis)
         return Objective(P @ R, P @ alpha_world, self.weight, start=3)
