@@ -19,6 +19,7 @@ Faults and fallbacks (counted in `qp_failures`, logged once each):
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -261,6 +262,7 @@ class ReferenceController(Controller):
         self.wbc = WholeBodyQP(self.dyn, self.tasks, self.spec.effort, self.mass, cfg.wbc)
         self.leg_joints = [np.array([self.spec.joint_names.index(j) for j in f.joints]) for f in self.spec.feet]
         self._logged: set[str] = set()
+        self._gains: dict = {}           # contact pattern -> the joint gains (_joint_command)
         self.reset_counters()
 
     def _limit_cop_by_torque(self, limits, q, data, load_share: float = 1.0) -> None:
@@ -617,14 +619,17 @@ class ReferenceController(Controller):
         (measured: from 0.146 to 0.07 m in 0.1 s), so the rotation about the line is left free.
         Within it (a trot's diagonal, a pace at its narrow stance) it is asked for: left free,
         the narrow pace's roll drifted until it rolled over in 1-3 s."""
-        a, b = self.dyn.foot_pos[down[0]], self.dyn.foot_pos[down[1]]
-        line = b - a
-        axis = line / max(float(np.linalg.norm(line)), 1e-9)
-        rel = self.dyn.com - a
-        horizontal = np.array([-axis[1], axis[0]])   # across the line, in the ground plane
-        d = abs(float(horizontal @ rel[:2])) / max(float(np.hypot(axis[0], axis[1])), 1e-9)
-        h = float(rel[2] - axis[2] * (axis @ rel))
-        return axis if d > self.config.mu * max(h, 1e-6) else None
+        feet, com = self.dyn.foot_pos, self.dyn.com      # in floats: this runs every two-foot tick
+        ax, ay, az = feet[down[0]].tolist()
+        bx, by, bz = feet[down[1]].tolist()
+        lx, ly, lz = bx - ax, by - ay, bz - az
+        norm = max(math.sqrt(lx * lx + ly * ly + lz * lz), 1e-9)
+        ux, uy, uz = lx / norm, ly / norm, lz / norm
+        cx, cy, cz = com.tolist()
+        rx, ry, rz = cx - ax, cy - ay, cz - az
+        d = abs(ux * ry - uy * rx) / max(math.hypot(ux, uy), 1e-9)   # across the line, in the ground plane
+        h = rz - uz * (ux * rx + uy * ry + uz * rz)                  # above the line
+        return np.array([ux, uy, uz]) if d > self.config.mu * max(h, 1e-6) else None
 
     def _terrain_fn(self):
         return None if self.terrain is None else self.terrain.height
@@ -775,7 +780,7 @@ class ReferenceController(Controller):
         omega_w = state.rotation @ state.base_ang_vel
         com = dyn.com
         vcom = state.base_lin_vel   # base velocity as the CoM's (single rigid body)
-        x0 = np.r_[rpy, com, omega_w, vcom, -GRAVITY]
+        x0 = np.concatenate((rpy, com, omega_w, vcom, (-GRAVITY,)))
         if self.dcm_walk:
             dcm_c, dcm_v = self._dcm_reference(command, (np.arange(N) + 1) * dt)
         x_ref = np.zeros((N, 13))
@@ -831,14 +836,20 @@ class ReferenceController(Controller):
         ddq = qdd[6:]
         dq_des = state.dq + ddq * dt
         q_des = state.q + state.dq * dt + 0.5 * ddq * dt * dt
-        kp = self.spec.kp * cfg.stance_kp_share
-        kd = self.spec.kd * cfg.stance_kd_share
-        for i in range(self.n_feet):
-            if not contact[i]:
-                idx = self.leg_joints[i]
-                kp[idx] = self.spec.kp[idx] * cfg.swing_kp_share
-                kd[idx] = self.spec.kd[idx] * cfg.swing_kd_share
-        return JointCommand(q_des, dq_des, tau, kp, kd)
+        key = contact.tobytes()
+        gains = self._gains.get(key)
+        if gains is None:    # per contact pattern, built once; read-only, as commands share them
+            kp = self.spec.kp * cfg.stance_kp_share
+            kd = self.spec.kd * cfg.stance_kd_share
+            for i in range(self.n_feet):
+                if not contact[i]:
+                    idx = self.leg_joints[i]
+                    kp[idx] = self.spec.kp[idx] * cfg.swing_kp_share
+                    kd[idx] = self.spec.kd[idx] * cfg.swing_kd_share
+            kp.setflags(write=False)
+            kd.setflags(write=False)
+            gains = self._gains[key] = (kp, kd)
+        return JointCommand(q_des, dq_des, tau, *gains)
 
     def _fallback_command(self, state, f_ref, contact) -> JointCommand:
         """WBC failed: stance legs push the planned forces through J^T; the rest hold their

@@ -12,6 +12,7 @@ does with an SDK's LowCmd. Fall detection follows ../shared/METRICS.md ("fell").
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import mujoco
@@ -45,8 +46,10 @@ class Simulator:
         self.delay_steps = int(round(command_delay / self.dt))
 
         m = self.model
-        self._qadr = robot.mj_qpos_adr
-        self._dadr = robot.mj_dof_adr
+        # joint addresses; a slice (a view, no gather) where they are contiguous, as in every spec here
+        self._qadr = _as_slice(robot.mj_qpos_adr)
+        self._dadr = _as_slice(robot.mj_dof_adr)
+        self._njoints = len(robot.mj_qpos_adr)
         self._effort = robot.spec.effort
         self._base = m.body(robot.spec.base_body).id
         self._ground = np.array([m.geom(n).id for n in ground_names])
@@ -67,6 +70,10 @@ class Simulator:
         self._gyro_adr = m.sensor_adr[m.sensor("imu_gyro").id]
         self._acc_adr = m.sensor_adr[m.sensor("imu_acc").id]
         self._force6 = np.zeros(6)
+        self._pyramidal = m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+        self._nfeet = len(self._foot_geoms)
+        self._is_ground_list = self._is_ground.tolist()
+        self._foot_of_geom_list = self._foot_of_geom.tolist()
         self.rng = np.random.default_rng(seed)
         self.reset()
 
@@ -79,15 +86,15 @@ class Simulator:
         mujoco.mj_resetData(self.model, d)
         d.qpos[:] = self.robot.home_qpos() if qpos is None else qpos
         if perturb > 0:
-            d.qpos[self._qadr] += self.rng.uniform(-perturb, perturb, len(self._qadr))
+            d.qpos[self._qadr] += self.rng.uniform(-perturb, perturb, self._njoints)
         d.qpos[2] += self.terrain.height(d.qpos[0], d.qpos[1])
         mujoco.mj_forward(self.model, d)
         self._pending: deque[JointCommand] = deque()
-        self._command = JointCommand.damping(len(self._qadr), self.robot.spec.kd)
+        self._command = JointCommand.damping(self._njoints, self.robot.spec.kd)
         self._body_contact_s = 0.0
         self._fall_reason: str | None = None
         self._impulse_until = -1.0
-        self.last_tau = np.zeros(len(self._qadr))
+        self.last_tau = np.zeros(self._njoints)
         return self.state()
 
     @property
@@ -96,12 +103,14 @@ class Simulator:
 
     # --- stepping ----------------------------------------------------------------------------
     def step(self, command: JointCommand, n: int = 1) -> None:
-        """Hold `command` for n physics steps (the law is re-evaluated every step)."""
-        if command.n != len(self._qadr):
-            raise ValueError(f"command has {command.n} joints, robot has {len(self._qadr)}")
+        """Hold `command` for n physics steps (the law is re-evaluated every step). Falls are
+        checked once after the n steps (a body contact counts as lasting all of them)."""
+        if command.n != self._njoints:
+            raise ValueError(f"command has {command.n} joints, robot has {self._njoints}")
         d, m = self.data, self.model
         if getattr(self, "_servo", False):
             self._torque_mode()
+        qadr, dadr, effort, ctrl = self._qadr, self._dadr, self._effort, d.ctrl
         for _ in range(n):
             if self.delay_steps:
                 self._pending.append(command)
@@ -109,16 +118,16 @@ class Simulator:
                     self._command = self._pending.popleft()
             else:
                 self._command = command
-            tau = self._command.torque(d.qpos[self._qadr], d.qvel[self._dadr], self._effort)
-            if not np.all(np.isfinite(tau)):
+            tau = self._command.torque(d.qpos[qadr], d.qvel[dadr], effort)
+            if not math.isfinite(tau.sum()):       # NaN and inf propagate through the sum
                 raise FloatingPointError(f"t={self.t:.3f}s: the joint command is not finite")
-            d.ctrl[:] = tau
-            self.last_tau = tau
+            ctrl[:] = tau
             if self._impulse_until >= 0 and d.time >= self._impulse_until:
                 d.xfrc_applied[self._base, :3] = 0.0
                 self._impulse_until = -1.0
             mujoco.mj_step(m, d)
-            self._update_fall()
+        self.last_tau = tau
+        self._update_fall(n)
 
     def step_servo(self, q_des: np.ndarray, kp: np.ndarray, kd: np.ndarray, n: int, check_every: int = 1) -> None:
         """The fast path for a pure PD command (tau_ff = 0, dq* = 0; what a direct position policy
@@ -186,19 +195,28 @@ class Simulator:
         )
 
     def foot_contacts(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per foot: touching the ground, and the total normal force (N)."""
+        """Per foot: touching the ground, and the total normal force (N).
+
+        The normal force is read from the constraint forces as mj_contactForce decodes it: with
+        pyramidal cones the sum of the contact's 2 (condim - 1) edge forces, with elliptic ones
+        its first row. In Python lists: a handful of contacts, read every tick (4x faster than
+        mj_contactForce per contact or than the numpy equivalent)."""
         d = self.data
-        nf = len(self._foot_geoms)
-        contact = np.zeros(nf, dtype=bool)
-        force = np.zeros(nf)
-        if d.ncon == 0:
-            return contact, force
-        foot = self._contact_feet()
-        for i in np.nonzero(foot >= 0)[0]:
-            mujoco.mj_contactForce(self.model, d, int(i), self._force6)
-            contact[foot[i]] = True
-            force[foot[i]] += self._force6[0]
-        return contact, force
+        contact = [False] * self._nfeet
+        force = [0.0] * self._nfeet
+        ncon = d.ncon
+        if ncon:
+            con = d.contact
+            efc = d.efc_force.tolist()
+            is_ground, foot_of = self._is_ground_list, self._foot_of_geom_list
+            for (g1, g2), adr, dim in zip(con.geom[:ncon].tolist(), con.efc_address[:ncon].tolist(),
+                                          con.dim[:ncon].tolist()):
+                foot = foot_of[g2 if is_ground[g1] else (g1 if is_ground[g2] else -1)]
+                if foot >= 0:
+                    contact[foot] = True
+                    if adr >= 0:
+                        force[foot] += sum(efc[adr:adr + 2 * (dim - 1)]) if self._pyramidal else efc[adr]
+        return np.array(contact), np.array(force)
 
     def com(self) -> np.ndarray:
         """Whole-body centre of mass (world)."""
@@ -306,3 +324,11 @@ def _add_scenery(spec: mujoco.MjSpec, scale: float) -> None:
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
+
+
+def _as_slice(addresses) -> "slice | np.ndarray":
+    """A slice for contiguous addresses (indexing with it gives a view), else the index array."""
+    a = np.asarray(addresses, dtype=int)
+    if len(a) and np.array_equal(a, np.arange(a[0], a[0] + len(a))):
+        return slice(int(a[0]), int(a[0]) + len(a))
+    return a

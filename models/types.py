@@ -133,9 +133,12 @@ class RobotState:
     def rpy(self) -> np.ndarray:
         return rotmat_to_rpy(self.rotation)
 
-    @property
+    @cached_property
     def yaw(self) -> float:
-        return float(self.rpy[2])
+        # rotmat_to_rpy's yaw, atan2(R[1, 0], R[0, 0]), from the quaternion's floats: asked every
+        # tick, and the rotation matrix and rpy round trip cost 25 us
+        w, x, y, z = self.base_quat.tolist()
+        return math.atan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z))
 
     @property
     def tilt(self) -> float:

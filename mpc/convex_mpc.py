@@ -15,17 +15,18 @@ the foot's yaw frame: -toe fz <= My <= heel fz, |Mx| <= half_width fz, |Mz| <= m
 Exact discretisation: A^3 = 0 and A^2 B = 0 for this model, so
     Ad = I + A dt + A^2 dt^2 / 2,     Bd = B dt + A B dt^2 / 2.
 The horizon is condensed (X = Sx x0 + Su U) over the forces of feet planned in contact only, and
-solved as one QP through qpsolvers, warm-started from the previous solution shifted by one step.
+solved as one QP, warm-started from the previous solution shifted by one step.
 The default solver is DAQP (a dual active-set method): on QPs recorded from LittleDog's trot and
 the T1's walk it solves 2.6x and 2.5x faster than proxqp, with no worse objective (the active-set
-solution is exact; proxqp stops at its tolerance), benchmarks/mpc_solvers.py. proxqp (called
-directly) and osqp stay selectable.
+solution is exact; proxqp stops at its tolerance), benchmarks/mpc_solvers.py. DAQP and proxqp are
+called directly; any other solver qpsolvers knows (osqp, ...) goes through qpsolvers.
 """
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
 
+import daqp
 import numpy as np
 import proxsuite
 import qpsolvers
@@ -165,14 +166,13 @@ class ConvexMPC:
         # Force regularisation around each step's gravity-compensating share (m g / feet down)
         # rather than around zero: without it the plan lets the body sag late in the horizon
         # and over-pushes now (a bias of ~10% of the weight at these weights).
-        rdiag = np.empty(nu)
+        rdiag = np.full(nu, self.r_force)
         f_nominal = np.zeros(nu)
         down = schedule.sum(axis=1)
-        for k, i, off, size in blocks:
-            rdiag[off:off + 3] = self.r_force
-            f_nominal[off + 2] = self.mass * GRAVITY / down[k]
-            if size == 6:
-                rdiag[off + 3:off + 6] = self.r_force * c.r_moment_factor
+        steps, offs, sizes = np.array([(k, off, size) for k, _, off, size in blocks]).T
+        f_nominal[offs + 2] = self.mass * GRAVITY / down[steps]
+        for off in offs[sizes == 6].tolist():
+            rdiag[off + 3:off + 6] = self.r_force * c.r_moment_factor
         H[np.diag_indices(nu)] += rdiag
         g -= rdiag * f_nominal
 
@@ -206,7 +206,22 @@ class ConvexMPC:
         solver; None when it finds no solution."""
         if self.config.solver == "proxqp":
             return self._solve_proxqp(H, g, G, h, lb, ub, init)
+        if self.config.solver == "daqp":
+            return self._solve_daqp(H, g, G, h, lb, ub, init)
         return qpsolvers.solve_qp(H, g, G, h, lb=lb, ub=ub, solver=self.config.solver, initvals=init)
+
+    @staticmethod
+    def _solve_daqp(H, g, G, h, lb, ub, init):
+        """DAQP called directly, with the very arrays qpsolvers would hand it (the box first as
+        simple bounds, then G U <= h): the same solution, without qpsolvers' problem checks and
+        set-up (0.05 ms a solve on LittleDog)."""
+        n_box = len(lb)
+        upper = np.concatenate((ub, h))
+        lower = np.full(len(upper), -1e30)
+        lower[:n_box] = lb
+        sense = np.zeros(len(upper), dtype=np.intc)
+        x, _, exitflag, _ = daqp.solve(H, g, G, upper, lower, sense, primal_start=init)
+        return x if exitflag > 0 else None
 
     def _solve_proxqp(self, H, g, G, h, lb, ub, init):
         """proxsuite's dense solver called directly, with only the real bounds (fz) as rows: the

@@ -207,9 +207,11 @@ class GaitScheduler:
         if self.gait.duty >= 1.0:
             progress = -np.ones(len(self.roles))
         else:
-            local = (phase - self.offsets()) % 1.0
+            # in Python floats (a handful of feet, several times a tick; the same arithmetic as
+            # numpy's remainder and division)
             swing_frac = 1.0 - self.gait.duty
-            progress = np.where(local < swing_frac, local / swing_frac, -1.0)
+            local = [(phase - o) % 1.0 for o in self.offsets().tolist()]
+            progress = np.array([u / swing_frac if u < swing_frac else -1.0 for u in local])
         self._progress_memo = (phase, self.gait, progress)
         return progress.copy()
 
@@ -230,7 +232,11 @@ class GaitScheduler:
 
     def horizon(self, dt: float, steps: int) -> np.ndarray:
         """Planned contact (steps x feet) at the start of each of the next `steps` intervals."""
-        return np.array([self.contact((self.phase + k * dt / self.gait.period) % 1.0) for k in range(steps)])
+        phases = (self.phase + np.arange(steps) * dt / self.gait.period) % 1.0
+        if self.gait.duty >= 1.0:
+            return np.ones((steps, len(self.roles)), dtype=bool)
+        local = (phases[:, None] - self.offsets()) % 1.0     # contact() at each phase, in one pass
+        return ~(local < 1.0 - self.gait.duty)
 
     def time_to_next_liftoff(self, phase: float | None = None) -> np.ndarray:
         """Per foot: time until its next swing starts (0 while swinging)."""

@@ -196,8 +196,13 @@ def test_a_warm_solve_that_fails_is_retried_cold_and_not_counted(monkeypatch):
             self._solvers[key] = WarmAlwaysFails(kept)
         return real_run(self, key, dims, problem)
 
-    monkeypatch.setattr(WholeBodyQP, "_run_qp", sabotaged)   # the proxqp path, sabotaged
-    result, controller = walk("littledog", "trot", 1.0, vx=0.2)
+    monkeypatch.setattr(WholeBodyQP, "_run_proxqp", sabotaged)
+    from stridelab.control.reference import ReferenceConfig
+    from stridelab.wbc import WBCConfig
+    robot = load_robot("littledog")
+    controller = ReferenceController(robot, "trot", ReferenceConfig(wbc=WBCConfig(solver="proxqp")))
+    schedule = CommandSchedule.constant_command(Command(vx=0.2, gait="trot"))
+    result = run_controller(Simulator(robot), controller, schedule, RunOptions(seconds=1.0))
     assert not result["fell"]
     assert controller.wbc_failures == 0 and result["qp_failures"] == 0
     assert controller.wbc.cold_retries >= 400          # about every one of the 500 ticks

@@ -37,6 +37,7 @@ from .tasks import Task, TaskContext
 GRAVITY = 9.81
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 _DAQP_EQUALITY = 5                              # DAQP's constraint sense for an equality row
+_N_EQ = 6                                       # floating-base rows of the equation of motion
 _SOLE_AXES = [1, 1, 0, 0, 2, 2]                 # rows of R^T: the sole's y, x and z axes
 _SOLE_SIGNS = np.array([[1.0], [-1.0], [1.0], [-1.0], [1.0], [-1.0]])
 
@@ -107,15 +108,19 @@ class WholeBodyQP:
             r += len(li)
         n_contact_rows = r
         n_in = n_contact_rows + (nj if torque_limits else 0)
-        C = np.zeros((n_in, n))
-        lo = np.zeros(n_in)
-        up = np.zeros(n_in)
+        # the 6 floating-base equality rows go last, in the same arrays: DAQP takes all rows in
+        # one matrix (sense says which are equalities), so nothing is stacked per tick
+        C = np.zeros((n_in + _N_EQ, n))
+        lo = np.zeros(n_in + _N_EQ)
+        up = np.zeros(n_in + _N_EQ)
         r = 0
         for col, Ci, li, ui in blocks:
             C[r:r + len(li), col:col + Ci.shape[1]] = Ci
             lo[r:r + len(li)], up[r:r + len(li)] = li, ui
             r += len(li)
-        return C, lo, up, r, soles
+        sense = np.zeros(n_in + _N_EQ, dtype=np.intc)
+        sense[n_in:] = _DAQP_EQUALITY
+        return C, lo, up, r, soles, sense
 
     def _new_solver(self, dims):
         c = self.config
@@ -126,24 +131,21 @@ class WholeBodyQP:
         qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         return qp
 
-    def _run_qp(self, key, dims, problem) -> tuple[bool, np.ndarray | None, str]:
+    def _run_qp(self, key, dims, H, g, rows, lo, up, sense) -> tuple[bool, np.ndarray | None, str]:
+        """rows, lo, up: the inequality rows, then the equality rows (sense marks them)."""
         if self.config.solver == "daqp":
-            return self._run_daqp(key, problem)
+            return self._run_daqp(key, H, g, rows, lo, up, sense)
+        n_in = dims[2]
+        problem = (H, g, rows[n_in:], up[n_in:], rows[:n_in], lo[:n_in], up[:n_in])
         return self._run_proxqp(key, dims, problem)
 
-    def _run_daqp(self, key, problem) -> tuple[bool, np.ndarray | None, str]:
-        """min 1/2 x'Hx + g'x s.t. A x = b, lo <= C x <= up, as one DAQP call (equality rows
-        last), its active set started from the pattern's last solution (T1 walk QPs: 0.074 ms
+    def _run_daqp(self, key, H, g, rows, lo, up, sense) -> tuple[bool, np.ndarray | None, str]:
+        """min 1/2 x'Hx + g'x s.t. lo <= rows x <= up (equality rows: lo = up), as one DAQP
+        call, its active set started from the pattern's last solution (T1 walk QPs: 0.074 ms
         warm against 0.103 ms cold, same solutions)."""
-        H, g, A, b, C, lo, up = problem
-        n_in = len(lo)
-        rows = np.empty((n_in + len(b), len(g)))
-        rows[:n_in], rows[n_in:] = C, A
-        sense = np.zeros(len(rows), dtype=np.intc)
-        sense[n_in:] = _DAQP_EQUALITY
         start = self._solvers.get(key)
         try:
-            x, _, exitflag, _ = daqp.solve(H, g, rows, np.concatenate((up, b)), np.concatenate((lo, b)), sense,
+            x, _, exitflag, _ = daqp.solve(H, g, rows, up, lo, sense,
                                            **({} if start is None else {"primal_start": start}))
         except Exception as exc:  # a solver exception is a failed tick: the controller falls back
             exitflag, x = f"error: {exc}", None
@@ -247,12 +249,6 @@ class WholeBodyQP:
                 H[s0:k, s0:k] += WA.T @ obj.A
                 g[s0:k] -= WA.T @ obj.b
 
-        # equality: the floating-base rows of the equation of motion, M_b qdd - J_b^T w = -h_b
-        n_eq = 6
-        A = np.empty((n_eq, n))
-        A[:, :nv] = dyn.M[:6]
-        A[:, nv:] = -Js[:, :6].T
-        b = -dyn.h[:6]
         # stance foot acceleration J qdd + Jdot v = 0, as a heavy cost
         if len(rows):
             H[:nv, :nv] += c.contact_weight * (Js.T @ Js)
@@ -267,18 +263,22 @@ class WholeBodyQP:
         if template is None:
             template = self._inequality_template(offsets, n, nv, nj, torque_limits)
             self._templates[key] = template
-        C, lo, up, r, soles = template
+        C, lo, up, r, soles, sense = template
         C, lo, up = C.copy(), lo.copy(), up.copy()
         if soles:
             self._turn_soles(C, soles)
-        n_in = len(lo)
+        n_in = len(lo) - _N_EQ
         if torque_limits:
-            C[r:, :nv] = dyn.M[6:]
-            C[r:, nv:] = -Js[:, 6:].T
-            lo[r:] = -self.effort - dyn.h[6:]
-            up[r:] = self.effort - dyn.h[6:]
+            C[r:n_in, :nv] = dyn.M[6:]
+            C[r:n_in, nv:] = -Js[:, 6:].T
+            lo[r:n_in] = -self.effort - dyn.h[6:]
+            up[r:n_in] = self.effort - dyn.h[6:]
+        # equality: the floating-base rows of the equation of motion, M_b qdd - J_b^T w = -h_b
+        C[n_in:, :nv] = dyn.M[:6]
+        C[n_in:, nv:] = -Js[:, :6].T
+        lo[n_in:] = up[n_in:] = -dyn.h[:6]
 
-        solved, x, status = self._run_qp(key, (n, n_eq, n_in), (H, g, A, b, C, lo, up))
+        solved, x, status = self._run_qp(key, (n, _N_EQ, n_in), H, g, C, lo, up, sense)
         if not solved:
             if torque_limits:
                 self.failures += 1         # (_run_qp has dropped the pattern's warm start)

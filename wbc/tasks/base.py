@@ -3,12 +3,12 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 
-@dataclass(frozen=True)
-class Objective:
+class Objective(NamedTuple):   # a tuple: several are made every tick, a frozen dataclass costs 3x
     """weight * || A x[start:start + A.shape[1]] - b ||^2
 
     `start` lets a task that touches a few variables (the base's 3 linear accelerations, one
