@@ -150,9 +150,10 @@ class ReferenceConfig:
     static_base_weight: float = 10.0
     static_force_weight: float = 1e-2
     # ... and there the stance feet's tangential forces cost this much (ForceTrackingTask: pulled
-    # nearly to zero, toward a small load share of the plan's total). From home and 7 perturbed
-    # starts (joints +-0.02 rad), the 30 s crawl's leg-up margin: 1.4 to -8.1 mm without; 5.8 mm
-    # or more with 2 (3: 7.5 or more; 1 and 5: a fall each). The stand -> crawl -> trot script from home and 4 such starts: 3 falls of 5
+    # nearly to zero, toward a small load share of the plan's total). Measured at LittleDog's
+    # earlier 1.6 s crawl period, from home and 7 perturbed starts (joints +-0.02 rad), the 30 s
+    # crawl's leg-up margin: 1.4 to -8.1 mm without; 5.8 mm or more with 2 (3: 7.5 or more; 1 and
+    # 5: a fall each). The stand -> crawl -> trot script from home and 4 such starts: 3 falls of 5
     # without, none with 2 (3: 1 fall; 2.5 falls from home).
     static_tangential_weight: float = 2.0
     static_mpc_feedforward: float = 0.0

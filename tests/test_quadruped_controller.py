@@ -50,8 +50,8 @@ def test_littledog_crawls_statically():
 def test_littledog_crawl_margin_meets_the_5_mm_target():
     """From the home pose, as the benchmark runs it. The margin was set by single-tick contact
     losses of a lightly loaded stance foot that the QP had put on its friction cone's edge; with
-    the stance feet's tangential forces costed in static gaits, 30 s from home and 7 perturbed
-    starts keep 5.8 to 9.6 mm (README, quadruped acceptance)."""
+    the stance feet's tangential forces costed in static gaits and the 1.2 s crawl period, 30 s
+    from home and 7 perturbed starts keep 9.16 to 9.19 mm (littledog.toml, README)."""
     result, _ = walk("littledog", "crawl", 10.0, vx=0.08)
     assert result["min_stability_margin_leg_up_m"] >= 0.005
 
@@ -76,11 +76,6 @@ def test_littledog_survives_a_lateral_kick_while_trotting():
     assert not result["fell"]
 
 
-@pytest.mark.xfail(strict=True, reason="known miss: this shortened script (crawl from 1 s, trot from 6 s) falls "
-                                       "forward from home 3.6 s into the crawl, the hind feet unloaded; from 6 "
-                                       "starts (home + 5 perturbed) 1 falls, 2 did before static gaits costed "
-                                       "tangential forces; the benchmark's 28 s script: 0 of 5 (3 before). "
-                                       "README, quadruped acceptance")
 def test_scripted_stand_crawl_trot_turn_stand(tmp_path):
     script = tmp_path / "script.toml"
     script.write_text("""
