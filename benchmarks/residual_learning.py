@@ -34,8 +34,12 @@ SCENARIO = ("LittleDog trot at vx = 0.25 m/s; torso mass x1.6, torso CoM offset 
 ENV = {
     "robot": "littledog", "gait": "trot", "command": [0.25, 0.0, 0.0], "episode_s": 10.0,
     "perturbation": PERTURBATION, "init_joint_noise": 0.05,
-    # dense tracking: the squared velocity error is what velocity_rmse measures
-    "reward_weights": {"tracking_vx": 0.0, "tracking_vy": 0.0, "tracking_yaw": 0.0, "tracking_error_sq": -10.0},
+    # dense tracking: the squared velocity error is what velocity_rmse measures. Survival 1 (the
+    # set's 0.25 left every step of a walking robot negative, so a policy without the reference
+    # underneath was paid to fall early, and both pure learners did): surviving now pays for
+    # every learner alike; for the residuals, which do not fall, it is a constant
+    "reward_weights": {"tracking_vx": 0.0, "tracking_vy": 0.0, "tracking_yaw": 0.0, "tracking_error_sq": -10.0,
+                       "survival": 1.0},
 }
 # the residual corrects the reference's own command (velocity, yaw rate, body height): the MPC keeps
 # planning feasible steps whatever the policy does, so exploration never knocks the robot over
