@@ -107,6 +107,8 @@ class Simulator:
         checked once after the n steps (a body contact counts as lasting all of them)."""
         if command.n != self._njoints:
             raise ValueError(f"command has {command.n} joints, robot has {self._njoints}")
+        if n < 1:
+            return
         d, m = self.data, self.model
         if getattr(self, "_servo", False):
             self._torque_mode()
@@ -200,7 +202,7 @@ class Simulator:
         The normal force is read from the constraint forces as mj_contactForce decodes it: with
         pyramidal cones the sum of the contact's 2 (condim - 1) edge forces, with elliptic ones
         its first row. In Python lists: a handful of contacts, read every tick (4x faster than
-        mj_contactForce per contact or than the numpy equivalent)."""
+        the same in numpy)."""
         d = self.data
         contact = [False] * self._nfeet
         force = [0.0] * self._nfeet
@@ -208,14 +210,14 @@ class Simulator:
         if ncon:
             con = d.contact
             efc = d.efc_force.tolist()
-            is_ground, foot_of = self._is_ground_list, self._foot_of_geom_list
+            is_ground, foot_of, pyramidal = self._is_ground_list, self._foot_of_geom_list, self._pyramidal
             for (g1, g2), adr, dim in zip(con.geom[:ncon].tolist(), con.efc_address[:ncon].tolist(),
                                           con.dim[:ncon].tolist()):
                 foot = foot_of[g2 if is_ground[g1] else (g1 if is_ground[g2] else -1)]
                 if foot >= 0:
                     contact[foot] = True
                     if adr >= 0:
-                        force[foot] += sum(efc[adr:adr + 2 * (dim - 1)]) if self._pyramidal else efc[adr]
+                        force[foot] += sum(efc[adr:adr + 2 * (dim - 1)]) if pyramidal else efc[adr]
         return np.array(contact), np.array(force)
 
     def com(self) -> np.ndarray:

@@ -232,11 +232,11 @@ class GaitScheduler:
 
     def horizon(self, dt: float, steps: int) -> np.ndarray:
         """Planned contact (steps x feet) at the start of each of the next `steps` intervals."""
-        phases = (self.phase + np.arange(steps) * dt / self.gait.period) % 1.0
         if self.gait.duty >= 1.0:
             return np.ones((steps, len(self.roles)), dtype=bool)
+        phases = (self.phase + np.arange(steps) * dt / self.gait.period) % 1.0
         local = (phases[:, None] - self.offsets()) % 1.0     # contact() at each phase, in one pass
-        return ~(local < 1.0 - self.gait.duty)
+        return local >= 1.0 - self.gait.duty
 
     def time_to_next_liftoff(self, phase: float | None = None) -> np.ndarray:
         """Per foot: time until its next swing starts (0 while swinging)."""
