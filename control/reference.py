@@ -786,21 +786,19 @@ class ReferenceController(Controller):
             dcm_c, dcm_v = self._dcm_reference(command, (np.arange(N) + 1) * dt)
         x_ref = np.zeros((N, 13))
         x_ref[:, 0:2] = self.home_roll_pitch
-        yaw = self.yaw_des
-        for k in range(N):
-            tk = (k + 1) * dt
-            x_ref[k, 2] = yaw + command.yaw_rate * tk
-            if self.dcm_walk:
-                x_ref[k, 3:5], x_ref[k, 9:11] = dcm_c[k], dcm_v[k]
-            elif self.scheduler.gait.static:
-                x_ref[k, 3:5] = self.p_des[:2] + self.v_des[:2] * min(tk, 0.05)
-            else:
-                x_ref[k, 3:5] = self.p_des[:2] + self.sway + v_cmd[:2] * tk
-            x_ref[k, 5] = self.p_des[2]
-            x_ref[k, 8] = command.yaw_rate
-            if not self.dcm_walk:
-                x_ref[k, 9:11] = self.v_des[:2] + self.sway_rate
-            x_ref[k, 12] = -GRAVITY
+        tk = (np.arange(N) + 1) * dt
+        x_ref[:, 2] = self.yaw_des + command.yaw_rate * tk
+        if self.dcm_walk:
+            x_ref[:, 3:5], x_ref[:, 9:11] = dcm_c, dcm_v
+        elif self.scheduler.gait.static:
+            x_ref[:, 3:5] = self.p_des[:2] + self.v_des[:2] * np.minimum(tk, 0.05)[:, None]
+        else:
+            x_ref[:, 3:5] = self.p_des[:2] + self.sway + v_cmd[:2] * tk[:, None]
+        x_ref[:, 5] = self.p_des[2]
+        x_ref[:, 8] = command.yaw_rate
+        if not self.dcm_walk:
+            x_ref[:, 9:11] = self.v_des[:2] + self.sway_rate
+        x_ref[:, 12] = -GRAVITY
         # unwrap yaw reference around the measured yaw
         x_ref[:, 2] = rpy[2] + (x_ref[:, 2] - rpy[2] + np.pi) % (2 * np.pi) - np.pi
         schedule = self.scheduler.horizon(dt, N)

@@ -23,6 +23,7 @@ called directly; any other solver qpsolvers knows (osqp, ...) goes through qpsol
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -90,13 +91,14 @@ class ConvexMPC:
         self.fz_min = c.contact.fz_min_weight_share * weight
         self.r_force = c.r_force * (c.r_reference_weight / weight) ** 2
         self.q_diag = np.tile(np.r_[c.q_weights, 0.0], c.horizon)
-        self._warm: dict = {}
+        self._warm = None            # (plan (N, feet, 6), schedule) of the last solve
+        self._layouts: dict = {}
         self.solve_times: list[float] = []
         self.failures = 0
 
     def reset(self) -> None:
         """Forget the warm start, so a new run does not depend on the one before."""
-        self._warm = {}
+        self._warm = None
 
     # --- model ---------------------------------------------------------------------------------
     def _continuous_A(self, yaw: float) -> np.ndarray:
@@ -132,18 +134,10 @@ class ConvexMPC:
         Apow[0] = np.eye(13)
         for k in range(1, N + 1):
             Apow[k] = Ad @ Apow[k - 1]
-        I_inv = np.linalg.inv(inertia_world)
+        I_inv = _inv3(inertia_world)
 
-        # variables: one block per (step, foot in contact)
-        blocks = []   # (k, foot, offset, size)
-        offset = 0
-        for k in range(N):
-            for i in range(n_feet):
-                if schedule[k, i]:
-                    size = 6 if contacts[i].flat else 3
-                    blocks.append((k, i, offset, size))
-                    offset += size
-        nu = offset
+        lay = self._layout(schedule, contacts)
+        blocks, nu = lay.blocks, lay.nu
         if nu == 0:  # nothing on the ground over the whole horizon: no force can be planned
             return self._result(np.zeros((n_feet, 3)), np.zeros((n_feet, 3)), np.zeros((N, 13)), t0, True, "flight")
 
@@ -166,18 +160,11 @@ class ConvexMPC:
         # Force regularisation around each step's gravity-compensating share (m g / feet down)
         # rather than around zero: without it the plan lets the body sag late in the horizon
         # and over-pushes now (a bias of ~10% of the weight at these weights).
-        rdiag = np.full(nu, self.r_force)
-        f_nominal = np.zeros(nu)
-        down = schedule.sum(axis=1)
-        steps, offs, sizes = np.array([(k, off, size) for k, _, off, size in blocks]).T
-        f_nominal[offs + 2] = self.mass * GRAVITY / down[steps]
-        for off in offs[sizes == 6].tolist():
-            rdiag[off + 3:off + 6] = self.r_force * c.r_moment_factor
-        H[np.diag_indices(nu)] += rdiag
-        g -= rdiag * f_nominal
+        H[lay.diagonal] += lay.rdiag
+        g -= lay.rdiag * lay.f_nominal
 
-        G, h, lb, ub = self._constraints(blocks, contacts, nu)
-        init = self._warm_start(blocks, nu)
+        G, h, lb, ub = self._constraints(lay, contacts)
+        init = self._warm_start(lay)
         try:
             U = self._solve_qp(H, g, G, h, lb, ub, init)
         except Exception as exc:  # a solver error is a failed solve: the caller falls back
@@ -188,18 +175,89 @@ class ConvexMPC:
             self.failures += 1
             return self._result(np.zeros((n_feet, 3)), np.zeros((n_feet, 3)), np.zeros((N, 13)), t0, False, status)
 
-        self._warm = {(k, i): U[off:off + size] for k, i, off, size in blocks}
-        plan = np.zeros((N, n_feet, 3))
-        moment_plan = np.zeros((N, n_feet, 3))
-        for k, i, off, size in blocks:
-            plan[k, i] = U[off:off + 3]
-            if size == 6:
-                moment_plan[k, i] = U[off + 3:off + 6]
+        # the plan per (step, foot): forces in its first 3 entries, a sole's moment in the last 3
+        full = np.zeros((N, n_feet, 6))
+        full[lay.block_step[:, None], lay.block_foot[:, None], lay.block_entry] = U[lay.block_cols]
+        self._warm = (full, schedule.copy())
+        plan = full[:, :, :3]
+        moment_plan = np.ascontiguousarray(full[:, :, 3:])
+        plan = np.ascontiguousarray(plan)
         predicted = (free + Su @ U).reshape(N, 13)
         sol = self._result(plan[0].copy(), moment_plan[0].copy(), predicted, t0, True, status)
         sol.force_plan = plan
         sol.moment_plan = moment_plan
         return sol
+
+    def _layout(self, schedule: np.ndarray, contacts: list[Contact]) -> "_Layout":
+        """Everything that depends only on which feet are down at which step (and which feet are
+        flat): the variable blocks, the nominal forces, the regulariser and the constraint rows
+        that do not turn with a sole. Built once per pattern and kept (a trot has a few)."""
+        flat = tuple(c.flat for c in contacts)
+        key = (schedule.tobytes(), schedule.shape, flat)
+        lay = self._layouts.get(key)
+        if lay is None:
+            lay = self._layouts[key] = self._build_layout(schedule, flat)
+        return lay
+
+    def _build_layout(self, schedule: np.ndarray, flat: tuple) -> "_Layout":
+        c = self.config
+        N, n_feet = schedule.shape
+        blocks = []   # (k, foot, offset, size): one block per (step, foot in contact)
+        offset = 0
+        for k in range(N):
+            for i in range(n_feet):
+                if schedule[k, i]:
+                    size = 6 if flat[i] else 3
+                    blocks.append((k, i, offset, size))
+                    offset += size
+        nu = offset
+        lay = _Layout(blocks=blocks, nu=nu)
+        if nu == 0:
+            return lay
+        steps, feet, offs, sizes = (np.array(col) for col in zip(*blocks))
+        lay.block_step, lay.block_foot = steps, feet
+        lay.block_entry = np.where(sizes[:, None] == 6, np.arange(6)[None, :],
+                                   np.array([0, 1, 2, 0, 1, 2])[None, :])
+        lay.block_cols = offs[:, None] + np.where(sizes[:, None] == 6, np.arange(6)[None, :],
+                                                   np.array([0, 1, 2, 0, 1, 2])[None, :])
+        lay.diagonal = np.diag_indices(nu)
+        lay.rdiag = np.full(nu, self.r_force)
+        for off in offs[sizes == 6].tolist():
+            lay.rdiag[off + 3:off + 6] = self.r_force * c.r_moment_factor
+        lay.f_nominal = np.zeros(nu)
+        lay.f_nominal[offs + 2] = self.mass * GRAVITY / schedule.sum(axis=1)[steps]
+        # warm start: each block takes the previous plan's next step for the same foot, where
+        # that foot was down then; else half the weight on it
+        lay.default_init = np.zeros(nu)
+        lay.default_init[offs + 2] = self.mass * GRAVITY / 2
+        shifted = np.minimum(steps + 1, N - 1)
+        lay.shift = (shifted, feet, steps + 1 < N)
+
+        cc = c.contact
+        big = 1e6
+        lay.lb = np.full(nu, -big)
+        lay.ub = np.full(nu, big)
+        lay.lb[offs + 2], lay.ub[offs + 2] = self.fz_min, self.fz_max
+        is_flat = sizes == 6
+        n_rows = 4 * len(blocks) + 6 * int(is_flat.sum())
+        G = np.zeros((n_rows, nu))
+        # friction pyramid: +-fx - mu fz <= 0, +-fy - mu fz <= 0
+        r0 = 4 * np.arange(len(blocks))
+        for j, (axis, sign) in enumerate(((0, 1.0), (0, -1.0), (1, 1.0), (1, -1.0))):
+            G[r0 + j, offs + axis] = sign
+            G[r0 + j, offs + 2] = -cc.mu
+        lay.G, lay.h = G, np.zeros(n_rows)
+        if is_flat.any():
+            fo = offs[is_flat]
+            r = 4 * len(blocks) + 6 * np.arange(len(fo))
+            cols = fo[:, None] + 3 + np.arange(3)[None, :]
+            for j, bound in enumerate((cc.heel, cc.toe, cc.half_width, cc.half_width)):
+                G[r + j, fo + 2] = -bound
+            for j, sign in ((4, 1.0), (5, -1.0)):
+                G[(r + j)[:, None], cols] = sign * np.array([0.0, 0.0, 1.0])
+                G[r + j, fo + 2] = -cc.mu_z
+            lay.soles = (r, cols, feet[is_flat])
+        return lay
 
     def _solve_qp(self, H, g, G, h, lb, ub, init):
         """The horizon's QP (min 1/2 U'HU + g'U, G U <= h, lb <= U <= ub) with the configured
@@ -253,51 +311,69 @@ class ConvexMPC:
         self.solve_times.append(ms)
         return MPCSolution(forces, moments, predicted, ms, ok, status)
 
-    def _warm_start(self, blocks, nu):
-        if not self._warm:
+    def _warm_start(self, lay: "_Layout"):
+        """The previous plan shifted by one step: block (k, foot) starts from the previous
+        solution's (k + 1, foot) where that foot was down, else from half the weight on it."""
+        if self._warm is None:
             return None
-        init = np.zeros(nu)
-        for k, i, off, size in blocks:
-            prev = self._warm.get((k + 1, i))  # shift the previous plan by one step
-            if prev is not None and len(prev) == size:
-                init[off:off + size] = prev
-            else:
-                init[off + 2] = self.mass * GRAVITY / 2
+        full, was_down = self._warm
+        k1, feet, inside = lay.shift
+        init = lay.default_init.copy()
+        take = inside & was_down[k1, feet]
+        if take.any():
+            cols = lay.block_cols[take]
+            init[cols] = full[k1[take][:, None], feet[take][:, None], lay.block_entry[take]]
         return init
 
-    def _constraints(self, blocks, contacts, nu):
-        """Friction pyramid rows on every block, CoP and torsion rows on flat-foot blocks (one
-        row per inequality, G x <= 0), and fz bounds; built with array indexing, not per row."""
-        c = self.config.contact
-        big = 1e6
-        lb = np.full(nu, -big)
-        ub = np.full(nu, big)
-        offs = np.array([b[2] for b in blocks])
-        flat = np.array([b[3] == 6 for b in blocks])
-        n_rows = 4 * len(blocks) + 6 * int(flat.sum())
-        G = np.zeros((n_rows, nu))
-        # friction pyramid: +-fx - mu fz <= 0, +-fy - mu fz <= 0
-        r0 = 4 * np.arange(len(blocks))
-        for j, (axis, sign) in enumerate(((0, 1.0), (0, -1.0), (1, 1.0), (1, -1.0))):
-            G[r0 + j, offs + axis] = sign
-            G[r0 + j, offs + 2] = -c.mu
-        lb[offs + 2], ub[offs + 2] = self.fz_min, self.fz_max
-        if flat.any():
-            fo = offs[flat]
-            yaws = np.array([contacts[b[1]].yaw for b, f in zip(blocks, flat) if f])
-            cy, sy = np.cos(yaws), np.sin(yaws)
-            zero, one = np.zeros_like(cy), np.ones_like(cy)
-            ex = np.stack([cy, sy, zero], axis=1)           # sole axes in world, per block
-            ey = np.stack([-sy, cy, zero], axis=1)
-            ez = np.stack([zero, zero, one], axis=1)
-            r = 4 * len(blocks) + 6 * np.arange(len(fo))
-            cols = fo[:, None] + 3 + np.arange(3)[None, :]
-            # My_local = ey . m in [-toe fz, heel fz];  |Mx_local| <= w fz;  |Mz| <= mu_z fz
-            for j, (vec, bound) in enumerate(((ey, c.heel), (-ey, c.toe), (ex, c.half_width),
-                                              (-ex, c.half_width))):
-                G[(r + j)[:, None], cols] = vec
-                G[r + j, fo + 2] = -bound
-            for j, sign in ((4, 1.0), (5, -1.0)):
-                G[(r + j)[:, None], cols] = sign * ez
-                G[r + j, fo + 2] = -c.mu_z
-        return G, np.zeros(n_rows), lb, ub
+    def _constraints(self, lay: "_Layout", contacts):
+        """The pattern's rows (friction pyramid on every block, CoP and torsion rows on flat-foot
+        blocks, one row per inequality, G x <= 0) and fz bounds. Only the CoP rows turn with
+        the soles' yaw: their moment columns are refilled here."""
+        if lay.soles is None:
+            return lay.G, lay.h, lay.lb, lay.ub
+        G = lay.G.copy()
+        r, cols, feet = lay.soles
+        yaws = np.array([contacts[i].yaw for i in feet.tolist()])
+        cy, sy = np.cos(yaws), np.sin(yaws)
+        zero = np.zeros_like(cy)
+        ex = np.stack([cy, sy, zero], axis=1)           # sole axes in world, per block
+        ey = np.stack([-sy, cy, zero], axis=1)
+        # My_local = ey . m in [-toe fz, heel fz];  |Mx_local| <= w fz
+        for j, vec in enumerate((ey, -ey, ex, -ex)):
+            G[(r + j)[:, None], cols] = vec
+        return G, lay.h, lay.lb, lay.ub
+
+
+@dataclass
+class _Layout:
+    """ConvexMPC's per-pattern arrays (see ConvexMPC._layout)."""
+
+    blocks: list
+    nu: int
+    block_step: np.ndarray | None = None
+    block_foot: np.ndarray | None = None
+    block_entry: np.ndarray | None = None   # (blocks, 6): entry of the (step, foot) plan per column
+    block_cols: np.ndarray | None = None    # (blocks, 6): column of U per entry (3-blocks repeat)
+    diagonal: tuple | None = None
+    rdiag: np.ndarray | None = None
+    f_nominal: np.ndarray | None = None
+    default_init: np.ndarray | None = None
+    shift: tuple | None = None
+    lb: np.ndarray | None = None
+    ub: np.ndarray | None = None
+    G: np.ndarray | None = None
+    h: np.ndarray | None = None
+    soles: tuple | None = None              # (rows, moment columns, feet) of the CoP rows
+
+
+def _inv3(m: np.ndarray) -> np.ndarray:
+    """Inverse of a 3x3 matrix by its adjugate, in floats (np.linalg.inv costs 10-60 us here)."""
+    (a, b, c), (d, e, f), (g, h, i) = m.tolist()
+    A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * A + b * B + c * C
+    if not math.isfinite(det) or abs(det) < 1e-300:
+        raise np.linalg.LinAlgError("singular inertia")
+    s = 1.0 / det
+    return np.array([[A * s, (c * h - b * i) * s, (b * f - c * e) * s],
+                     [B * s, (a * i - c * g) * s, (c * d - a * f) * s],
+                     [C * s, (b * g - a * h) * s, (a * e - b * d) * s]])
