@@ -197,7 +197,9 @@ class ReferenceController(Controller):
         cfg = self.config
         self.control_dt = cfg.control_dt
         self.dyn = RobotDynamics(robot)
-        self.terrain = terrain
+        # the plane z = 0 is what no terrain means (footholds and ground height at 0): a flat
+        # Terrain is dropped, so that no tick asks it for heights
+        self.terrain = None if terrain is None or getattr(terrain, "kind", None) == "flat" else terrain
         self.n_feet = len(self.spec.feet)
         self.mass = robot.mass
         self.h_nominal = self.spec.nominal_base_height

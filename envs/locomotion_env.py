@@ -33,7 +33,7 @@ import numpy as np
 from stridelab.control import ControllerFault, make_reference_controller
 from stridelab.control.observation import actor_names, actor_observation, controller_phase
 from stridelab.control.policy import ActionConfig, PolicyController, ResidualController
-from stridelab.models import Command, UserError, load_robot
+from stridelab.models import Command, JointCommand, UserError, load_robot
 
 from .randomization import DomainRandomization, Perturbation, restore_nominal
 from .rewards import REWARD_SETS, StepInfo, check_weights, compute_reward
@@ -294,7 +294,8 @@ class LocomotionEnv(gym.Env):
                     self.fault = str(exc)
                     break
                 if self.dr.kp_scale is not None or self.dr.kd_scale is not None:
-                    jc = replace(jc, kp=jc.kp * self.dr_sample.kp_scale, kd=jc.kd * self.dr_sample.kd_scale)
+                    jc = JointCommand(jc.q_des, jc.dq_des, jc.tau_ff, jc.kp * self.dr_sample.kp_scale,
+                                      jc.kd * self.dr_sample.kd_scale)
                 sim.step(jc, self.n_sub)
                 self.state = state = sim.state()
                 if not state.is_finite():

@@ -29,16 +29,19 @@ class RobotDynamics:
         self.foot_rows = [np.arange(starts[i], starts[i + 1]) for i in range(len(sizes))]
         self._qpos_adr = np.asarray(robot.mj_qpos_adr)
         self._dof_adr = np.asarray(robot.mj_dof_adr)
-        self._qpos = np.zeros(robot.nq)
-        self._qvel = np.zeros(robot.nv)
 
     def update(self, state: RobotState) -> None:
-        qpos, qvel = self._qpos, self._qvel
-        qpos[0:3], qpos[3:7] = state.base_pos, state.base_quat
-        qpos[self._qpos_adr] = state.q
-        qvel[0:3], qvel[3:6] = state.base_lin_vel, state.base_ang_vel
-        qvel[self._dof_adr] = state.dq
-        self.q, self.v = self.robot.mj_to_pin(qpos, qvel)
+        # Robot.mj_to_pin's conversion, written into fresh arrays without the MuJoCo detour:
+        # quaternion x-first, base linear velocity in the body frame
+        q, v = np.empty(self.model.nq), np.empty(self.nv)
+        q[0:3] = state.base_pos
+        w, x, y, z = state.base_quat.tolist()
+        q[3:7] = (x, y, z, w)
+        q[self._qpos_adr] = state.q
+        v[0:3] = state.rotation.T @ state.base_lin_vel
+        v[3:6] = state.base_ang_vel
+        v[self._dof_adr] = state.dq
+        self.q, self.v = q, v
         m, d = self.model, self.data
         pin.computeAllTerms(m, d, self.q, self.v)
         pin.forwardKinematics(m, d, self.q, self.v, self._zero)   # accelerations with qdd = 0
