@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import time
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -17,6 +18,18 @@ def cpu_model() -> str:
     except OSError:
         pass
     return platform.processor() or "unknown"
+
+
+def python_loop_s(n: int = 10_000_000) -> float:
+    """Seconds for a fixed pure-Python loop (n additions): how fast this machine runs Python at
+    the moment. On this project's shared 2-core machines it moved between 0.95 and 1.64 s from
+    one hour to the next, with the code unchanged, and every speed figure here (all bound by
+    Python overhead) moves with it: compare figures across runs only next to this number."""
+    t0 = time.perf_counter()
+    total = 0
+    for i in range(n):
+        total += i
+    return round(time.perf_counter() - t0, 3)
 
 
 def machine_info() -> dict:
@@ -33,6 +46,7 @@ def machine_info() -> dict:
         "platform": platform.platform(),
         "packages": versions,
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "python_loop_10M_s": python_loop_s(),
     }
 
 

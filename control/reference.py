@@ -808,7 +808,15 @@ class ReferenceController(Controller):
             schedule[:] = True
         schedule[0] = contact
         positions = np.where(contact[:, None], dyn.foot_pos, self.landing)
-        contacts = [Contact(positions[i], flat=self.spec.feet[i].type == "flat") for i in range(self.n_feet)]
+        # a sole's CoP rows are in its own axes: a foot down has its measured heading, a foot
+        # landing the heading the swing task gives it (the sole reference, Rz(yaw_des))
+        contacts = []
+        for i in range(self.n_feet):
+            yaw = 0.0
+            if dyn.flat[i]:
+                R = dyn.foot_rot[i]
+                yaw = math.atan2(R[1, 0], R[0, 0]) if contact[i] else self.yaw_des
+            contacts.append(Contact(positions[i], flat=dyn.flat[i], yaw=yaw))
         try:
             inertia = dyn.centroidal_inertia()
             sol = self.mpc.solve(x0, x_ref, contacts, schedule, com, inertia)

@@ -35,6 +35,7 @@ import qpsolvers
 from stridelab.models.contact import ContactLimits
 
 GRAVITY = 9.81
+_MAX_LAYOUTS = 512
 
 
 @dataclass
@@ -196,6 +197,8 @@ class ConvexMPC:
         key = (schedule.tobytes(), schedule.shape, flat)
         lay = self._layouts.get(key)
         if lay is None:
+            if len(self._layouts) >= _MAX_LAYOUTS:   # a gait has tens; unusual schedules must not pile up
+                self._layouts.clear()
             lay = self._layouts[key] = self._build_layout(schedule, flat)
         return lay
 

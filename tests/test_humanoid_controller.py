@@ -25,6 +25,30 @@ def test_t1_stands_on_the_mpc_and_whole_body_qp(name, variant):
     assert result["min_stability_margin_m"] > 0.03
 
 
+def test_the_mpc_gets_each_soles_heading():
+    """The MPC's CoP rows are in the sole's axes: a T1 standing turned by 1 rad hands the MPC
+    sole headings of 1 rad (measured for feet down), not the world's 0."""
+    robot = load_robot("t1", "retracted")
+    sim = Simulator(robot)
+    qpos = robot.home_qpos()
+    qpos[3:7] = (np.cos(0.5), 0.0, 0.0, np.sin(0.5))          # yaw 1 rad
+    state = sim.reset(qpos)
+    controller = ReferenceController(robot, "stand")
+    seen = []
+    solve = controller.mpc.solve
+
+    def spy(x0, x_ref, contacts, *args):
+        seen.append([c.yaw for c in contacts])
+        return solve(x0, x_ref, contacts, *args)
+    controller.mpc.solve = spy
+    controller.reset(state)
+    for _ in range(30):
+        sim.step(controller.act(state, Command(gait="stand")), int(round(controller.control_dt / sim.dt)))
+        state = sim.state()
+    assert seen
+    np.testing.assert_allclose(seen[-1], [1.0, 1.0], atol=0.05)
+
+
 def test_upper_body_holds_the_variants_arm_pose():
     robot = load_robot("t1", "rested")
     sim = Simulator(robot)

@@ -178,6 +178,52 @@ def test_flat_foot_wrench_keeps_the_centre_of_pressure_on_the_sole():
         assert abs(m[0]) <= c.half_width * f[2] + 1e-6
 
 
+def test_a_soles_centre_of_pressure_box_turns_with_its_heading():
+    """One sole under a CoM 8 cm to its left (world +y): along the sole's width the CoP can go
+    only 3 cm, along its length 10 cm. Heading +x, the plan stops at the width; turned by 90
+    degrees, the same lateral shift lies along the sole's length and the plan goes past 3 cm
+    (measured: 0.030 and 0.041 m)."""
+    c = ConvexMPC(30.0).config.contact
+    x0 = np.r_[0, 0, 0, 0.0, 0.08, 0.6, 0, 0, 0, 0, 0, 0, -9.81]
+    cop_y = {}
+    for yaw in (0.0, np.pi / 2):
+        mpc = ConvexMPC(30.0)
+        sole = [Contact(np.zeros(3), flat=True, yaw=yaw)]
+        sol = mpc.solve(x0, np.tile(x0, (10, 1)), sole, np.ones((10, 1), bool), x0[3:6], np.diag([1.0, 1.0, 0.3]))
+        assert sol.ok
+        f, m = sol.forces[0], sol.moments[0]
+        cop = np.array([-m[1], m[0]]) / f[2]                  # world x, y of the CoP
+        along = np.array([np.cos(yaw), np.sin(yaw)]) @ cop     # in the sole's own axes
+        across = np.array([-np.sin(yaw), np.cos(yaw)]) @ cop
+        assert -c.heel - 1e-6 <= along <= c.toe + 1e-6 and abs(across) <= c.half_width + 1e-6
+        cop_y[yaw] = cop[1]
+    assert cop_y[0.0] == pytest.approx(c.half_width, abs=1e-4)     # held at the sole's edge
+    assert cop_y[np.pi / 2] > c.half_width + 0.01                  # the box turned with the sole
+
+
+def test_mpc_pattern_cache_is_not_changed_by_solves():
+    """The MPC keeps its constraint rows per contact pattern: solving other patterns in between
+    must leave them as built, and a kept MPC must plan what a fresh one plans."""
+    x0, xref, com, inertia = _stand_problem()
+    xref[:, 9] = 0.3
+    trot = np.zeros((10, 4), bool)
+    trot[:5, [0, 3]] = trot[5:, [1, 2]] = True
+    stand = np.ones((10, 4), bool)
+    feet = [Contact(f) for f in FEET]
+    kept = ConvexMPC(3.0)
+    kept.solve(x0, xref, feet, trot, com, inertia)
+    layout = next(iter(kept._layouts.values()))
+    G0, lb0, ub0 = layout.G.copy(), layout.lb.copy(), layout.ub.copy()
+    for _ in range(3):
+        kept.solve(x0, xref, feet, stand, com, inertia)
+        again = kept.solve(x0, xref, feet, trot, com, inertia)
+    np.testing.assert_array_equal(layout.G, G0)
+    np.testing.assert_array_equal(layout.lb, lb0)
+    np.testing.assert_array_equal(layout.ub, ub0)
+    fresh = ConvexMPC(3.0).solve(x0, xref, feet, trot, com, inertia)
+    np.testing.assert_allclose(again.force_plan, fresh.force_plan, atol=1e-6)
+
+
 def test_force_tracking_costs_tangential_forces_when_asked():
     """Static gaits: each stance foot's tangential force gets weight w + tw and is pulled to
     share / sqrt(1 + tw / w) of the plan's total tangential force (share: its planned load over the
