@@ -190,11 +190,14 @@ class ConvexMPC:
         return sol
 
     def _layout(self, schedule: np.ndarray, contacts: list[Contact]) -> "_Layout":
-        """Everything that depends only on which feet are down at which step (and which feet are
-        flat): the variable blocks, the nominal forces, the regulariser and the constraint rows
+        """Everything that depends only on which feet are down at which step (which feet are flat,
+        and the contact limits): the variable blocks, the nominal forces, the regulariser and the constraint rows
         that do not turn with a sole. Built once per pattern and kept (a trot has a few)."""
         flat = tuple(c.flat for c in contacts)
-        key = (schedule.tobytes(), schedule.shape, flat)
+        # the controller swaps the contact limits (a biped's double- and single-support CoP
+        # boxes): the rows are kept per set of limits too
+        cc = self.config.contact
+        key = (schedule.tobytes(), schedule.shape, flat, cc.mu, cc.toe, cc.heel, cc.half_width, cc.mu_z)
         lay = self._layouts.get(key)
         if lay is None:
             if len(self._layouts) >= _MAX_LAYOUTS:   # a gait has tens; unusual schedules must not pile up

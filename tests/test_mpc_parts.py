@@ -224,6 +224,22 @@ def test_mpc_pattern_cache_is_not_changed_by_solves():
     np.testing.assert_allclose(again.force_plan, fresh.force_plan, atol=1e-6)
 
 
+def test_mpc_follows_a_swap_of_its_contact_limits():
+    """A biped's controller swaps the MPC's contact limits (double- and single-support boxes) on
+    the same contact pattern: the kept rows must be those of the limits in force."""
+    from stridelab.models.contact import ContactLimits
+    mpc = ConvexMPC(3.0)
+    x0, xref, com, inertia = _stand_problem()
+    xref[:, 9] = 1.0                      # a hard forward acceleration: friction binds
+    feet = [Contact(f) for f in FEET]
+    for mu in (0.4, 0.2, 0.4):
+        mpc.config.contact = ContactLimits(mu=mu)
+        sol = mpc.solve(x0, xref, feet, np.ones((10, 4), bool), com, inertia)
+        assert sol.ok
+        ratio = np.abs(sol.forces[:, 0]) / sol.forces[:, 2]
+        assert ratio.max() == pytest.approx(mu, abs=1e-6)
+
+
 def test_force_tracking_costs_tangential_forces_when_asked():
     """Static gaits: each stance foot's tangential force gets weight w + tw and is pulled to
     share / sqrt(1 + tw / w) of the plan's total tangential force (share: its planned load over the
