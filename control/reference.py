@@ -21,6 +21,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,6 +51,12 @@ class ReferenceConfig:
     # --- rates ---------------------------------------------------------------------------------
     control_dt: float = 0.002                # the QP runs every control tick (500 Hz)
     mpc_every: int = 12                      # control ticks per MPC solve (24 ms at 500 Hz)
+    # The MPC solves in a worker thread and its plan is taken, aged by the ticks since the state it
+    # was solved from, on the first tick after it is done: a tick then never waits for a solve (a
+    # T1 MPC tick took 3.2 ms against the 2 ms period, and a runner on a real clock skipped a
+    # LowState each time). For the deploy runner's real-time loop; off elsewhere, because the plan's
+    # arrival then depends on the wall clock and lock-step runs would not repeat.
+    mpc_in_thread: bool = False
 
     # --- MPC (quadrupeds; bipeds use mpc_biped) ---------------------------------------------------
     mpc: MPCConfig = field(default_factory=MPCConfig)
@@ -252,6 +259,8 @@ class ReferenceController(Controller):
             self.capture.tandem_width = cfg.biped_tandem_width_share * separation
         self.mpc_config = cfg.mpc_biped if self.spec.kind == "biped" else cfg.mpc
         self.mpc = ConvexMPC(self.mass, self.mpc_config)
+        self._mpc_pool: ThreadPoolExecutor | None = None     # mpc_in_thread: its one worker
+        self._mpc_job = None                                  # (future, tick of its state)
         self.tasks = [
             BaseOrientationTask(cfg.orientation_kp, cfg.orientation_kd, cfg.base_weight),
             BasePositionTask(cfg.base_kp, cfg.base_kd, cfg.base_weight),
@@ -304,6 +313,7 @@ class ReferenceController(Controller):
         self.wbc_times: list[float] = []
 
     def reset(self, state: RobotState) -> None:
+        self._drop_mpc_job()
         self.mpc.reset()
         self.wbc.reset()
         self.dyn.update(state)
@@ -528,7 +538,12 @@ class ReferenceController(Controller):
         self.prev_contact = contact.copy()
 
         # --- MPC at its rate ---------------------------------------------------------------------
-        if self.tick % cfg.mpc_every == 0:
+        if cfg.mpc_in_thread:
+            self.plan_age += 1
+            self._collect_mpc(state)
+            if self.tick % cfg.mpc_every == 0 and self._mpc_job is None:
+                self._submit_mpc(state, command, v_cmd, contact)
+        elif self.tick % cfg.mpc_every == 0:
             self._solve_mpc(state, command, v_cmd, contact)
         else:
             self.plan_age += 1
@@ -776,6 +791,51 @@ class ReferenceController(Controller):
         return p, v
 
     def _solve_mpc(self, state: RobotState, command: Command, v_cmd: np.ndarray, contact: np.ndarray) -> None:
+        try:
+            problem = self._mpc_problem(state, command, v_cmd, contact)
+            sol = self.mpc.solve(*problem)
+        except Exception as exc:  # numerical trouble in the model: treat as a failed solve
+            self._log_once("mpc-exc", f"MPC raised {exc!r}")
+            sol = None
+        self._take_mpc(sol, state, age=0)
+
+    def _submit_mpc(self, state: RobotState, command: Command, v_cmd: np.ndarray, contact: np.ndarray) -> None:
+        """mpc_in_thread: the problem is set up here (it reads the dynamics terms of this tick),
+        solved in the worker thread."""
+        try:
+            problem = self._mpc_problem(state, command, v_cmd, contact)
+        except Exception as exc:  # as in _solve_mpc
+            self._log_once("mpc-exc", f"MPC raised {exc!r}")
+            self._take_mpc(None, state, age=0)
+            return
+        if self._mpc_pool is None:
+            self._mpc_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="stridelab-mpc")
+        self._mpc_job = (self._mpc_pool.submit(self.mpc.solve, *problem), self.tick)
+
+    def _collect_mpc(self, state: RobotState) -> None:
+        """mpc_in_thread: take a finished solve's plan, aged by the ticks since its state."""
+        if self._mpc_job is None or not self._mpc_job[0].done():
+            return
+        future, tick = self._mpc_job
+        self._mpc_job = None
+        try:
+            sol = future.result()
+        except Exception as exc:  # as in _solve_mpc
+            self._log_once("mpc-exc", f"MPC raised {exc!r}")
+            sol = None
+        self._take_mpc(sol, state, age=self.tick - tick)
+
+    def _drop_mpc_job(self) -> None:
+        """Wait for a solve in flight and forget it (a reset: its plan belongs to the old run)."""
+        job, self._mpc_job = getattr(self, "_mpc_job", None), None
+        if job is not None:
+            try:
+                job[0].result()
+            except Exception:  # noqa: BLE001 - the old run's failure is of no interest now
+                pass
+
+    def _mpc_problem(self, state: RobotState, command: Command, v_cmd: np.ndarray, contact: np.ndarray) -> tuple:
+        """ConvexMPC.solve's arguments for this tick."""
         cfg = self.mpc_config
         dyn = self.dyn
         N, dt = cfg.horizon, cfg.dt
@@ -817,23 +877,24 @@ class ReferenceController(Controller):
                 R = dyn.foot_rot[i]
                 yaw = math.atan2(R[1, 0], R[0, 0]) if contact[i] else self.yaw_des
             contacts.append(Contact(positions[i], flat=dyn.flat[i], yaw=yaw))
-        try:
-            inertia = dyn.centroidal_inertia()
-            sol = self.mpc.solve(x0, x_ref, contacts, schedule, com, inertia)
-        except Exception as exc:  # numerical trouble in the model: treat as a failed solve
-            self._log_once("mpc-exc", f"MPC raised {exc!r}")
-            sol = None
+        inertia = dyn.centroidal_inertia()
+        return x0, x_ref, contacts, schedule, com, inertia
+
+    def _take_mpc(self, sol, state: RobotState, age: int) -> None:
+        """A solve's outcome: its plan (`age` ticks old), or a counted failure that keeps the
+        last good plan."""
         self.mpc_times.append(sol.solve_ms if sol is not None else 0.0)
         if sol is not None and sol.ok:
             self.force_plan = sol.force_plan
             self.moment_plan = sol.moment_plan
-            self.plan_age = 0
+            self.plan_age = age
             self.consecutive_mpc_failures = 0
             return
         self.qp_failures += 1
         self.mpc_failures += 1
         self.consecutive_mpc_failures += 1
-        self.plan_age += 1
+        if not self.config.mpc_in_thread:
+            self.plan_age += 1
         self._log_once("mpc", f"t={state.t:.3f} s: MPC failed ({getattr(sol, 'status', 'exception')}); "
                               "keeping the last good force plan (logged once)")
         if self.consecutive_mpc_failures >= self.config.max_consecutive_mpc_failures:

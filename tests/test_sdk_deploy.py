@@ -506,3 +506,34 @@ def test_t1_settle_is_not_advanced_by_missed_low_states():
     log = runner.log_arrays()
     assert runner.safety_trips == [] and not bridge.ground_truth()["fell"]
     assert np.max(np.abs(log["low_state"][log["mode"] == MODE_CUSTOM][:, 3:5])) < 0.3
+
+
+def test_real_time_runs_put_the_reference_mpc_in_its_thread(tmp_path):
+    """controller.mpc_in_thread (default true): DeployRunner.run hands the reference controller's
+    MPC to its worker thread; lock-step ticks (runner.tick from a simulated clock) keep it inline;
+    false keeps it inline everywhere; anything but a boolean is refused."""
+    from stridelab.control.estimated import gait_owner
+    from stridelab.sdk.deploy import resolve_config_path
+
+    config = load_deploy_config("littledog")
+    assert config.mpc_in_thread
+    runner = DeployRunner(config, make_channel_factory("inprocess"))
+    reference = gait_owner(runner.controller)
+    assert reference.config.mpc_in_thread is False        # until a real-time run starts
+    runner._threaded_mpc()                                # what run() does after the first LowState
+    assert reference.config.mpc_in_thread is True
+    runner.close()
+
+    text = resolve_config_path("littledog").read_text()
+    for value, ok in (("false", True), ("'yes'", False)):
+        path = tmp_path / f"littledog_{ok}.yaml"
+        path.write_text(text.replace("mpc_in_thread: true", f"mpc_in_thread: {value}"))
+        if ok:
+            config = load_deploy_config(path)
+            runner = DeployRunner(config, make_channel_factory("inprocess"))
+            runner._threaded_mpc()
+            assert gait_owner(runner.controller).config.mpc_in_thread is False
+            runner.close()
+        else:
+            with pytest.raises(UserError, match="mpc_in_thread must be true or false"):
+                load_deploy_config(path)
