@@ -21,7 +21,6 @@ from __future__ import annotations
 import logging
 import math
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,6 +32,7 @@ from stridelab.mpc import (CapturePointPlanner, Contact, ConvexMPC, FootholdPlan
                            SwingTrajectory, foot_roles, make_gait)
 from stridelab.mpc.dcm import lipm_reference
 from stridelab.mpc.support import inset_polygon_projection, stability_margin
+from stridelab.mpc.worker import MPCWorker, WorkerGone
 from stridelab.wbc import RobotDynamics, WBCConfig, WholeBodyQP
 from stridelab.wbc.tasks import (BaseOrientationTask, BasePositionTask, ForceTrackingTask, PostureTask,
                                  SwingFootTask)
@@ -51,12 +51,13 @@ class ReferenceConfig:
     # --- rates ---------------------------------------------------------------------------------
     control_dt: float = 0.002                # the QP runs every control tick (500 Hz)
     mpc_every: int = 12                      # control ticks per MPC solve (24 ms at 500 Hz)
-    # The MPC solves in a worker thread and its plan is taken, aged by the ticks since the state it
-    # was solved from, on the first tick after it is done: a tick then never waits for a solve (a
-    # T1 MPC tick took 3.2 ms against the 2 ms period, and a runner on a real clock skipped a
-    # LowState each time). For the deploy runner's real-time loop; off elsewhere, because the plan's
-    # arrival then depends on the wall clock and lock-step runs would not repeat.
-    mpc_in_thread: bool = False
+    # The MPC solves in a worker process (mpc/worker.py) and its plan is taken, aged by the ticks
+    # since the state it was solved from, on the first tick after it is back: a tick never waits
+    # for a solve (inline, a T1 MPC tick took 3.2 ms against the 2 ms period, and a runner on a
+    # real clock skipped a LowState at every solve). For the deploy runner's real-time loop; off
+    # elsewhere, because the plan's arrival then depends on the wall clock and lock-step runs would
+    # not repeat. If the worker dies, the controller logs it once and solves inline again.
+    mpc_worker: bool = False
 
     # --- MPC (quadrupeds; bipeds use mpc_biped) ---------------------------------------------------
     mpc: MPCConfig = field(default_factory=MPCConfig)
@@ -259,8 +260,8 @@ class ReferenceController(Controller):
             self.capture.tandem_width = cfg.biped_tandem_width_share * separation
         self.mpc_config = cfg.mpc_biped if self.spec.kind == "biped" else cfg.mpc
         self.mpc = ConvexMPC(self.mass, self.mpc_config)
-        self._mpc_pool: ThreadPoolExecutor | None = None     # mpc_in_thread: its one worker
-        self._mpc_job = None                                  # (future, tick of its state)
+        self._mpc_worker: MPCWorker | None = None    # mpc_worker: the process, started on first use
+        self._mpc_submitted = 0                      # tick of the state of the solve in flight
         self.tasks = [
             BaseOrientationTask(cfg.orientation_kp, cfg.orientation_kd, cfg.base_weight),
             BasePositionTask(cfg.base_kp, cfg.base_kd, cfg.base_weight),
@@ -313,7 +314,11 @@ class ReferenceController(Controller):
         self.wbc_times: list[float] = []
 
     def reset(self, state: RobotState) -> None:
-        self._drop_mpc_job()
+        if self._mpc_worker is not None:
+            try:
+                self._mpc_worker.reset()
+            except WorkerGone as exc:
+                self._mpc_worker_gone(exc, state)
         self.mpc.reset()
         self.wbc.reset()
         self.dyn.update(state)
@@ -538,10 +543,10 @@ class ReferenceController(Controller):
         self.prev_contact = contact.copy()
 
         # --- MPC at its rate ---------------------------------------------------------------------
-        if cfg.mpc_in_thread:
+        if cfg.mpc_worker:
             self.plan_age += 1
             self._collect_mpc(state)
-            if self.tick % cfg.mpc_every == 0 and self._mpc_job is None:
+            if self.tick % cfg.mpc_every == 0 and cfg.mpc_worker and not self._mpc_worker_busy():
                 self._submit_mpc(state, command, v_cmd, contact)
         elif self.tick % cfg.mpc_every == 0:
             self._solve_mpc(state, command, v_cmd, contact)
@@ -799,40 +804,64 @@ class ReferenceController(Controller):
             sol = None
         self._take_mpc(sol, state, age=0)
 
+    # --- the MPC in its worker process (ReferenceConfig.mpc_worker) ----------------------------
+    def start_mpc_worker(self) -> None:
+        """Start the worker process now (it takes a second or two to import), rather than at the
+        first solve; the deploy runner does this before it starts ticking."""
+        if self._mpc_worker is None:
+            self._mpc_worker = MPCWorker(self.mpc, self.n_feet)
+
+    def close(self) -> None:
+        """Stop the MPC worker process, if there is one."""
+        if self._mpc_worker is not None:
+            self._mpc_worker.close()
+            self._mpc_worker = None
+
+    def _mpc_worker_busy(self) -> bool:
+        return self._mpc_worker is not None and self._mpc_worker.busy
+
     def _submit_mpc(self, state: RobotState, command: Command, v_cmd: np.ndarray, contact: np.ndarray) -> None:
-        """mpc_in_thread: the problem is set up here (it reads the dynamics terms of this tick),
-        solved in the worker thread."""
+        """The problem is set up here (it reads this tick's dynamics terms) and solved in the
+        worker, with the contact limits of this tick (a biped swaps them)."""
         try:
             problem = self._mpc_problem(state, command, v_cmd, contact)
         except Exception as exc:  # as in _solve_mpc
             self._log_once("mpc-exc", f"MPC raised {exc!r}")
             self._take_mpc(None, state, age=0)
             return
-        if self._mpc_pool is None:
-            self._mpc_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="stridelab-mpc")
-        self._mpc_job = (self._mpc_pool.submit(self.mpc.solve, *problem), self.tick)
+        try:
+            self.start_mpc_worker()
+            self._mpc_worker.submit(problem, self.mpc_config.contact)
+        except WorkerGone as exc:
+            self._mpc_worker_gone(exc, state)
+            return
+        self._mpc_submitted = self.tick
 
     def _collect_mpc(self, state: RobotState) -> None:
-        """mpc_in_thread: take a finished solve's plan, aged by the ticks since its state."""
-        if self._mpc_job is None or not self._mpc_job[0].done():
+        """Take a finished solve's plan, aged by the ticks since its state."""
+        if not self._mpc_worker_busy():
             return
-        future, tick = self._mpc_job
-        self._mpc_job = None
         try:
-            sol = future.result()
-        except Exception as exc:  # as in _solve_mpc
-            self._log_once("mpc-exc", f"MPC raised {exc!r}")
-            sol = None
-        self._take_mpc(sol, state, age=self.tick - tick)
+            reply = self._mpc_worker.poll()
+        except WorkerGone as exc:
+            self._mpc_worker_gone(exc, state)
+            return
+        if reply is None:
+            return
+        kind, value = reply
+        if kind != "ok":
+            self._log_once("mpc-exc", f"MPC raised {value}")
+            value = None
+        self._take_mpc(value, state, age=self.tick - self._mpc_submitted)
 
-    def _drop_mpc_job(self) -> None:
-        """Wait for a solve in flight and forget it (a reset: its plan belongs to the old run)."""
-        job, self._mpc_job = getattr(self, "_mpc_job", None), None
-        if job is not None:
-            try:
-                job[0].result()
-            except Exception:  # noqa: BLE001 - the old run's failure is of no interest now
-                pass
+    def _mpc_worker_gone(self, exc: Exception, state: RobotState) -> None:
+        """The documented fallback: a failed solve, then the MPC inline from the next tick on."""
+        self._log_once("mpc-worker", f"t={state.t:.3f} s: {exc}; solving the MPC inline from now on (logged once)")
+        worker, self._mpc_worker = self._mpc_worker, None
+        if worker is not None:
+            worker.close()
+        self._take_mpc(None, state, age=0)
+        self.config.mpc_worker = False
 
     def _mpc_problem(self, state: RobotState, command: Command, v_cmd: np.ndarray, contact: np.ndarray) -> tuple:
         """ConvexMPC.solve's arguments for this tick."""
@@ -893,7 +922,7 @@ class ReferenceController(Controller):
         self.qp_failures += 1
         self.mpc_failures += 1
         self.consecutive_mpc_failures += 1
-        if not self.config.mpc_in_thread:
+        if not self.config.mpc_worker:
             self.plan_age += 1
         self._log_once("mpc", f"t={state.t:.3f} s: MPC failed ({getattr(sol, 'status', 'exception')}); "
                               "keeping the last good force plan (logged once)")

@@ -142,39 +142,38 @@ def test_failed_mpc_solves_keep_the_last_plan_then_stand(monkeypatch, caplog):
     assert sum("switching to stand" in r.message for r in caplog.records) == 1
 
 
-def _threaded_controller(robot, solve):
+def _worker_controller(robot, mpc_class=None):
     from stridelab.control.reference import ReferenceConfig
-    controller = ReferenceController(robot, "trot", ReferenceConfig(mpc_in_thread=True))
-    controller.mpc.solve = solve
+    controller = ReferenceController(robot, "trot", ReferenceConfig(mpc_worker=True))
+    if mpc_class is not None:               # a ConvexMPC subclass the worker process can import
+        controller.mpc = mpc_class(controller.mass, controller.mpc_config)
+    controller.start_mpc_worker()
     return controller
 
 
-def test_a_threaded_mpc_solve_never_holds_up_a_tick():
-    """mpc_in_thread: a solve that takes 60 ms (five 2 ms ticks would fit many times) runs beside
-    the ticks; its plan is taken on the first tick after it is done, aged by the ticks since the
-    state it was solved from."""
+def test_an_mpc_worker_solve_never_holds_up_a_tick():
+    """mpc_worker: a solve that takes 60 ms runs in its own process beside the ticks; its plan is
+    taken on the first tick after it is back, aged by the ticks since the state it was solved from."""
     import time
+    from quadruped_fixture import SlowMPC
     robot = load_robot("littledog")
     sim = Simulator(robot)
-    real = None
-
-    def slow(*args):
-        time.sleep(0.06)
-        return real(*args)
-    controller = _threaded_controller(robot, slow)
-    real = type(controller.mpc).solve.__get__(controller.mpc)
-    state = sim.state()
-    controller.reset(state)
-    command = Command(vx=0.2, gait="trot")
-    ticks_ms, taken, ages, starts = [], [], [], []
-    for _ in range(60):
-        t0 = time.perf_counter()
-        starts.append(t0)
-        jc = controller.act(state, command)
-        ticks_ms.append((time.perf_counter() - t0) * 1e3)
-        taken.append(len(controller.mpc_times))
-        ages.append(controller.plan_age)
-        time.sleep(0.002)                  # the runner's wait for the next LowState
+    controller = _worker_controller(robot, SlowMPC)
+    try:
+        state = sim.state()
+        controller.reset(state)
+        command = Command(vx=0.2, gait="trot")
+        ticks_ms, taken, ages, starts = [], [], [], []
+        for _ in range(60):
+            t0 = time.perf_counter()
+            starts.append(t0)
+            jc = controller.act(state, command)
+            ticks_ms.append((time.perf_counter() - t0) * 1e3)
+            taken.append(len(controller.mpc_times))
+            ages.append(controller.plan_age)
+            time.sleep(0.002)                  # the runner's wait for the next LowState
+    finally:
+        controller.close()
     assert max(ticks_ms) < 40              # no tick waited for the 60 ms solve
     first = taken.index(1)                 # the tick that took the plan of the solve begun at tick 0
     assert starts[first] - starts[0] >= 0.06 and first >= 5
@@ -182,23 +181,45 @@ def test_a_threaded_mpc_solve_never_holds_up_a_tick():
     assert controller.mpc_failures == 0 and jc.is_finite()
 
 
-def test_a_threaded_mpc_walks_and_a_failing_one_falls_back(caplog):
+def test_an_mpc_worker_walks_and_its_failures_fall_back(caplog):
+    import os
+    import signal
+    from quadruped_fixture import BrokenMPC
     robot = load_robot("littledog")
-    controller = _threaded_controller(robot, None)
-    controller.mpc.solve = type(controller.mpc).solve.__get__(controller.mpc)
-    result = run_controller(Simulator(robot), controller,
-                            CommandSchedule.constant_command(Command(vx=0.3, gait="trot")), RunOptions(seconds=3.0))
+    schedule = CommandSchedule.constant_command(Command(vx=0.3, gait="trot"))
+    controller = _worker_controller(robot)
+    try:
+        result = run_controller(Simulator(robot), controller, schedule, RunOptions(seconds=3.0))
+    finally:
+        controller.close()
     assert not result["fell"] and result["qp_failures"] == 0
-    assert len(controller.mpc_times) > 50            # plans were taken all along
+    assert len(controller.mpc_times) > 50            # plans came back all along
 
-    def broken(*args):
-        raise FloatingPointError("singular inertia")
-    controller = _threaded_controller(robot, broken)
-    result = run_controller(Simulator(robot), controller,
-                            CommandSchedule.constant_command(Command(vx=0.2, gait="trot")), RunOptions(seconds=2.0))
+    # a solve that raises in the worker: a counted failure, the last plan kept, then the stand
+    controller = _worker_controller(robot, BrokenMPC)
+    try:
+        result = run_controller(Simulator(robot), controller, schedule, RunOptions(seconds=2.0))
+    finally:
+        controller.close()
     assert not result["fell"]
     assert controller.mpc_failures > 5 and controller.scheduler.gait.name == "stand"   # as inline
     assert sum("MPC raised" in r.message for r in caplog.records) == 1
+
+    # the worker killed mid-run: logged once, one failure counted, the MPC inline from then on
+    controller = _worker_controller(robot)
+    sim = Simulator(robot)
+    state = sim.state()
+    controller.reset(state)
+    n_sub = int(round(controller.control_dt / sim.dt))
+    for tick in range(1500):
+        if tick == 300:
+            os.kill(controller._mpc_worker.pid, signal.SIGKILL)
+        sim.step(controller.act(state, Command(vx=0.3, gait="trot")), n_sub)
+        state = sim.state()
+    controller.close()
+    assert sim.fell() is None
+    assert controller.config.mpc_worker is False and controller.mpc_failures == 1
+    assert sum("solving the MPC inline" in r.message for r in caplog.records) == 1
 
 
 def test_failed_wbc_solves_fall_back_without_crashing(monkeypatch, caplog):
