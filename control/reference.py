@@ -32,7 +32,6 @@ from stridelab.mpc import (CapturePointPlanner, Contact, ConvexMPC, FootholdPlan
                            SwingTrajectory, foot_roles, make_gait)
 from stridelab.mpc.dcm import lipm_reference
 from stridelab.mpc.support import inset_polygon_projection, stability_margin
-from stridelab.mpc.worker import MPCWorker, WorkerGone
 from stridelab.wbc import RobotDynamics, WBCConfig, WholeBodyQP
 from stridelab.wbc.tasks import (BaseOrientationTask, BasePositionTask, ForceTrackingTask, PostureTask,
                                  SwingFootTask)
@@ -51,13 +50,6 @@ class ReferenceConfig:
     # --- rates ---------------------------------------------------------------------------------
     control_dt: float = 0.002                # the QP runs every control tick (500 Hz)
     mpc_every: int = 12                      # control ticks per MPC solve (24 ms at 500 Hz)
-    # The MPC solves in a worker process (mpc/worker.py) and its plan is taken, aged by the ticks
-    # since the state it was solved from, on the first tick after it is back: a tick never waits
-    # for a solve (inline, a T1 MPC tick took 3.2 ms against the 2 ms period, and a runner on a
-    # real clock skipped a LowState at every solve). For the deploy runner's real-time loop; off
-    # elsewhere, because the plan's arrival then depends on the wall clock and lock-step runs would
-    # not repeat. If the worker dies, the controller logs it once and solves inline again.
-    mpc_worker: bool = False
 
     # --- MPC (quadrupeds; bipeds use mpc_biped) ---------------------------------------------------
     mpc: MPCConfig = field(default_factory=MPCConfig)
@@ -260,8 +252,6 @@ class ReferenceController(Controller):
             self.capture.tandem_width = cfg.biped_tandem_width_share * separation
         self.mpc_config = cfg.mpc_biped if self.spec.kind == "biped" else cfg.mpc
         self.mpc = ConvexMPC(self.mass, self.mpc_config)
-        self._mpc_worker: MPCWorker | None = None    # mpc_worker: the process, started on first use
-        self._mpc_submitted = 0                      # tick of the state of the solve in flight
         self.tasks = [
             BaseOrientationTask(cfg.orientation_kp, cfg.orientation_kd, cfg.base_weight),
             BasePositionTask(cfg.base_kp, cfg.base_kd, cfg.base_weight),
@@ -314,11 +304,6 @@ class ReferenceController(Controller):
         self.wbc_times: list[float] = []
 
     def reset(self, state: RobotState) -> None:
-        if self._mpc_worker is not None:
-            try:
-                self._mpc_worker.reset()
-            except WorkerGone as exc:
-                self._mpc_worker_gone(exc, state)
         self.mpc.reset()
         self.wbc.reset()
         self.dyn.update(state)
@@ -543,12 +528,7 @@ class ReferenceController(Controller):
         self.prev_contact = contact.copy()
 
         # --- MPC at its rate ---------------------------------------------------------------------
-        if cfg.mpc_worker:
-            self.plan_age += 1
-            self._collect_mpc(state)
-            if self.tick % cfg.mpc_every == 0 and cfg.mpc_worker and not self._mpc_worker_busy():
-                self._submit_mpc(state, command, v_cmd, contact)
-        elif self.tick % cfg.mpc_every == 0:
+        if self.tick % cfg.mpc_every == 0:
             self._solve_mpc(state, command, v_cmd, contact)
         else:
             self.plan_age += 1
@@ -796,75 +776,6 @@ class ReferenceController(Controller):
         return p, v
 
     def _solve_mpc(self, state: RobotState, command: Command, v_cmd: np.ndarray, contact: np.ndarray) -> None:
-        try:
-            problem = self._mpc_problem(state, command, v_cmd, contact)
-            sol = self.mpc.solve(*problem)
-        except Exception as exc:  # numerical trouble in the model: treat as a failed solve
-            self._log_once("mpc-exc", f"MPC raised {exc!r}")
-            sol = None
-        self._take_mpc(sol, state, age=0)
-
-    # --- the MPC in its worker process (ReferenceConfig.mpc_worker) ----------------------------
-    def start_mpc_worker(self) -> None:
-        """Start the worker process now (it takes a second or two to import), rather than at the
-        first solve; the deploy runner does this before it starts ticking."""
-        if self._mpc_worker is None:
-            self._mpc_worker = MPCWorker(self.mpc, self.n_feet)
-
-    def close(self) -> None:
-        """Stop the MPC worker process, if there is one."""
-        if self._mpc_worker is not None:
-            self._mpc_worker.close()
-            self._mpc_worker = None
-
-    def _mpc_worker_busy(self) -> bool:
-        return self._mpc_worker is not None and self._mpc_worker.busy
-
-    def _submit_mpc(self, state: RobotState, command: Command, v_cmd: np.ndarray, contact: np.ndarray) -> None:
-        """The problem is set up here (it reads this tick's dynamics terms) and solved in the
-        worker, with the contact limits of this tick (a biped swaps them)."""
-        try:
-            problem = self._mpc_problem(state, command, v_cmd, contact)
-        except Exception as exc:  # as in _solve_mpc
-            self._log_once("mpc-exc", f"MPC raised {exc!r}")
-            self._take_mpc(None, state, age=0)
-            return
-        try:
-            self.start_mpc_worker()
-            self._mpc_worker.submit(problem, self.mpc_config.contact)
-        except WorkerGone as exc:
-            self._mpc_worker_gone(exc, state)
-            return
-        self._mpc_submitted = self.tick
-
-    def _collect_mpc(self, state: RobotState) -> None:
-        """Take a finished solve's plan, aged by the ticks since its state."""
-        if not self._mpc_worker_busy():
-            return
-        try:
-            reply = self._mpc_worker.poll()
-        except WorkerGone as exc:
-            self._mpc_worker_gone(exc, state)
-            return
-        if reply is None:
-            return
-        kind, value = reply
-        if kind != "ok":
-            self._log_once("mpc-exc", f"MPC raised {value}")
-            value = None
-        self._take_mpc(value, state, age=self.tick - self._mpc_submitted)
-
-    def _mpc_worker_gone(self, exc: Exception, state: RobotState) -> None:
-        """The documented fallback: a failed solve, then the MPC inline from the next tick on."""
-        self._log_once("mpc-worker", f"t={state.t:.3f} s: {exc}; solving the MPC inline from now on (logged once)")
-        worker, self._mpc_worker = self._mpc_worker, None
-        if worker is not None:
-            worker.close()
-        self._take_mpc(None, state, age=0)
-        self.config.mpc_worker = False
-
-    def _mpc_problem(self, state: RobotState, command: Command, v_cmd: np.ndarray, contact: np.ndarray) -> tuple:
-        """ConvexMPC.solve's arguments for this tick."""
         cfg = self.mpc_config
         dyn = self.dyn
         N, dt = cfg.horizon, cfg.dt
@@ -906,24 +817,23 @@ class ReferenceController(Controller):
                 R = dyn.foot_rot[i]
                 yaw = math.atan2(R[1, 0], R[0, 0]) if contact[i] else self.yaw_des
             contacts.append(Contact(positions[i], flat=dyn.flat[i], yaw=yaw))
-        inertia = dyn.centroidal_inertia()
-        return x0, x_ref, contacts, schedule, com, inertia
-
-    def _take_mpc(self, sol, state: RobotState, age: int) -> None:
-        """A solve's outcome: its plan (`age` ticks old), or a counted failure that keeps the
-        last good plan."""
+        try:
+            inertia = dyn.centroidal_inertia()
+            sol = self.mpc.solve(x0, x_ref, contacts, schedule, com, inertia)
+        except Exception as exc:  # numerical trouble in the model: treat as a failed solve
+            self._log_once("mpc-exc", f"MPC raised {exc!r}")
+            sol = None
         self.mpc_times.append(sol.solve_ms if sol is not None else 0.0)
         if sol is not None and sol.ok:
             self.force_plan = sol.force_plan
             self.moment_plan = sol.moment_plan
-            self.plan_age = age
+            self.plan_age = 0
             self.consecutive_mpc_failures = 0
             return
         self.qp_failures += 1
         self.mpc_failures += 1
         self.consecutive_mpc_failures += 1
-        if not self.config.mpc_worker:
-            self.plan_age += 1
+        self.plan_age += 1
         self._log_once("mpc", f"t={state.t:.3f} s: MPC failed ({getattr(sol, 'status', 'exception')}); "
                               "keeping the last good force plan (logged once)")
         if self.consecutive_mpc_failures >= self.config.max_consecutive_mpc_failures:

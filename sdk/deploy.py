@@ -34,11 +34,7 @@ in `metrics_source`. Against `stridelab bridge` the honest numbers are the bridg
 
 Timing: the runner ticks on each new LowState (`common.sync_to_state`, see DeployRunner.run). The
 controller needs a CPU core to itself: on a shared machine a tick that takes longer than 2 ms makes
-the runner skip LowStates (it always acts on the newest), and the reference trot degrades. In
-real-time runs a reference controller's MPC solves in a worker process (`controller.mpc_worker`,
-default true; ReferenceConfig.mpc_worker, mpc/worker.py): its plan is taken, aged by the ticks
-since the state it was solved from, when it is back, so the ticks that start a solve are as short
-as the others (inline, a T1 MPC tick took 3.2 ms and the runner skipped a LowState at every solve).
+the runner skip LowStates (it always acts on the newest), and the reference trot degrades.
 
 The log holds one row per published command: the LowState it was computed from and the LowCmd
 (packed arrays, messages.py layouts), the runner's clock, the mode and whether anything was clipped;
@@ -61,7 +57,6 @@ import numpy as np
 
 from stridelab.control.base import Controller
 from stridelab.control.commands import CommandSchedule, check_command, load_commands
-from stridelab.control.estimated import gait_owner
 from stridelab.control.metrics import MetricsRecorder
 from stridelab.models import Command, JointCommand, UserError, load_robot
 
@@ -102,7 +97,6 @@ class DeployConfig:
     gait: str | None = None
     command: Command = field(default_factory=Command)
     sync_to_state: bool = True
-    mpc_worker: bool = True             # controller.mpc_worker (reference controllers, real-time runs)
     max_roll_rad: float = 1.0
     max_pitch_rad: float = 1.0
     stale_s: float = 0.05
@@ -285,7 +279,6 @@ def load_deploy_config(source, base_dir: Path | None = None) -> DeployConfig:
         controller=cfg_name, control_dt=control_dt,
         filter_targets=bool(ctrl.get("filter_targets", cfg_name == "policy")), policy_path=policy_path,
         gait=gait, command=command, sync_to_state=_flag(common, "sync_to_state", True, where),
-        mpc_worker=_flag(ctrl, "mpc_worker", True, where),
         max_roll_rad=number(safety, "safety", "max_roll_rad", 1.0),
         max_pitch_rad=number(safety, "safety", "max_pitch_rad", 1.0),
         stale_s=number(safety, "safety", "stale_s", 0.05),
@@ -688,7 +681,6 @@ class DeployRunner:
         acting on whatever state is newest (some twice, some never: that jitter made the LittleDog
         trot 16% faster than commanded)."""
         self.wait_for_state(first_state_timeout)
-        self._start_mpc_worker()
         period = self.config.command_dt
         sync = self.config.sync_to_state
         start = self.clock()
@@ -713,18 +705,6 @@ class DeployRunner:
         finally:
             self.shutdown()
         return self.summary(self.clock() - start)
-
-    def _start_mpc_worker(self) -> None:
-        """Real time: a reference controller's MPC solves in its worker process
-        (ReferenceConfig.mpc_worker, mpc/worker.py), so that no tick waits for a solve. Started
-        here, before the first command (it takes a second or two); lock-step runs
-        (run_lockstep_sim, runner.tick from a simulated clock) keep the MPC inline and repeatable."""
-        if not self.config.mpc_worker:
-            return
-        owner = gait_owner(self.controller)
-        if owner is not None and hasattr(owner, "start_mpc_worker"):
-            owner.config.mpc_worker = True
-            owner.start_mpc_worker()
 
     def shutdown(self) -> None:
         """Back to damping: a few damping commands, so a robot that drops one still gets it."""
@@ -777,9 +757,6 @@ class DeployRunner:
         return path
 
     def close(self) -> None:
-        owner = gait_owner(self.controller)
-        if owner is not None and hasattr(owner, "start_mpc_worker"):
-            owner.close()                 # its MPC worker process, if one was started
         self.state_sub.close()
         self.cmd_pub.close()
 

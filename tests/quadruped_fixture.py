@@ -77,21 +77,3 @@ nominal_vx = 0.3
 max_vx = 0.6
 ''')
     return folder / "longdog.toml"
-
-
-# --- ConvexMPC variants for the MPC worker's tests (a worker process imports them by name) -----
-from stridelab.mpc.convex_mpc import ConvexMPC  # noqa: E402
-
-
-class SlowMPC(ConvexMPC):
-    """Solves as ConvexMPC does, after 60 ms."""
-
-    def solve(self, *args):
-        import time
-        time.sleep(0.06)
-        return super().solve(*args)
-
-
-class BrokenMPC(ConvexMPC):
-    def solve(self, *args):
-        raise FloatingPointError("singular inertia")

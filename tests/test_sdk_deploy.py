@@ -506,35 +506,3 @@ def test_t1_settle_is_not_advanced_by_missed_low_states():
     log = runner.log_arrays()
     assert runner.safety_trips == [] and not bridge.ground_truth()["fell"]
     assert np.max(np.abs(log["low_state"][log["mode"] == MODE_CUSTOM][:, 3:5])) < 0.3
-
-
-def test_real_time_runs_solve_the_reference_mpc_in_its_worker(tmp_path):
-    """controller.mpc_worker (default true): DeployRunner.run starts the reference controller's
-    MPC worker process; lock-step ticks (runner.tick from a simulated clock) keep the MPC inline;
-    false keeps it inline everywhere; anything but a boolean is refused."""
-    from stridelab.control.estimated import gait_owner
-    from stridelab.sdk.deploy import resolve_config_path
-
-    config = load_deploy_config("littledog")
-    assert config.mpc_worker
-    runner = DeployRunner(config, make_channel_factory("inprocess"))
-    reference = gait_owner(runner.controller)
-    assert reference.config.mpc_worker is False and reference._mpc_worker is None   # until run()
-    runner._start_mpc_worker()                            # what run() does after the first LowState
-    assert reference.config.mpc_worker is True and reference._mpc_worker is not None
-    runner.close()
-    assert reference._mpc_worker is None                  # close() stops the process
-
-    text = resolve_config_path("littledog").read_text()
-    for value, ok in (("false", True), ("'yes'", False)):
-        path = tmp_path / f"littledog_{ok}.yaml"
-        path.write_text(text.replace("mpc_worker: true", f"mpc_worker: {value}"))
-        if ok:
-            config = load_deploy_config(path)
-            runner = DeployRunner(config, make_channel_factory("inprocess"))
-            runner._start_mpc_worker()
-            assert gait_owner(runner.controller)._mpc_worker is None
-            runner.close()
-        else:
-            with pytest.raises(UserError, match="mpc_worker must be true or false"):
-                load_deploy_config(path)

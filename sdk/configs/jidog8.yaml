@@ -27,7 +27,6 @@ controller:
                             # export, policy_path; its layout is checked against the robot)
   gait: trot                # the spec's nominal trot speed below
   control_dt: 0.002         # the reference controller ticks with the 500 Hz commands; a policy runs at 0.02
-  mpc_worker: true          # reference: the MPC solves in a worker process in real-time runs (no tick waits for it)
   policy_path: null
   filter_targets: false     # low-pass joint targets 0.8 old + 0.2 new (policies)
 

@@ -28,7 +28,6 @@ controller:
   # first re-centres it in double support (~0.7 s), settles 1 s, then steps (control/reference.py,
   # biped_recentre_share).
   control_dt: 0.002         # the reference controller ticks with the 500 Hz commands; a policy runs at 0.02
-  mpc_worker: true          # reference: the MPC solves in a worker process in real-time runs (no tick waits for it)
   policy_path: null
   filter_targets: false     # low-pass joint targets 0.8 old + 0.2 new (policies)
 
