@@ -202,10 +202,10 @@ class ConvexMPC:
         if lay is None:
             if len(self._layouts) >= _MAX_LAYOUTS:   # a gait has tens; unusual schedules must not pile up
                 self._layouts.clear()
-            lay = self._layouts[key] = self._build_layout(schedule, flat)
+            lay = self._layouts[key] = self._build_layout(schedule, flat, cc)
         return lay
 
-    def _build_layout(self, schedule: np.ndarray, flat: tuple) -> "_Layout":
+    def _build_layout(self, schedule: np.ndarray, flat: tuple, cc: ContactLimits) -> "_Layout":
         c = self.config
         N, n_feet = schedule.shape
         blocks = []   # (k, foot, offset, size): one block per (step, foot in contact)
@@ -239,7 +239,6 @@ class ConvexMPC:
         shifted = np.minimum(steps + 1, N - 1)
         lay.shift = (shifted, feet, steps + 1 < N)
 
-        cc = c.contact
         big = 1e6
         lay.lb = np.full(nu, -big)
         lay.ub = np.full(nu, big)
