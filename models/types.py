@@ -64,7 +64,10 @@ class JointCommand:
         return np.minimum(np.maximum(tau, -effort_limit), effort_limit)   # np.clip, without its overhead
 
     def is_finite(self) -> bool:
-        return all(np.all(np.isfinite(getattr(self, k))) for k in ("q_des", "dq_des", "tau_ff", "kp", "kd"))
+        # a sum is finite only if every term is (NaN and inf propagate; finite values this large
+        # do not occur in a joint command): one pass per array, no temporaries
+        return math.isfinite(float(self.q_des.sum() + self.dq_des.sum() + self.tau_ff.sum() + self.kp.sum()
+                                   + self.kd.sum()))
 
 
 @dataclass

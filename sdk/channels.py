@@ -104,6 +104,12 @@ class Subscriber:
         data, _ = self._latest.get()
         return None if data is None else self.msg_type.from_array(data)
 
+    def read_latest_packed(self):
+        """(message, its packed array as received), or (None, None): for a reader that wants
+        both, without packing the message again (the deploy runner logs the array)."""
+        data, _ = self._latest.get()
+        return (None, None) if data is None else (self.msg_type.from_array(data), data.copy())
+
     def age(self) -> float:
         """Seconds since the newest message arrived; inf if none has."""
         _, arrived = self._latest.get()
@@ -138,6 +144,13 @@ class Publisher:
         if not isinstance(msg, self.msg_type):
             raise UserError(f"topic {self.topic!r} carries {self.msg_type.__name__}; given {type(msg).__name__}")
         self._send(msg.to_array())
+
+    def write_packed(self, data: np.ndarray) -> None:
+        """A message already packed as its type's to_array() packs it (messages.pack_low_cmd):
+        the deploy runner's 500 Hz commands skip building one object per motor."""
+        if self._send is None:
+            raise UserError(f"the publisher of {self.topic!r} is closed")
+        self._send(np.asarray(data, dtype=float))
 
     def matched_subscribers(self) -> int:
         return self._matched()

@@ -61,7 +61,7 @@ from stridelab.control.metrics import MetricsRecorder
 from stridelab.models import Command, JointCommand, UserError, load_robot
 
 from .channels import DEFAULT_DOMAIN_ID, TOPIC_JOINT_CTRL, TOPIC_LOW_STATE, TRANSPORTS, make_channel_factory
-from .messages import (MODE_CUSTOM, MODE_DAMPING, MODE_PREPARE, LowCmd, LowState, low_cmd_from_joint_command,
+from .messages import (MODE_CUSTOM, MODE_DAMPING, MODE_PREPARE, MOTOR_FIELDS, LowCmd, LowState, pack_low_cmd,
                        robot_state_from_low_state)
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
@@ -486,15 +486,21 @@ class DeployRunner:
             return
         self._seen = count
         try:
-            low = self.state_sub.read_latest()
-            arr = low.to_array()
+            low, arr = self.state_sub.read_latest_packed()
         except (ValueError, UserError) as exc:  # a NaN in an integer field cannot even be decoded
             self._bad_decode = f"NaN or invalid LowState ({exc})"
             return
         if self._last_stamp is None or low.stamp != self._last_stamp:
             self._last_stamp = low.stamp
             self._fresh_at = now
+        self._set_low(low, arr)
+
+    def _set_low(self, low: LowState, arr: np.ndarray) -> None:
+        """The newest LowState and its packed array; the serial motors' q and dq are read out
+        once here (the checks and make_safe use them every tick)."""
         self._low, self._low_arr = low, arr
+        rows = arr[12:12 + MOTOR_FIELDS * len(low.motor_state_serial)].reshape(-1, MOTOR_FIELDS)
+        self._low_q, self._low_dq = rows[:, 1].copy(), rows[:, 2].copy()
 
     def state_age(self, now: float | None = None) -> float:
         """Seconds (runner clock) since a LowState with a new stamp arrived."""
@@ -518,7 +524,7 @@ class DeployRunner:
             return f"|roll| {abs(roll):.2f} rad above {cfg.max_roll_rad} rad"
         if abs(pitch) > cfg.max_pitch_rad:
             return f"|pitch| {abs(pitch):.2f} rad above {cfg.max_pitch_rad} rad"
-        q = low.q()
+        q = self._low_q
         margin = cfg.joint_limit_margin_rad
         out = np.flatnonzero((q < self.q_low - margin) | (q > self.q_high + margin))
         if out.size:
@@ -549,8 +555,7 @@ class DeployRunner:
         tau = np.clip(tau, -eff, eff)
         changed |= over
         if self._low is not None and np.all(np.isfinite(self._low_arr)):
-            q = self._low.q()
-            dq = np.array([m.dq for m in self._low.motor_state_serial])
+            q, dq = self._low_q, self._low_dq
             pred = tau + kp * (q_des - q) + kd * (dq_des - dq)
             bad = np.abs(pred) > eff * (1 - 1e-9)
             if bad.any():
@@ -651,8 +656,8 @@ class DeployRunner:
                                   f"{self.robot.spec.fall_height} m")
 
     def publish(self, cmd: JointCommand, now: float, clipped: bool = False) -> None:
-        low_cmd = low_cmd_from_joint_command(cmd, self.robot, stamp=now, mode=self.mode)
-        self.cmd_pub.write(low_cmd)
+        low_cmd = pack_low_cmd(cmd, self.robot, stamp=now, mode=self.mode)
+        self.cmd_pub.write_packed(low_cmd)
         if self._log_on:
             lg = self._log
             lg["t"].append(self._rel(now))
@@ -661,7 +666,7 @@ class DeployRunner:
             lg["state_age"].append(now - self._fresh_at)
             n_state = 12 + 7 * self.n
             lg["low_state"].append(self._low_arr if self._low_arr is not None else np.full(n_state, np.nan))
-            lg["low_cmd"].append(low_cmd.to_array())
+            lg["low_cmd"].append(low_cmd)
 
     # --- loop --------------------------------------------------------------------------------
     def wait_for_state(self, timeout: float) -> None:

@@ -196,6 +196,18 @@ def low_cmd_from_joint_command(cmd: JointCommand, robot=None, stamp: float = 0.0
     return LowCmd("SERIAL", motors, float(stamp))
 
 
+def pack_low_cmd(cmd: JointCommand, robot=None, stamp: float = 0.0, mode: int = 0, weight: float = 1.0) -> np.ndarray:
+    """low_cmd_from_joint_command(...).to_array(), without the per-motor objects."""
+    check_motor_count(cmd.n, robot, "the JointCommand")
+    n = cmd.n
+    out = np.empty(3 + MOTOR_FIELDS * n)
+    out[0], out[1], out[2] = float(stamp), 0.0, n          # cmd_type 0: SERIAL
+    rows = out[3:].reshape(n, MOTOR_FIELDS)
+    rows[:, 0], rows[:, 6] = int(mode), weight
+    rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4], rows[:, 5] = cmd.q_des, cmd.dq_des, cmd.tau_ff, cmd.kp, cmd.kd
+    return out
+
+
 def joint_command_from_low_cmd(low: LowCmd, robot=None) -> JointCommand:
     """The JointCommand of a SERIAL LowCmd (mode and weight are not part of a JointCommand).
     With `robot` the motor count is checked against the spec."""

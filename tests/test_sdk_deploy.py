@@ -111,7 +111,7 @@ def test_effort_clip_with_zero_kp_and_tau_ff_at_the_limit():
     from stridelab.sdk.messages import low_state_from_robot_state
     from stridelab.envs.simulator import Simulator
     low = low_state_from_robot_state(Simulator(config.robot).reset(), config.robot)
-    runner._low, runner._low_arr = low, low.to_array()
+    runner._set_low(low, low.to_array())
     n, eff = runner.n, runner.effort
     dq = np.array([m.dq for m in low.motor_state_serial])
     cmd = JointCommand(low.q(), dq + 1.0, 0.9995 * eff, np.zeros(n), np.full(n, 2.0))

@@ -102,3 +102,27 @@ def test_bad_packed_arrays_and_types():
         LowCmd("SERIES")
     with pytest.raises(UserError, match="PARALLEL"):
         joint_command_from_low_cmd(LowCmd("PARALLEL", [MotorCmd()]))
+
+
+def test_pack_low_cmd_is_the_packed_low_cmd():
+    """The runner's direct packing (no per-motor objects) gives exactly low_cmd_from_joint_command's
+    to_array(), and checks the motor count the same way."""
+    from stridelab.sdk.messages import pack_low_cmd
+    robot = load_robot("t1", "retracted")
+    rng = np.random.default_rng(0)
+    n = robot.spec.n_joints
+    cmd = JointCommand(*(rng.standard_normal(n) for _ in range(5)))
+    for stamp, mode in ((0.0, 0), (12.346, 3)):
+        np.testing.assert_array_equal(pack_low_cmd(cmd, robot, stamp=stamp, mode=mode),
+                                      low_cmd_from_joint_command(cmd, robot, stamp=stamp, mode=mode).to_array())
+    with pytest.raises(UserError, match="expected 23, given 12"):
+        pack_low_cmd(JointCommand.zeros(12), robot)
+
+
+@pytest.mark.parametrize("field", ["q_des", "dq_des", "tau_ff", "kp", "kd"])
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_joint_command_with_nan_or_inf_anywhere_is_not_finite(field, bad):
+    cmd = JointCommand.zeros(4)
+    assert cmd.is_finite()
+    getattr(cmd, field)[2] = bad
+    assert not cmd.is_finite()
