@@ -21,10 +21,10 @@ def cpu_model() -> str:
 
 
 def python_loop_s(n: int = 10_000_000) -> float:
-    """Seconds for a fixed pure-Python loop (n additions): how fast this machine runs Python at
-    the moment. On this project's shared 2-core machines it moved between 0.95 and 1.64 s from
-    one hour to the next, with the code unchanged, and every speed figure here (all bound by
-    Python overhead) moves with it: compare figures across runs only next to this number."""
+    """Seconds for a fixed pure-Python loop (n additions in a function): how fast this machine
+    runs Python at the moment. On this project's shared 2-core machines that speed moves by up to
+    40% from one hour to the next with the code unchanged, and every speed figure here (all bound
+    by Python overhead) moves with it: compare figures across runs only next to this number."""
     t0 = time.perf_counter()
     total = 0
     for i in range(n):
