@@ -482,9 +482,8 @@ class ReferenceController(Controller):
             # measured CoM, so the error the QP and MPC see is the DCM's, as a velocity error
             self.p_des[:2] = com[:2]
             self.v_des[:2] = v_cmd[:2]
-            c_ref, v_ref = self._dcm_reference(command, np.zeros(1))
-            self.sway = c_ref[0] - self.p_des[:2]
-            self.sway_rate = v_ref[0] - self.v_des[:2]
+            self.sway = np.zeros(2)     # the reference starts at the measured CoM (above)
+            self.sway_rate = self._dcm_velocity_now(command) - self.v_des[:2]
         elif self.biped:
             self._biped_sway(contact, dt)
         err = self.p_des[:2] + self.sway - com[:2]
@@ -676,6 +675,46 @@ class ReferenceController(Controller):
         c_ref, v_ref, _ = lipm_reference(dyn.com[:2], dyn.foot_pos[support, :2], elapsed, step_time, steps,
                                          omega, times)
         return c_ref, v_ref
+
+    def _dcm_velocity_now(self, command: Command) -> np.ndarray:
+        """_dcm_reference's CoM velocity reference at time 0 (every tick of a biped walk), in
+        floats: omega (xi_ref - c) needs only the support foot's step and the next two of the
+        chain, and the vectorised form cost ~0.15 ms a tick in small array operations."""
+        sched, dyn = self.scheduler, self.dyn
+        gait = sched.gait
+        swing_u = sched.swing_progress()
+        next_td = np.where(swing_u >= 0, (1 - swing_u) * gait.swing_time,
+                           sched.time_to_next_liftoff() + gait.swing_time)
+        support = int(np.argmax(next_td))
+        other = 1 - support if self.n_feet == 2 else int(np.argmin(next_td))
+        step_time = gait.period / self.n_feet
+        remaining = float(next_td[other])
+        elapsed = max(step_time - remaining, 0.0)
+        tx, ty = (self.v_step * step_time).tolist()
+        lx, ly = (self.nominal_feet[other, :2] - self.nominal_feet[support, :2]).tolist()
+        last = len(_STEP_INDEX) - 2                      # the last step with a DCM offset
+
+        def step(j: int) -> tuple[float, float]:
+            yaw = self.yaw_des if j == 0 else self.yaw_des + command.yaw_rate * (remaining + (j - 1) * step_time)
+            side = float(_STEP_SIDE[j])
+            dx, dy = tx + side * lx, ty + side * ly
+            c, s_ = math.cos(yaw), math.sin(yaw)
+            return c * dx - s_ * dy, s_ * dx + c * dy
+
+        ground = self._ground_height()
+        cx, cy, cz = dyn.com.tolist()
+        omega = math.sqrt(GRAVITY / max(cz - ground, 0.1 * self.h_nominal))
+        a = math.exp(omega * step_time)
+        k = min(int(elapsed // step_time), last)
+        fx, fy = dyn.foot_pos[support, :2].tolist()      # the foot of step k: support + steps 1..k
+        for j in range(1, k + 1):
+            sx, sy = step(j)
+            fx, fy = fx + sx, fy + sy
+        (kx, ky), (nx, ny) = step(k), step(k + 1)
+        grow = math.exp(omega * (elapsed - k * step_time))
+        xi_x = fx + (a * nx + kx) / (a * a - 1.0) * grow
+        xi_y = fy + (a * ny + ky) / (a * a - 1.0) * grow
+        return np.array([omega * (xi_x - cx), omega * (xi_y - cy)])
 
     def _biped_footholds(self, contact, time_to_td, command: Command, ground: float) -> np.ndarray:
         """Landing places of the swinging feet from the DCM (CapturePointPlanner); a foot in

@@ -260,3 +260,24 @@ def test_early_touch_down_starts_the_stance():
     assert not scheduler.contact()[0]
     scheduler.touch_down(0)
     assert scheduler.contact()[0] and scheduler.stance_progress()[0] < 1e-6
+
+
+def test_the_per_tick_dcm_velocity_is_the_horizon_references_first_sample():
+    """_dcm_velocity_now (floats, every tick of a biped walk) against _dcm_reference at time 0
+    (the vectorised horizon form the MPC uses), along a turning walk."""
+    robot = load_robot("t1", "retracted")
+    sim = Simulator(robot)
+    controller = ReferenceController(robot, "walk")
+    state = sim.state()
+    controller.reset(state)
+    command = Command(vx=0.3, yaw_rate=0.2, gait="walk")
+    n_sub = int(round(controller.control_dt / sim.dt))
+    compared = 0
+    for _ in range(1500):
+        sim.step(controller.act(state, command), n_sub)
+        state = sim.state()
+        if controller.dcm_walk:
+            _, v_ref = controller._dcm_reference(command, np.zeros(1))
+            np.testing.assert_allclose(controller._dcm_velocity_now(command), v_ref[0], atol=1e-12)
+            compared += 1
+    assert compared > 500 and sim.fell() is None
