@@ -647,11 +647,10 @@ class ReferenceController(Controller):
             self._log_once("stand:" + reason, f"{reason}: switching to stand")
             self.scheduler.request(make_gait("stand", self.spec))
 
-    def _dcm_reference(self, command: Command, times: np.ndarray):
-        """CoM position and velocity references (len(times), 2) from the DCM of the coming
-        footsteps: the support foot is the one that touched down last, the next ones go where
-        the gait's nominal steps (home foot spacing, commanded velocity and yaw rate) put them."""
-        sched, dyn = self.scheduler, self.dyn
+    def _dcm_step_timing(self) -> tuple[int, int, float, float, float]:
+        """(support foot, the other foot, step time, time to the other's touch-down, time since
+        the support's): the support foot is the one that touched down last."""
+        sched = self.scheduler
         gait = sched.gait
         swing_u = sched.swing_progress()
         # time to each foot's next touch-down
@@ -661,7 +660,14 @@ class ReferenceController(Controller):
         other = 1 - support if self.n_feet == 2 else int(np.argmin(next_td))
         step_time = gait.period / self.n_feet
         remaining = float(next_td[other])
-        elapsed = max(step_time - remaining, 0.0)
+        return support, other, step_time, remaining, max(step_time - remaining, 0.0)
+
+    def _dcm_reference(self, command: Command, times: np.ndarray):
+        """CoM position and velocity references (len(times), 2) from the DCM of the coming
+        footsteps: the support foot is the one that touched down last, the next ones go where
+        the gait's nominal steps (home foot spacing, commanded velocity and yaw rate) put them."""
+        dyn = self.dyn
+        support, other, step_time, remaining, elapsed = self._dcm_step_timing()
         travel = self.v_step * step_time
         lateral = self.nominal_feet[other, :2] - self.nominal_feet[support, :2]
         # steps[k]: the nominal step k (k = 0 the one that put `support` down), heading-rotated
@@ -680,16 +686,8 @@ class ReferenceController(Controller):
         """_dcm_reference's CoM velocity reference at time 0 (every tick of a biped walk), in
         floats: omega (xi_ref - c) needs only the support foot's step and the next two of the
         chain, and the vectorised form cost ~0.15 ms a tick in small array operations."""
-        sched, dyn = self.scheduler, self.dyn
-        gait = sched.gait
-        swing_u = sched.swing_progress()
-        next_td = np.where(swing_u >= 0, (1 - swing_u) * gait.swing_time,
-                           sched.time_to_next_liftoff() + gait.swing_time)
-        support = int(np.argmax(next_td))
-        other = 1 - support if self.n_feet == 2 else int(np.argmin(next_td))
-        step_time = gait.period / self.n_feet
-        remaining = float(next_td[other])
-        elapsed = max(step_time - remaining, 0.0)
+        dyn = self.dyn
+        support, other, step_time, remaining, elapsed = self._dcm_step_timing()
         tx, ty = (self.v_step * step_time).tolist()
         lx, ly = (self.nominal_feet[other, :2] - self.nominal_feet[support, :2]).tolist()
         last = len(_STEP_INDEX) - 2                      # the last step with a DCM offset
