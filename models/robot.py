@@ -64,6 +64,19 @@ class Robot:
         v[0:3] = quat_to_rotmat(qpos[3:7]).T @ qvel[0:3]
         return q, v
 
+    def state_to_pin(self, state) -> tuple[np.ndarray, np.ndarray]:
+        """RobotState -> Pinocchio (q, v): mj_to_pin of the state's qpos and qvel, written straight
+        into fresh arrays (every control tick; the state's rotation is computed once per state)."""
+        q, v = np.empty(self.nq), np.empty(self.nv)
+        q[0:3] = state.base_pos
+        w, x, y, z = state.base_quat.tolist()
+        q[3:7] = (x, y, z, w)
+        q[self.mj_qpos_adr] = state.q
+        v[0:3] = state.rotation.T @ state.base_lin_vel
+        v[3:6] = state.base_ang_vel
+        v[self.mj_dof_adr] = state.dq
+        return q, v
+
     def pin_to_mj(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pinocchio (q, v) -> MuJoCo (qpos, qvel)."""
         qpos = np.array(q, dtype=float, copy=True)

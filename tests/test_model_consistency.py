@@ -83,3 +83,19 @@ def test_conversion_is_not_the_identity():
     q_naive = np.r_[qpos[:3], qpos[4:7], qpos[3], qpos[7:]]
     pin.computeAllTerms(pm, pd, q_naive, qvel)  # linear velocity left in the world frame
     assert np.max(np.abs(pd.nle - d.qfrc_bias)) > 1e-3
+
+
+def test_state_to_pin_is_mj_to_pin_of_the_state(robot_variant):
+    """Robot.state_to_pin (the control tick's path) gives exactly mj_to_pin of the same qpos, qvel."""
+    from stridelab.envs import Simulator
+    robot = load_robot(*robot_variant)
+    sim = Simulator(robot)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        qpos, qvel = random_state(robot, rng)
+        sim.data.qpos[:], sim.data.qvel[:] = qpos, qvel
+        mujoco.mj_forward(sim.model, sim.data)
+        q, v = robot.state_to_pin(sim.state())
+        q_ref, v_ref = robot.mj_to_pin(sim.data.qpos, sim.data.qvel)
+        np.testing.assert_array_equal(q, q_ref)
+        np.testing.assert_allclose(v, v_ref, rtol=0, atol=1e-12)

@@ -27,21 +27,9 @@ class RobotDynamics:
         sizes = [6 if flat else 3 for flat in self.flat]
         starts = np.cumsum([0] + sizes)
         self.foot_rows = [np.arange(starts[i], starts[i + 1]) for i in range(len(sizes))]
-        self._qpos_adr = np.asarray(robot.mj_qpos_adr)
-        self._dof_adr = np.asarray(robot.mj_dof_adr)
 
     def update(self, state: RobotState) -> None:
-        # Robot.mj_to_pin's conversion, written into fresh arrays without the MuJoCo detour:
-        # quaternion x-first, base linear velocity in the body frame
-        q, v = np.empty(self.model.nq), np.empty(self.nv)
-        q[0:3] = state.base_pos
-        w, x, y, z = state.base_quat.tolist()
-        q[3:7] = (x, y, z, w)
-        q[self._qpos_adr] = state.q
-        v[0:3] = state.rotation.T @ state.base_lin_vel
-        v[3:6] = state.base_ang_vel
-        v[self._dof_adr] = state.dq
-        self.q, self.v = q, v
+        self.q, self.v = self.robot.state_to_pin(state)
         m, d = self.model, self.data
         pin.computeAllTerms(m, d, self.q, self.v)
         pin.forwardKinematics(m, d, self.q, self.v, self._zero)   # accelerations with qdd = 0
