@@ -704,11 +704,11 @@ class ReferenceController(Controller):
         omega = math.sqrt(GRAVITY / max(cz - ground, 0.1 * self.h_nominal))
         a = math.exp(omega * step_time)
         k = min(int(elapsed // step_time), last)
+        steps = [step(j) for j in range(k + 2)]
         fx, fy = dyn.foot_pos[support, :2].tolist()      # the foot of step k: support + steps 1..k
-        for j in range(1, k + 1):
-            sx, sy = step(j)
+        for sx, sy in steps[1:k + 1]:
             fx, fy = fx + sx, fy + sy
-        (kx, ky), (nx, ny) = step(k), step(k + 1)
+        (kx, ky), (nx, ny) = steps[k], steps[k + 1]
         grow = math.exp(omega * (elapsed - k * step_time))
         xi_x = fx + (a * nx + kx) / (a * a - 1.0) * grow
         xi_y = fy + (a * ny + ky) / (a * a - 1.0) * grow

@@ -180,9 +180,7 @@ class ConvexMPC:
         full = np.zeros((N, n_feet, 6))
         full[lay.block_step[:, None], lay.block_foot[:, None], lay.block_entry] = U[lay.block_cols]
         self._warm = (full, schedule.copy())
-        plan = full[:, :, :3]
-        moment_plan = np.ascontiguousarray(full[:, :, 3:])
-        plan = np.ascontiguousarray(plan)
+        plan, moment_plan = np.ascontiguousarray(full[:, :, :3]), np.ascontiguousarray(full[:, :, 3:])
         predicted = (free + Su @ U).reshape(N, 13)
         sol = self._result(plan[0].copy(), moment_plan[0].copy(), predicted, t0, True, status)
         sol.force_plan = plan
@@ -190,9 +188,9 @@ class ConvexMPC:
         return sol
 
     def _layout(self, schedule: np.ndarray, contacts: list[Contact]) -> "_Layout":
-        """Everything that depends only on which feet are down at which step (which feet are flat,
-        and the contact limits): the variable blocks, the nominal forces, the regulariser and the constraint rows
-        that do not turn with a sole. Built once per pattern and kept (a trot has a few)."""
+        """Everything that depends only on which feet are down at which step, which feet are
+        flat and the contact limits: the variable blocks, the nominal forces, the regulariser and
+        the constraint rows that do not turn with a sole. Built once per pattern and kept."""
         flat = tuple(c.flat for c in contacts)
         # the controller swaps the contact limits (a biped's double- and single-support CoP
         # boxes): the rows are kept per set of limits too
@@ -222,10 +220,9 @@ class ConvexMPC:
             return lay
         steps, feet, offs, sizes = (np.array(col) for col in zip(*blocks))
         lay.block_step, lay.block_foot = steps, feet
-        lay.block_entry = np.where(sizes[:, None] == 6, np.arange(6)[None, :],
-                                   np.array([0, 1, 2, 0, 1, 2])[None, :])
-        lay.block_cols = offs[:, None] + np.where(sizes[:, None] == 6, np.arange(6)[None, :],
-                                                   np.array([0, 1, 2, 0, 1, 2])[None, :])
+        # a 3-block's entries 0-2 twice: it fills the forces of its (step, foot) and no moment
+        lay.block_entry = np.where(sizes[:, None] == 6, np.arange(6)[None, :], np.array([0, 1, 2, 0, 1, 2])[None, :])
+        lay.block_cols = offs[:, None] + lay.block_entry
         lay.diagonal = np.diag_indices(nu)
         lay.rdiag = np.full(nu, self.r_force)
         for off in offs[sizes == 6].tolist():
@@ -236,8 +233,7 @@ class ConvexMPC:
         # that foot was down then; else half the weight on it
         lay.default_init = np.zeros(nu)
         lay.default_init[offs + 2] = self.mass * GRAVITY / 2
-        shifted = np.minimum(steps + 1, N - 1)
-        lay.shift = (shifted, feet, steps + 1 < N)
+        lay.shift = (np.minimum(steps + 1, N - 1), steps + 1 < N)     # (next step, has one)
 
         big = 1e6
         lay.lb = np.full(nu, -big)
@@ -322,7 +318,7 @@ class ConvexMPC:
         if self._warm is None:
             return None
         full, was_down = self._warm
-        k1, feet, inside = lay.shift
+        (k1, inside), feet = lay.shift, lay.block_foot
         init = lay.default_init.copy()
         take = inside & was_down[k1, feet]
         if take.any():
@@ -363,7 +359,7 @@ class _Layout:
     rdiag: np.ndarray | None = None
     f_nominal: np.ndarray | None = None
     default_init: np.ndarray | None = None
-    shift: tuple | None = None
+    shift: tuple | None = None              # (each block's next step, whether it has one)
     lb: np.ndarray | None = None
     ub: np.ndarray | None = None
     G: np.ndarray | None = None
