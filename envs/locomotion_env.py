@@ -25,6 +25,8 @@ Faults: a ControllerFault or a NaN state ends the episode (terminated, info["fau
 """
 from __future__ import annotations
 
+import math
+
 from dataclasses import asdict, dataclass, field, fields, replace
 
 import gymnasium as gym
@@ -275,7 +277,11 @@ class LocomotionEnv(gym.Env):
             ctl = self.controller          # act() advanced the phase clock by one tick; the step is n
             ctl.phase = (ctl.phase + (self.n_control - 1) * self.control_dt / ctl.phase_period) % 1.0
             kp, kd = jc.kp * self.dr_sample.kp_scale, jc.kd * self.dr_sample.kd_scale
-            sim.step_servo(jc.q_des, kp, kd, self.n_sub * self.n_control, check_every=self.n_sub)
+            # falls checked once per policy step: the episode can only end here anyway, and a
+            # tilt past 57 degrees or a drop below fall height does not come and go within 20 ms
+            # (the body-contact clock counts 20 ms steps of its 0.2 s)
+            n_steps = self.n_sub * self.n_control
+            sim.step_servo(jc.q_des, kp, kd, n_steps, check_every=n_steps)
             self.state = state = sim.state()
             ticks = self.n_control
             yaw_rate_sum = ticks * float((state.rotation @ state.base_ang_vel)[2])
@@ -334,7 +340,9 @@ class LocomotionEnv(gym.Env):
         if faulted:
             out["fault"] = self.fault
         obs = self._observe()
-        if not np.all(np.isfinite(obs["actor"])) or not np.all(np.isfinite(obs["critic"])):
+        # the critic holds the clean actor group, and the actor adds finite noise to it: one sum
+        # (NaN and inf propagate through it) tells both
+        if not math.isfinite(float(obs["critic"].sum())):
             obs = {k: np.nan_to_num(v, nan=0.0, posinf=0.0, neginf=0.0) for k, v in obs.items()}
             terminated = True
             out.setdefault("fault", "non-finite observation")
@@ -488,11 +496,8 @@ class LocomotionEnv(gym.Env):
             ang_vel_xy=state.base_ang_vel[:2], gravity_xy=gb[:2], rpy=state.rpy, height=sim.base_height(),
             height_target=self.spec_.nominal_base_height, tau=tau_mean, tau_max=self.tau_max, dq=state.dq,
             ddq=ddq, base_acc=base_acc, action=a, last_action=self.controller.last_action, q=state.q,
-            q_low=self.q_low, q_high=self.q_high, collisions=len(self._bad_contacts()),
+            q_low=self.q_low, q_high=self.q_high, collisions=sim.bad_contact_count(),
             contact=state.foot_contact, swing_planned=swing, feet_vel=self.feet_vel, feet_yaw_err=feet_yaw,
             feet_roll=feet_roll, feet_distance=feet_distance, feet_distance_ref=feet_distance_ref, fell=fell,
             dt=c.policy_dt, goal_dist=goal_dist, goal_progress=goal_progress, goal_reached=reached)
 
-    def _bad_contacts(self) -> list[str]:
-        allowed = set(self.spec_.allowed_contact_geoms) | {f.geom for f in self.spec_.feet}
-        return [n for n in self.sim.ground_contacts() if n not in allowed]

@@ -296,6 +296,15 @@ class Simulator:
         if self._body_contact_s > BODY_CONTACT_FALL_S:
             self._fall_reason = f"a non-foot body touched the ground for more than {BODY_CONTACT_FALL_S} s"
 
+    def bad_contact_count(self) -> int:
+        """Ground contacts of robot geoms not allowed there (the collision reward term; the
+        names are in `ground_contacts`)."""
+        ncon = self.data.ncon
+        if not ncon:
+            return 0
+        geoms = self.data.contact.geom[:ncon]
+        return int(self._bad_pair[geoms[:, 0], geoms[:, 1]].sum())
+
     def ground_contacts(self) -> list[str]:
         """Names of the robot geoms touching the ground now (for checks and debugging)."""
         d, m = self.data, self.model

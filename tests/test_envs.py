@@ -220,6 +220,16 @@ def test_a_nan_state_ends_the_episode_with_the_fault_named():
     assert np.all(np.isfinite(obs["actor"])) and np.isfinite(r)
 
 
+def test_a_non_finite_observation_ends_the_episode_and_is_zeroed():
+    """Only the critic group sees the push velocity: an inf there is caught by the one check."""
+    env = make("littledog", "direct", episode_s=2.0)
+    env.reset(seed=0)
+    env.push_vel[:] = np.inf
+    obs, r, term, trunc, info = env.step(np.zeros(env.act_dim))
+    assert term and info["fault"] == "non-finite observation"
+    assert np.all(np.isfinite(obs["actor"])) and np.all(np.isfinite(obs["critic"]))
+
+
 def test_bad_mode_and_policy_rate_are_user_errors():
     with pytest.raises(UserError, match="mode must be"):
         LocomotionEnv(EnvConfig(mode="hybrid"))

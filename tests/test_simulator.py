@@ -54,6 +54,17 @@ def test_without_motors_the_robot_collapses_and_a_fall_is_reported(dog):
     assert sim.fell() is not None
 
 
+def test_bad_contact_count_counts_the_ground_contacts_of_bodies_not_allowed_there(dog):
+    """The collision reward's count (one table lookup per contact) against the names."""
+    sim = Simulator(dog)
+    assert sim.bad_contact_count() == 0          # standing: feet only
+    sim.step(JointCommand.zeros(dog.spec.n_joints), 3000)   # collapsed: body and shins down
+    allowed = set(dog.spec.allowed_contact_geoms) | {f.geom for f in dog.spec.feet}
+    bad = [n for n in sim.ground_contacts() if n not in allowed]
+    assert len(bad) >= 1
+    assert sim.bad_contact_count() == len(bad)
+
+
 def test_tilt_beyond_one_radian_is_a_fall(dog):
     sim = Simulator(dog)
     qpos = dog.home_qpos()
