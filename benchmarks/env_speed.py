@@ -9,7 +9,9 @@ fall and auto-reset, as in early training). For comparison, "async_one_env_per_w
 gymnasium's AsyncVectorEnv with one env per worker process (what this benchmark measured first).
 Breakdown: one env in this process, the same actions, each policy step split into MPC (whole
 updates), WBC (whole ticks), physics (Simulator stepping) and the rest (Python: env, observations,
-rewards, gait, footholds, the controller's glue). Writes benchmarks/results/env_speed.json: the
+rewards, gait, footholds, the controller's glue), and `physics_only_ceiling_steps_per_s`: the
+throughput of `--workers` cores doing nothing but that step's physics (what no Python work can
+beat). Writes benchmarks/results/env_speed.json: the
 `<robot>_<mode>` keys hold steps per second (issue 5's layout); "breakdown" and "machine" the rest.
 """
 from __future__ import annotations
@@ -60,7 +62,7 @@ def throughput(robot, variant, mode, workers, seconds, per_worker: int = 0) -> f
         envs.close()
 
 
-def breakdown(robot, variant, mode, steps) -> dict:
+def breakdown(robot, variant, mode, steps, workers: int = 2) -> dict:
     env = make(robot, mode, variant=variant)
     sim = env.sim
     physics = [0.0]
@@ -89,7 +91,11 @@ def breakdown(robot, variant, mode, steps) -> dict:
     other = max(total - mpc - wbc - physics[0], 0.0)
     share = {k: round(v / total, 3) for k, v in (("mpc", mpc), ("wbc", wbc), ("physics", physics[0]),
                                                   ("python", other))}
-    return {"steps_per_s_one_process": round(steps / total, 1), "share": share}
+    # what the workers could reach if each policy step cost its physics alone (one core each)
+    ceiling = workers * steps / physics[0] if physics[0] > 0 else None
+    return {"steps_per_s_one_process": round(steps / total, 1), "share": share,
+            "physics_ms_per_step": round(physics[0] / steps * 1e3, 3),
+            "physics_only_ceiling_steps_per_s": None if ceiling is None else round(ceiling, 1)}
 
 
 def main() -> int:
@@ -116,14 +122,16 @@ def main() -> int:
             result["async_one_env_per_worker"][name] = round(throughput(robot, variant, mode, args.workers,
                                                                          args.seconds / 3), 1)
             steps = 100 if mode == "residual" else 1000
-            result["breakdown"][name] = breakdown(robot, variant, mode, steps if "t1" not in key else steps // 5)
+            result["breakdown"][name] = breakdown(robot, variant, mode, steps if "t1" not in key else steps // 5,
+                                                  workers=args.workers)
             print(name, result[name], "async:", result["async_one_env_per_worker"][name],
                   result["breakdown"][name], flush=True)
     for name, target in TARGETS.items():
         if name in result:
             result["targets"].append({"target": f"{name} >= {target} policy steps/s with {args.workers} workers "
                                                 f"({result['envs_per_worker'][name]} envs each)",
-                                      "measured": result[name], "pass": result[name] >= target})
+                                      "measured": result[name], "pass": result[name] >= target,
+                                      "physics_only_ceiling": result["breakdown"][name]["physics_only_ceiling_steps_per_s"]})
     result["load_after"] = os.getloadavg()
     write_results(args.out, result)
     return 0
