@@ -122,6 +122,12 @@ class ReferenceConfig:
     # (the MJCF has no self-collision), both soles down they stay >= 1 cm apart.
     biped_tandem_width_share: float | None = 0.25
     biped_sole_clearance_share: float = 0.03
+    # The longest swing step, from its lift-off place (/ base height; None: no limit). After a
+    # tandem step the trailing foot starts a sole length behind the stance foot, and the DCM's
+    # landing place came to 0.46-0.60 m away: the T1's foot dragged, both knees locked straight
+    # and it fell (kick sweep, benchmarks/kick_sweep.py: 37 of 40 kicks survived). 0.5 (0.33 m):
+    # 39 of 40, 0.45: 39, 0.55: 38; the rested variant 40 of 40 with and without.
+    biped_max_step_share: float | None = 0.5
     biped_step_gain: float = 1.0             # share of the DCM's orbit error a step corrects
     # share of the sole's CoP range the step planner credits to the stance ankle. 0.3 measured:
     # a 0.3 m/s side kick during a 0.2 m/s walk survived when it came mid-swing (5.3 s) and
@@ -250,6 +256,8 @@ class ReferenceController(Controller):
         if soles and cfg.biped_tandem_width_share is not None:
             self.capture.tandem_length = max(soles) + cfg.biped_sole_clearance_share * self.h_nominal
             self.capture.tandem_width = cfg.biped_tandem_width_share * separation
+        if cfg.biped_max_step_share is not None:
+            self.capture.max_step = cfg.biped_max_step_share * self.h_nominal
         self.mpc_config = cfg.mpc_biped if self.spec.kind == "biped" else cfg.mpc
         self.mpc = ConvexMPC(self.mass, self.mpc_config)
         self.tasks = [
@@ -729,9 +737,11 @@ class ReferenceController(Controller):
         step_time = self.scheduler.gait.period / self.n_feet
         for i in np.nonzero(~contact)[0]:
             yaw_td = self.yaw_des + command.yaw_rate * time_to_td[i]
+            traj = self.swing.get(int(i)) if not self.prev_contact[i] else None
+            liftoff = traj.start if traj is not None else dyn.foot_pos[i]
             targets[i] = self.capture.plan(int(i), stance, dyn.foot_pos[stance], dcm, omega, float(time_to_td[i]),
                                            step_time, yaw_td, self.v_step,
-                                           self._terrain_fn())
+                                           self._terrain_fn(), liftoff=liftoff)
             if self.terrain is None:
                 targets[i, 2] = ground
         return targets

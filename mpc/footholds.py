@@ -98,15 +98,25 @@ class CapturePointPlanner:
     # distance between the feet then (m)
     tandem_length: float = 0.0
     tandem_width: float = 0.0
+    # the longest step a swing can make: the landing place stays within this distance of the
+    # foot's lift-off place (0: off)
+    max_step: float = 0.0
 
     def plan(self, swing: int, stance: int, stance_pos: np.ndarray, dcm: np.ndarray, omega: float,
              time_to_touchdown: float, step_time: float, yaw_td: float, v_des_heading: np.ndarray,
-             terrain_height=None) -> np.ndarray:
+             terrain_height=None, liftoff: np.ndarray | None = None) -> np.ndarray:
         """Landing position (3,) in the world of foot `swing` while `stance` carries the robot.
-        dcm: (2,) world; v_des_heading: (2,) commanded velocity in the heading frame."""
+        dcm: (2,) world; v_des_heading: (2,) commanded velocity in the heading frame; liftoff:
+        (2,) world, where the swing foot left the ground (for `max_step`)."""
         local, nominal, side, p_st, rot = self._step(swing, stance, stance_pos, dcm, omega, time_to_touchdown,
                                                      step_time, yaw_td, v_des_heading)
         local = self._clamp(local, nominal, side)
+        if self.max_step > 0 and liftoff is not None:
+            start = rot.T @ (np.asarray(liftoff[:2], dtype=float) - p_st)
+            delta = local - start
+            norm = float(np.linalg.norm(delta))
+            if norm > self.max_step:
+                local = start + delta * (self.max_step / norm)
         out = np.zeros(3)
         out[:2] = p_st + rot @ local
         if terrain_height is not None:

@@ -208,6 +208,34 @@ def test_capture_point_planner_steps_on_the_periodic_orbit():
     assert p3[1] - stance[1] >= 0.15 - 1e-12
 
 
+def test_capture_point_planner_keeps_a_step_within_max_step_of_its_lift_off():
+    """After a tandem step the trailing foot starts a sole length behind: the DCM's landing
+    place is then further than a swing can go (the T1's foot dragged and both knees locked)."""
+    from stridelab.mpc import CapturePointPlanner
+    from stridelab.mpc.dcm import dcm_offsets
+    nominal = np.array([[0.0, 0.1, -0.6], [0.0, -0.1, -0.6]])
+    free = CapturePointPlanner(nominal, reach=0.3, min_width=0.15)
+    limited = CapturePointPlanner(nominal, reach=0.3, min_width=0.15, max_step=0.3)
+    omega, T, v = 4.0, 0.5, np.array([0.2, 0.0])
+    a = np.exp(omega * T)
+    stance = np.array([0.0, -0.1])
+    d_now, d_next = v * T + (0.0, 0.2), v * T - (0.0, 0.2)
+    dcm = stance + dcm_offsets(np.array([d_next, d_now, d_next]), a)[0] * np.exp(omega * (T - 0.3))
+    args = (0, 1, stance, dcm, omega, 0.3, T, 0.0, v)
+    behind = np.array([-0.25, 0.0])                   # the left foot lifted 25 cm behind
+    far = free.plan(*args, liftoff=behind)[:2]
+    assert np.linalg.norm(far - behind) > 0.3          # what the DCM asks for
+    near = limited.plan(*args, liftoff=behind)[:2]
+    assert np.linalg.norm(near - behind) == pytest.approx(0.3)
+    # on the line from the lift-off place to the DCM's landing place
+    u = (near - behind) / np.linalg.norm(near - behind)
+    np.testing.assert_allclose(u, (far - behind) / np.linalg.norm(far - behind), atol=1e-12)
+    # an ordinary step (lift-off where the gait left the foot) is not touched
+    ordinary = stance + d_now - 2 * v * T
+    np.testing.assert_allclose(limited.plan(*args, liftoff=ordinary), free.plan(*args, liftoff=ordinary), atol=1e-12)
+    np.testing.assert_allclose(limited.plan(*args), free.plan(*args), atol=1e-12)   # no lift-off: no limit
+
+
 def test_lipm_reference_follows_the_dcm():
     from stridelab.mpc.dcm import lipm_reference
     omega, T, W = 4.0, 0.5, 0.2
