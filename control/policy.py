@@ -95,9 +95,10 @@ class ActionMap:
         if kind == "reference":
             return cmd
         a = np.clip(action, -1.0, 1.0)
+        # built directly: dataclasses.replace cost as much as the rest of this, every tick
         if kind == "joint_targets":
-            return replace(cmd, q_des=cmd.q_des + self.config.scale * a)
-        return replace(cmd, tau_ff=cmd.tau_ff + self.config.scale * a * self.effort)
+            return JointCommand(cmd.q_des + self.config.scale * a, cmd.dq_des, cmd.tau_ff, cmd.kp, cmd.kd)
+        return JointCommand(cmd.q_des, cmd.dq_des, cmd.tau_ff + self.config.scale * a * self.effort, cmd.kp, cmd.kd)
 
 
 class _PolicyClock:

@@ -22,7 +22,7 @@ class RobotDynamics:
         self.flat = [f.type == "flat" for f in robot.spec.feet]
         self.foot_frames = robot.foot_frame_ids
         self._zero = np.zeros(self.nv)
-        self._lower = np.tril_indices(self.nv, -1)
+        self._upper = np.triu(np.ones((self.nv, self.nv), dtype=bool))
         # rows of each foot in the stacked Jacobian J_all: 6 for a flat sole, 3 for a point foot
         sizes = [6 if flat else 3 for flat in self.flat]
         starts = np.cumsum([0] + sizes)
@@ -34,9 +34,7 @@ class RobotDynamics:
         pin.computeAllTerms(m, d, self.q, self.v)
         pin.forwardKinematics(m, d, self.q, self.v, self._zero)   # accelerations with qdd = 0
         pin.updateFramePlacements(m, d)
-        M = d.M.copy()                             # Pinocchio fills the upper triangle only
-        M[self._lower] = M.T[self._lower]
-        self.M = M
+        self.M = np.where(self._upper, d.M, d.M.T)  # Pinocchio fills the upper triangle only
         self.h = d.nle.copy()
         self.R = d.oMi[1].rotation.copy()          # base rotation (world <- body); Pinocchio gives views
         self.J, self.Jdot_v, foot_pos, self.foot_rot = [], [], [], []
@@ -51,7 +49,8 @@ class RobotDynamics:
                 self.J.append(J[:3])
                 self.Jdot_v.append(acc.linear.copy())
             foot_pos.append(oMf.translation)      # copied by np.array below
-            self.foot_rot.append(oMf.rotation.copy())
+            # a sole's rotation (its CoP rows, its swing attitude); a point foot has none
+            self.foot_rot.append(oMf.rotation.copy() if flat else None)
         # all feet's rows stacked (foot_rows says whose rows are whose): the QP takes the stance
         # feet's rows in one slice instead of one small product per foot
         self.J_all = np.concatenate(self.J)
