@@ -79,15 +79,17 @@ class ActionMap:
             return JointCommand(self.home.copy(), c.scale * a, np.zeros(n), np.zeros(n), self.kd.copy())
         return JointCommand(self.home.copy(), np.zeros(n), c.scale * a * self.effort, np.zeros(n), np.zeros(n))
 
-    def command(self, command: Command, action: np.ndarray) -> Command:
-        """The reference kind: the corrected command the reference controller is given."""
+    def command(self, command: Command, action: np.ndarray, height: float | None = None) -> Command:
+        """The reference kind: the corrected command the reference controller is given. The
+        body height is scaled from `height`, the one the reference would keep without the
+        policy (a gait's own, e.g. the T1 walking on bent knees); None: the spec's nominal."""
         if self.config.kind != "reference":
             return command
         a = np.clip(action, -1.0, 1.0)
         sv, svy, sw, sh = self.config.reference_scales
+        base = self.spec.nominal_base_height if height is None else height
         return replace(command, vx=command.vx + sv * a[0], vy=command.vy + svy * a[1],
-                       yaw_rate=command.yaw_rate + sw * a[2],
-                       body_height=self.spec.nominal_base_height * (1.0 + sh * a[3]))
+                       yaw_rate=command.yaw_rate + sw * a[2], body_height=base * (1.0 + sh * a[3]))
 
     def residual(self, cmd: JointCommand, action: np.ndarray) -> JointCommand:
         """The joint_targets and torques kinds: the corrected JointCommand."""
@@ -210,7 +212,10 @@ class ResidualController(_LearnedController):
 
     def act(self, state: RobotState, command: Command) -> JointCommand:
         self._run_policy_if_due(state, command)
-        cmd = self.reference.act(state, self.map.command(command, self.action))
+        height = command.body_height
+        if height is None and hasattr(self.reference, "gait_body_height"):
+            height = self.reference.gait_body_height()
+        cmd = self.reference.act(state, self.map.command(command, self.action, height))
         self.last_reference = cmd
         return self.map.residual(cmd, self.action)
 

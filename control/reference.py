@@ -462,7 +462,7 @@ class ReferenceController(Controller):
         com = dyn.com
         height = command.body_height
         if height is None:
-            height = gait.body_height if gait.body_height is not None else self.h_nominal
+            height = self.gait_body_height()
         # a change of body height is followed at a bounded rate (a gait's own height, e.g. a
         # biped walking on bent knees, is taken while it settles)
         step = cfg.body_height_rate * dt
@@ -643,6 +643,11 @@ class ReferenceController(Controller):
 
     def _terrain_fn(self):
         return None if self.terrain is None else self.terrain.height
+
+    def gait_body_height(self) -> float:
+        """The base height the current gait keeps when a command names none (m above ground)."""
+        gait = self.scheduler.gait
+        return gait.body_height if gait.body_height is not None else self.h_nominal
 
     def _ground_height(self) -> float:
         if self.terrain is None:

@@ -67,6 +67,27 @@ def test_reference_residual_shifts_the_command_the_mpc_plans_for():
     assert cmd.body_height == pytest.approx(spec.nominal_base_height)
 
 
+def test_a_zero_reference_residual_keeps_the_gaits_own_body_height():
+    """The T1 walks on bent knees (its walk gait's 0.62 m, not the spec's 0.667 m home height).
+    The reference kind once scaled the height from the spec's, so even a zero action stood the T1
+    up on straight knees and every episode fell."""
+    env = make("t1", "residual", variant="retracted", action_kind="reference", command=(0.2, 0.0, 0.0),
+               obs_noise={}, episode_s=6.0)
+    env.reset(seed=0)
+    seen = []
+    reference = env.controller.reference
+    act = reference.act
+    reference.act = lambda state, command: (seen.append(command.body_height), act(state, command))[1]
+    for _ in range(300):
+        _, _, term, trunc, _ = env.step(np.zeros(env.act_dim))
+        assert not term
+        if trunc:
+            break
+    gait_height = reference.scheduler.gait.body_height
+    assert gait_height is not None and gait_height < env.spec_.nominal_base_height - 0.03
+    assert seen and all(h == pytest.approx(gait_height) for h in seen)
+
+
 def test_servo_fast_path_is_the_same_joint_law_as_the_python_one():
     """Simulator.step_servo (law inside MuJoCo) against JointCommand.torque (law in Python): the
     same torque at the same state, clipped alike; closed loop, the trajectories differ only by
