@@ -11,6 +11,12 @@ Each learner trains for the same wall-clock budget (2 env worker processes), the
 is evaluated on the same held-out seeds (100000 + i; training uses small seeds) with the metrics of
 `stridelab walk`. Writes benchmarks/results/residual_learning.json (layout in issue 5) and
 docs/residual_learning.png (learning curves), and the checkpoints under runs/residual_learning/.
+
+`--robot t1` runs the same learners on the T1 instead (issue 5's "longer run" of the T1 residual
+and direct training): the retracted T1 walks at 0.25 m/s with its torso 25% heavier, the torso's
+centre of mass 30 mm forward and 10 mm left, and ground friction 0.6, into
+benchmarks/results/residual_learning_t1.json, docs/residual_learning_t1.png and
+runs/residual_learning_t1/.
 """
 from __future__ import annotations
 
@@ -28,18 +34,30 @@ from stridelab.envs import EnvConfig  # noqa: E402
 from stridelab.studies.training import evaluate, policy_from_checkpoint, train_policy  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
-PERTURBATION = {"base_mass_scale": 1.6, "com_offset": [0.02, 0.008, 0.0], "friction": 0.5}
-SCENARIO = ("LittleDog trot at vx = 0.25 m/s; torso mass x1.6, torso CoM offset (+20 mm x, +8 mm y), "
-            "ground friction 0.5; the reference keeps the nominal model")
-ENV = {
-    "robot": "littledog", "gait": "trot", "command": [0.25, 0.0, 0.0], "episode_s": 10.0,
-    "perturbation": PERTURBATION, "init_joint_noise": 0.05,
-    # dense tracking: the squared velocity error is what velocity_rmse measures. Survival 1 (the
-    # set's 0.25 left every step of a walking robot negative, so a policy without the reference
-    # underneath was paid to fall early, and both pure learners did): surviving now pays for
-    # every learner alike; for the residuals, which do not fall, it is a constant
-    "reward_weights": {"tracking_vx": 0.0, "tracking_vy": 0.0, "tracking_yaw": 0.0, "tracking_error_sq": -10.0,
-                       "survival": 1.0},
+# dense tracking: the squared velocity error is what velocity_rmse measures. Survival 1 (the
+# set's 0.25 left every step of a walking robot negative, so a policy without the reference
+# underneath was paid to fall early, and both pure learners did): surviving now pays for every
+# learner alike; for the residuals, which do not fall, it is a constant
+DENSE_TRACKING = {"tracking_vx": 0.0, "tracking_vy": 0.0, "tracking_yaw": 0.0, "tracking_error_sq": -10.0,
+                  "survival": 1.0}
+SCENARIOS = {   # robot -> what is perturbed, stated in the JSON, and the env table
+    "littledog": {
+        "perturbation": {"base_mass_scale": 1.6, "com_offset": [0.02, 0.008, 0.0], "friction": 0.5},
+        "scenario": ("LittleDog trot at vx = 0.25 m/s; torso mass x1.6, torso CoM offset (+20 mm x, +8 mm y), "
+                     "ground friction 0.5; the reference keeps the nominal model"),
+        "title": "LittleDog trot 0.25 m/s, perturbed: learning curves",
+        "env": {"gait": "trot", "command": [0.25, 0.0, 0.0], "episode_s": 10.0, "init_joint_noise": 0.05,
+                "reward_weights": DENSE_TRACKING},
+    },
+    "t1": {
+        "perturbation": {"base_mass_scale": 1.25, "com_offset": [0.03, 0.01, 0.0], "friction": 0.6},
+        "scenario": ("T1 (retracted arms) walk at vx = 0.25 m/s; torso mass x1.25, torso CoM offset (+30 mm x, "
+                     "+10 mm y), ground friction 0.6; the reference keeps the nominal model"),
+        "title": "T1 walk 0.25 m/s, perturbed: learning curves",
+        # on top of the T1's own reward set (the thesis's table A.2)
+        "env": {"variant": "retracted", "gait": "walk", "command": [0.25, 0.0, 0.0], "episode_s": 10.0,
+                "init_joint_noise": 0.02, "reward_weights": DENSE_TRACKING},
+    },
 }
 # the residual corrects the reference's own command (velocity, yaw rate, body height): the MPC keeps
 # planning feasible steps whatever the policy does, so exploration never knocks the robot over
@@ -61,10 +79,15 @@ METHODS = {   # name -> (mode, algo, env overrides, algorithm overrides)
 KEYS = ("velocity_rmse", "fall_rate", "return_mean", "mean_vx", "mean_vy", "mean_yaw_rate", "vx_tracking_error")
 
 
-def env_table(mode: str, extra: dict) -> dict:
-    d = {k: v for k, v in ENV.items() if k != "robot"}
+def env_table(robot: str, extra: dict) -> dict:
+    sc = SCENARIOS[robot]
+    d = {**sc["env"], "perturbation": sc["perturbation"]}
     d.update(extra)
     return d
+
+
+def env_config(robot: str, mode: str, extra: dict) -> EnvConfig:
+    return EnvConfig.from_dict({"robot": robot, "mode": mode, **env_table(robot, extra)})
 
 
 def main() -> int:
@@ -73,19 +96,26 @@ def main() -> int:
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--envs", type=int, default=4, help="env worker processes per learner")
     ap.add_argument("--only", nargs="*", default=None, help="subset of: reference " + " ".join(METHODS))
-    ap.add_argument("--out", default=str(REPO / "benchmarks/results/residual_learning.json"))
-    ap.add_argument("--runs", default=str(REPO / "runs/residual_learning"))
-    ap.add_argument("--plot", default=str(REPO / "docs/residual_learning.png"))
+    ap.add_argument("--robot", default="littledog", choices=sorted(SCENARIOS))
+    ap.add_argument("--out", default=None, help="default benchmarks/results/residual_learning[_ROBOT].json")
+    ap.add_argument("--runs", default=None, help="default runs/residual_learning[_ROBOT]")
+    ap.add_argument("--plot", default=None, help="default docs/residual_learning[_ROBOT].png")
     ap.add_argument("--eval-only", action="store_true",
                     help="no training: evaluate the reference and the kept checkpoints in --runs on the current "
                          "code, into the JSON's 'reevaluated' table (the training rows stay as they were)")
     args = ap.parse_args()
+    suffix = "" if args.robot == "littledog" else f"_{args.robot}"
+    args.out = args.out or str(REPO / f"benchmarks/results/residual_learning{suffix}.json")
+    args.runs = args.runs or str(REPO / f"runs/residual_learning{suffix}")
+    args.plot = args.plot or str(REPO / f"docs/residual_learning{suffix}.png")
     names = args.only or ["reference", *METHODS]
     if args.eval_only:
         return reevaluate(args, names)
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() and args.only else {}
-    result.update({"scenario": SCENARIO, "perturbation": PERTURBATION, "budget_s": args.budget_s,
+    sc = SCENARIOS[args.robot]
+    result.update({"robot": args.robot, "scenario": sc["scenario"], "perturbation": sc["perturbation"],
+                   "budget_s": args.budget_s,
                    "eval_episodes": args.episodes, "eval_seeds": f"100000..{100000 + args.episodes - 1}",
                    "train_envs": args.envs, "machine": machine_info(), "load_before": os.getloadavg()})
     curves = result.setdefault("curves", {})
@@ -93,12 +123,11 @@ def main() -> int:
     for name in names:
         t0 = time.perf_counter()
         if name == "reference":
-            cfg = EnvConfig.from_dict({"robot": "littledog", "mode": "residual", **env_table("residual", {})})
-            ev = evaluate(cfg, None, episodes=args.episodes)
+            ev = evaluate(env_config(args.robot, "residual", {}), None, episodes=args.episodes)
             entry = {"env_steps": 0, "wall_s": 0.0}
         else:
             mode, algo, env_extra, algo_extra = METHODS[name]
-            table = {"env": env_table(mode, env_extra), algo: algo_extra}
+            table = {"env": env_table(args.robot, env_extra), algo: algo_extra}
             run_dir = Path(args.runs) / name
             if run_dir.exists():
                 for f in run_dir.glob("*"):
@@ -111,11 +140,11 @@ def main() -> int:
                 if len(log) % 10 == 0:
                     print(f"  {name}: {step} steps, {wall:.0f} s, return {scalars.get('return')}", flush=True)
 
-            history = train_policy("littledog", mode, algo, steps=10**8, envs=args.envs, config=table,
+            history = train_policy(args.robot, mode, algo, steps=10**8, envs=args.envs, config=table,
                                    out=run_dir, budget_s=args.budget_s, seed=1, on_log=on_log)
             curves[name] = {"steps": history["steps"], "wall_s": history["wall_s"], "return": history["return"]}
-            cfg = EnvConfig.from_dict({"robot": "littledog", "mode": mode, **table["env"]})
-            ev = evaluate(cfg, policy_from_checkpoint(run_dir), episodes=args.episodes)
+            ev = evaluate(env_config(args.robot, mode, env_extra), policy_from_checkpoint(run_dir),
+                          episodes=args.episodes)
             entry = {"env_steps": int(history.final_step), "wall_s": float(history["wall_s"][-1])}
         entry.update({k: ev.get(k) for k in KEYS})
         entry["eval_wall_s"] = round(time.perf_counter() - t0 - entry["wall_s"], 1)
@@ -135,7 +164,7 @@ def main() -> int:
         }]
     result["load_after"] = os.getloadavg()
     out.write_text(json.dumps(result, indent=2) + "\n")
-    plot(result, args.plot)
+    plot(result, args.plot, SCENARIOS[args.robot]["title"])
     return 0
 
 
@@ -151,23 +180,22 @@ def reevaluate(args, names) -> int:
                   "machine": machine_info(), "commit": commit})
     for name in names:
         if name == "reference":
-            cfg = EnvConfig.from_dict({"robot": "littledog", "mode": "residual", **env_table("residual", {})})
-            ev = evaluate(cfg, None, episodes=args.episodes)
+            ev = evaluate(env_config(args.robot, "residual", {}), None, episodes=args.episodes)
         else:
             mode, algo, env_extra, _ = METHODS[name]
             run_dir = Path(args.runs) / name
             if not (run_dir / "checkpoint.pt").exists():
                 print(f"{name}: no checkpoint in {run_dir}; skipped", flush=True)
                 continue
-            cfg = EnvConfig.from_dict({"robot": "littledog", "mode": mode, **env_table(mode, env_extra)})
-            ev = evaluate(cfg, policy_from_checkpoint(run_dir), episodes=args.episodes)
+            ev = evaluate(env_config(args.robot, mode, env_extra), policy_from_checkpoint(run_dir),
+                          episodes=args.episodes)
         table[name] = {k: ev.get(k) for k in KEYS}
         print(name, json.dumps(table[name]), flush=True)
         out.write_text(json.dumps(result, indent=2) + "\n")
     return 0
 
 
-def plot(result: dict, path: str) -> None:
+def plot(result: dict, path: str, title: str) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -181,7 +209,7 @@ def plot(result: dict, path: str) -> None:
         ax.axhline(ref, color="k", ls="--", lw=1, label="reference (eval)")
     ax.set_xlabel("training wall time (min)")
     ax.set_ylabel("episode return (training envs)")
-    ax.set_title("LittleDog trot 0.25 m/s, perturbed: learning curves", fontsize=10)
+    ax.set_title(title, fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
