@@ -54,9 +54,12 @@ SCENARIOS = {   # robot -> what is perturbed, stated in the JSON, and the env ta
         "scenario": ("T1 (retracted arms) walk at vx = 0.25 m/s; torso mass x1.25, torso CoM offset (+30 mm x, "
                      "+10 mm y), ground friction 0.6; the reference keeps the nominal model"),
         "title": "T1 walk 0.25 m/s, perturbed: learning curves",
-        # on top of the T1's own reward set (the thesis's table A.2)
+        # on top of the T1's own reward set (the thesis's table A.2). Survival 5: the set's
+        # penalties charge the walking reference itself about 3.4 a step (2.2 of it on its
+        # ankle-pitch stops, see the README's humanoid section), so below ~4 an episode that
+        # ends in an early fall scores higher than a full one
         "env": {"variant": "retracted", "gait": "walk", "command": [0.25, 0.0, 0.0], "episode_s": 10.0,
-                "init_joint_noise": 0.02, "reward_weights": DENSE_TRACKING},
+                "init_joint_noise": 0.02, "reward_weights": {**DENSE_TRACKING, "survival": 5.0}},
     },
 }
 # the residual corrects the reference's own command (velocity, yaw rate, body height): the MPC keeps
