@@ -11,7 +11,8 @@ residual mode (the ReferenceController acts; the policy adds a bounded correctio
     joint_targets   q* += scale a (rad) on the reference's own joint targets and gains
     torques         tau_ff += scale a effort
     reference       the reference's command: vx += sv a0, vy += sv a1, yaw_rate += sw a2 and body
-                    height = nominal + sh a3 (the MPC then plans for the corrected command)
+                    height = h (1 + sh a3), h the height the reference keeps without the policy
+                    (its gait's own, else the spec's nominal); the MPC then plans for it
 
 A policy is called every `policy_dt` (50 Hz); between calls its action is held while the controller
 runs at its own rate (500 Hz), as on the robot.

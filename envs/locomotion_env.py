@@ -26,7 +26,6 @@ Faults: a ControllerFault or a NaN state ends the episode (terminated, info["fau
 from __future__ import annotations
 
 import math
-
 from dataclasses import asdict, dataclass, field, fields, replace
 
 import gymnasium as gym

@@ -286,12 +286,8 @@ class Simulator:
         if cos_tilt < self._cos_tilt_fall:
             self._fall_reason = f"base tilt {np.degrees(np.arccos(np.clip(cos_tilt, -1, 1))):.0f} deg above 57 deg"
             return
-        touching = False
-        ncon = d.ncon
-        if ncon:
-            geoms = d.contact.geom[:ncon]
-            # a ground contact of a geom not allowed there: one lookup in a per-pair table
-            touching = bool(self._bad_pair[geoms[:, 0], geoms[:, 1]].any())
+        # a ground contact of a geom not allowed there: one lookup per contact in a per-pair table
+        touching = self.bad_contact_count() > 0
         self._body_contact_s = self._body_contact_s + steps * self.dt if touching else 0.0
         if self._body_contact_s > BODY_CONTACT_FALL_S:
             self._fall_reason = f"a non-foot body touched the ground for more than {BODY_CONTACT_FALL_S} s"
