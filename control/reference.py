@@ -32,7 +32,7 @@ from stridelab.mpc import (CapturePointPlanner, Contact, ConvexMPC, FootholdPlan
                            SwingTrajectory, foot_roles, make_gait)
 from stridelab.mpc.dcm import lipm_reference
 from stridelab.mpc.support import inset_polygon_projection, stability_margin
-from stridelab.wbc import RobotDynamics, WBCConfig, WholeBodyQP
+from stridelab.wbc import WBCConfig, WholeBodyQP, make_robot_dynamics
 from stridelab.wbc.tasks import (BaseOrientationTask, BasePositionTask, ForceTrackingTask, PostureTask,
                                  SwingFootTask)
 
@@ -202,7 +202,7 @@ class ReferenceController(Controller):
         self.config = config or ReferenceConfig()
         cfg = self.config
         self.control_dt = cfg.control_dt
-        self.dyn = RobotDynamics(robot)
+        self.dyn = make_robot_dynamics(robot, cfg.wbc.backend)
         # the plane z = 0 is what no terrain means (footholds and ground height at 0): a flat
         # Terrain is dropped, so that no tick asks it for heights
         self.terrain = None if terrain is None or getattr(terrain, "kind", None) == "flat" else terrain
@@ -939,4 +939,6 @@ class ReferenceController(Controller):
             "wbc_solve_ms_median": med(self.wbc_times), "wbc_solve_ms_p99": p99(self.wbc_times),
             "qp_failures": int(self.qp_failures),
             "mpc_failures": int(self.mpc_failures), "wbc_failures": int(self.wbc_failures),
+            # where the WBC's dynamics and matrices were computed (wbc/native.py)
+            "wbc_backend": "native" if getattr(self.dyn, "core", None) is not None else "python",
         }

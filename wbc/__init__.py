@@ -1,5 +1,5 @@
 """The QP whole-body controller on Pinocchio dynamics: tasks (tasks/), contacts, the QP."""
-from .dynamics import RobotDynamics
+from .dynamics import NativeRobotDynamics, RobotDynamics, make_robot_dynamics
 from .whole_body_qp import WBCConfig, WBCResult, WholeBodyQP
 
-__all__ = ["RobotDynamics", "WBCConfig", "WBCResult", "WholeBodyQP"]
+__all__ = ["NativeRobotDynamics", "RobotDynamics", "WBCConfig", "WBCResult", "WholeBodyQP", "make_robot_dynamics"]

@@ -66,3 +66,94 @@ class RobotDynamics:
         """Rotational inertia about the CoM, world axes, at the current posture."""
         pin.ccrba(self.model, self.data, self.q, self.v)
         return self.data.Ig.inertia.copy()
+
+
+_JOINT_CODES = {"JointModelFreeFlyer": 0, "JointModelRX": 1, "JointModelRY": 2, "JointModelRZ": 3}
+
+
+class NativeUnsupported(ValueError):
+    """The robot has a joint type the compiled core does not build (it knows the free flyer and
+    axis-aligned revolute joints, all this project's robots use)."""
+
+
+def native_model_arrays(model: pin.Model, foot_frames, flat) -> tuple:
+    """The Pinocchio model as the arrays wbc_core.cpp rebuilds it from, joint by joint."""
+    types, parents, placements, inertias = [], [], [], []
+    for j in range(1, model.njoints):
+        name = model.joints[j].shortname()
+        if name not in _JOINT_CODES:
+            raise NativeUnsupported(f"joint {model.names[j]!r} is a {name}")
+        types.append(_JOINT_CODES[name])
+        parents.append(int(model.parents[j]))
+        X = model.jointPlacements[j]
+        placements.append(np.r_[X.rotation.ravel(), X.translation])
+        inertia = model.inertias[j]
+        inertias.append(np.r_[inertia.mass, inertia.lever, inertia.inertia.ravel()])
+    feet = [model.frames[f] for f in foot_frames]
+    foot_placements = np.array([np.r_[f.placement.rotation.ravel(), f.placement.translation] for f in feet])
+    return (types, parents, np.array(placements), np.array(inertias), np.asarray(model.armature, float),
+            np.asarray(model.gravity.linear, float), [int(f.parentJoint) for f in feet], foot_placements,
+            list(flat))
+
+
+class NativeRobotDynamics(RobotDynamics):
+    """The same terms, computed by the compiled core (native.py, wbc_core.cpp). The whole-body QP
+    builds its matrices in that core too (`core`); M, h and the Jacobians are fetched only when
+    Python asks for them (the Python QP path, the J^T f fallback)."""
+
+    def __init__(self, robot: Robot, module):
+        super().__init__(robot)
+        self.core = module.WBCCore(*native_model_arrays(self.model, self.foot_frames, self.flat))
+
+    def update(self, state: RobotState) -> None:
+        self.q, self.v = self.robot.state_to_pin(state)
+        self.R, self.foot_pos, rot, self.com, self.vcom = self.core.update(self.q, self.v)
+        self.foot_rot = [rot[i].reshape(3, 3) if flat else None for i, flat in enumerate(self.flat)]
+
+    @property
+    def M(self) -> np.ndarray:
+        return self.core.M()
+
+    @property
+    def h(self) -> np.ndarray:
+        return self.core.h()
+
+    @property
+    def J_all(self) -> np.ndarray:
+        return self.core.J_all()
+
+    @property
+    def Jdot_v_all(self) -> np.ndarray:
+        return self.core.Jdot_v_all()
+
+    @property
+    def J(self) -> list[np.ndarray]:
+        J_all = self.J_all
+        return [J_all[rows] for rows in self.foot_rows]
+
+    @property
+    def Jdot_v(self) -> list[np.ndarray]:
+        Jdot_v_all = self.Jdot_v_all
+        return [Jdot_v_all[rows] for rows in self.foot_rows]
+
+
+BACKENDS = ("auto", "native", "python")
+
+
+def make_robot_dynamics(robot: Robot, backend: str = "auto") -> RobotDynamics:
+    """`native`: the compiled core (an error if it cannot be had); `python`: the Python path;
+    `auto`: native where it can be built, else Python (native.py logs why, once)."""
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown WBC backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    if backend != "python":
+        from . import native
+        module = native.load()
+        why = native.why_unavailable()
+        if module is not None:
+            try:
+                return NativeRobotDynamics(robot, module)
+            except NativeUnsupported as exc:
+                why = str(exc)
+        if backend == "native":
+            raise RuntimeError(f"the native whole-body QP core is not available: {why}")
+    return RobotDynamics(robot)

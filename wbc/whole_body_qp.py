@@ -54,6 +54,10 @@ class WBCConfig:
     # over-determine the base motion and the equalities contradict each other as soon as anything
     # slips, making every QP infeasible. TSID weights contacts 1e2 over tasks at 1.
     contact_weight: float = 1e4
+    # where the dynamics terms and the QP's matrices are computed: "native" (the compiled core,
+    # wbc/native.py), "python" (the reference code in this package) or "auto" (native where it
+    # can be built). The solver call is the same Python for all.
+    backend: str = "auto"
 
 
 @dataclass
@@ -226,6 +230,8 @@ class WholeBodyQP:
         return layout
 
     def _solve(self, stance: np.ndarray, references: dict, torque_limits: bool) -> WBCResult:
+        if getattr(self.dynamics, "core", None) is not None and all(t.native for t in self.tasks):
+            return self._solve_native(stance, references, torque_limits)
         t0 = time.perf_counter()
         dyn, c = self.dynamics, self.config
         nv = dyn.nv
@@ -290,3 +296,30 @@ class WholeBodyQP:
         tau = dyn.M[6:] @ qdd + dyn.h[6:] - Js[:, 6:].T @ x[nv:]
         ms = (time.perf_counter() - t0) * 1e3
         return WBCResult(qdd, wrenches, np.minimum(np.maximum(tau, -self.effort), self.effort), True, ms, status)
+
+    def _solve_native(self, stance: np.ndarray, references: dict, torque_limits: bool) -> WBCResult:
+        """`_solve` with the matrices built by the compiled core (wbc_core.cpp does, line for
+        line, what `_solve`, `_inequality_template`, `_turn_soles` and the tasks do above)."""
+        t0 = time.perf_counter()
+        dyn, c = self.dynamics, self.config
+        core = dyn.core
+        stance_key, offsets, n, _, _ = self._layout(stance)
+        core.begin(stance, c.regularization)
+        for task in self.tasks:
+            task.add_native(core, references)
+        lim = c.contact
+        weight = self.mass * GRAVITY
+        H, g, C, lo, up, sense = core.finish(torque_limits, c.contact_weight, lim.mu,
+                                             lim.fz_min_weight_share * weight, lim.fz_max_weight_share * weight,
+                                             lim.toe, lim.heel, lim.half_width, lim.mu_z, self.effort)
+        key = (stance_key, torque_limits, id(lim))
+        n_in = len(lo) - _N_EQ
+        solved, x, status = self._run_qp(key, (n, _N_EQ, n_in), H, g, C, lo, up, sense)
+        if not solved:
+            if torque_limits:
+                self.failures += 1
+            ms = (time.perf_counter() - t0) * 1e3
+            return WBCResult(np.zeros(dyn.nv), {}, np.zeros(dyn.nv - 6), False, ms, status)
+        qdd, tau = core.torques(x, self.effort)
+        wrenches = {i: x[col:col + (6 if dyn.flat[i] else 3)].copy() for i, col in offsets.items()}
+        return WBCResult(qdd, wrenches, tau, True, (time.perf_counter() - t0) * 1e3, status)

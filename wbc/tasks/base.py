@@ -33,6 +33,13 @@ class TaskContext:
 
 class Task(abc.ABC):
     weight: float = 1.0
+    # True where the task has a twin in the compiled core (wbc_core.cpp) and `add_native`
+    # hands it this tick's numbers; a QP with any task without one builds in Python
+    native = False
+
+    def add_native(self, core, references: dict) -> None:
+        """Add this tick's rows in the compiled core (the same rows as `objective`)."""
+        raise NotImplementedError
 
     @abc.abstractmethod
     def objective(self, ctx: TaskContext) -> Objective | None:

@@ -19,6 +19,12 @@ class BaseOrientationTask(Task):
     kp: float = 150.0
     kd: float = 20.0
     weight: float = 1.0
+    native = True
+
+    def add_native(self, core, references: dict) -> None:
+        core.add_orientation(self.kp, self.kd, self.weight, references["base_rotation"],
+                             references.get("base_omega", _ZERO3), references.get("base_alpha"),
+                             references.get("support_axis"))
 
     def objective(self, ctx: TaskContext) -> Objective:
         dyn = ctx.dyn

@@ -19,6 +19,12 @@ class BasePositionTask(Task):
     kd: float = 20.0
     weight: float = 1.0
     axes_weight: tuple = (1.0, 1.0, 1.0)
+    native = True
+
+    def add_native(self, core, references: dict) -> None:
+        core.add_position(self.kp, self.kd, self.weight, np.asarray(self.axes_weight, float),
+                          references["base_position"], references["base_velocity"],
+                          references.get("base_acceleration", _ZERO3))
 
     def objective(self, ctx: TaskContext) -> Objective:
         dyn = ctx.dyn

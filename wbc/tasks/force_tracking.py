@@ -21,8 +21,15 @@ class ForceTrackingTask(Task):
     # toward zero, the stand -> crawl script fell from home; toward the full share, the crawl fell.
     tangential_weight: float = 0.0
 
+    native = True
+
     def __post_init__(self):
         self._ones: dict[int, np.ndarray] = {}
+
+    def add_native(self, core, references: dict) -> None:
+        planned = references.get("wrenches")
+        if planned is not None:
+            core.add_force(self.weight, self.tangential_weight, planned)
 
     def objective(self, ctx: TaskContext) -> Objective | None:
         planned = ctx.references.get("wrenches")    # foot -> wrench (3 or 6)

@@ -24,6 +24,17 @@ class SwingFootTask(Task):
     # flat soles: also hold the sole level and heading with the body (flat touch-down)
     orientation_kp: float = 300.0
     orientation_kd: float = 35.0
+    native = True
+
+    def add_native(self, core, references: dict) -> None:
+        targets = references.get("swing")
+        if not targets:
+            return
+        if getattr(self, "_dofs_in", None) is not core:     # the leg columns, handed over once
+            core.set_leg_dofs([[int(k) for k in dofs] for dofs in self.leg_dofs])
+            self._dofs_in = core
+        core.add_swing(self.kp, self.kd, self.weight, self.orientation_kp, self.orientation_kd, targets,
+                       references.get("sole_rotation"))
 
     def objective(self, ctx: TaskContext) -> Objective | None:
         targets = ctx.references.get("swing", {})   # foot -> (p, v, a) in world

@@ -1,0 +1,162 @@
+"""The compiled WBC core (wbc/wbc_core.cpp) against the Python reference code it mirrors.
+
+Dynamics terms are compared with Pinocchio's Python bindings on random states; the QP's matrices
+and solutions with the Python task code on ticks captured from closed-loop runs that reach every
+branch: flat soles (T1), legs without abduction (Ji-Dog 8's projected swing rows), a two-foot
+support axis (pace) and the tangential force rows (crawl).
+"""
+from __future__ import annotations
+
+import copy
+import logging
+import os
+import sys
+
+import mujoco
+import numpy as np
+import pytest
+
+from stridelab.control.reference import ReferenceConfig, ReferenceController
+from stridelab.envs import Simulator
+from stridelab.models import Command, load_robot
+from stridelab.wbc import NativeRobotDynamics, RobotDynamics, make_robot_dynamics, native
+
+pytestmark = pytest.mark.skipif(os.environ.get("STRIDELAB_NATIVE") == "0",
+                                reason="STRIDELAB_NATIVE=0: the native core is switched off")
+
+
+def test_the_native_core_builds_on_this_machine():
+    assert native.load() is not None, native.why_unavailable()
+
+
+def _random_state(robot, seed):
+    sim = Simulator(robot)
+    rng = np.random.default_rng(seed)
+    d = sim.data
+    d.qpos[2] += 0.1
+    d.qpos[3:7] += rng.normal(0, 0.2, 4)
+    d.qpos[3:7] /= np.linalg.norm(d.qpos[3:7])
+    d.qpos[7:] += rng.normal(0, 0.2, robot.nv - 6)
+    d.qvel[:] = rng.normal(0, 0.7, robot.nv)
+    mujoco.mj_forward(sim.model, d)
+    return sim.state()
+
+
+@pytest.mark.parametrize("name", ["littledog", "jidog4", "jidog8", "t1"])
+def test_native_dynamics_terms_equal_pinocchios_python_ones(name):
+    robot = load_robot(name)
+    python, compiled = RobotDynamics(robot), make_robot_dynamics(robot, "native")
+    assert isinstance(compiled, NativeRobotDynamics)
+    for seed in range(3):
+        state = _random_state(robot, seed)
+        python.update(state)
+        compiled.update(state)
+        for key in ("M", "h", "J_all", "Jdot_v_all", "foot_pos", "com", "vcom", "R"):
+            a, b = np.asarray(getattr(python, key)), np.asarray(getattr(compiled, key))
+            assert a.shape == b.shape, key
+            assert np.allclose(a, b, rtol=1e-10, atol=1e-10), (key, np.abs(a - b).max())
+        for a, b in zip(python.foot_rot, compiled.foot_rot):
+            assert (a is None) == (b is None)
+            if a is not None:
+                assert np.allclose(a, b, atol=1e-12)
+
+
+def _captured_ticks(name, gait, vx, ticks):
+    """Closed-loop ticks of the Python path: state, stance, references, task weights, limits."""
+    robot = load_robot(name)
+    sim = Simulator(robot)
+    config = ReferenceConfig()
+    config.wbc.backend = "python"
+    controller = ReferenceController(robot, gait, config=config)
+    assert type(controller.dyn) is RobotDynamics
+    controller.reset(sim.state())
+    captured = []
+    solve = controller.wbc._solve
+
+    def spy(stance, references, torque_limits):
+        captured.append((sim.state(), stance.copy(), copy.deepcopy(references), torque_limits,
+                         [(t.weight, getattr(t, "tangential_weight", None)) for t in controller.tasks],
+                         controller.wbc.config.contact))
+        return solve(stance, references, torque_limits)
+
+    controller.wbc._solve = spy
+    command = Command(vx=vx, gait=gait)
+    for _ in range(ticks):
+        sim.step(controller.act(sim.state(), command))
+    del controller.wbc._solve
+    return robot, controller, captured
+
+
+@pytest.mark.parametrize("name, gait, vx, branch", [
+    ("littledog", "crawl", 0.08, "tangential"),
+    ("littledog", "pace", 0.15, "support_axis"),
+    ("jidog8", "trot", 0.3, "projected"),
+    ("t1", "walk", 0.3, "flat"),
+])
+def test_native_qp_matrices_and_solutions_equal_the_python_ones(name, gait, vx, branch):
+    robot, controller, captured = _captured_ticks(name, gait, vx, 700)
+    wbc = controller.wbc
+    python_dyn, native_dyn = wbc.dynamics, make_robot_dynamics(robot, "native")
+    run_qp = wbc._run_qp
+    problems = {}
+
+    def grab(key, dims, H, g, C, lo, up, sense):
+        problems["last"] = [np.array(a) for a in (H, g, C, lo, up, sense)]
+        return run_qp(key, dims, H, g, C, lo, up, sense)
+
+    wbc._run_qp = grab
+    reached = compared = 0
+    for state, stance, references, torque_limits, weights, contact in captured[::5]:
+        for task, (weight, tangential) in zip(controller.tasks, weights):
+            task.weight = weight
+            if tangential is not None:
+                task.tangential_weight = tangential
+        wbc.config.contact = contact
+        results, matrices = [], []
+        for dyn in (python_dyn, native_dyn):
+            wbc.dynamics = dyn
+            dyn.update(state)
+            wbc.reset()                          # both solves start cold
+            results.append(wbc._solve(stance, references, torque_limits))
+            matrices.append(problems["last"])
+        for a, b in zip(*matrices):
+            assert a.shape == b.shape
+            assert np.allclose(a, b, rtol=1e-10, atol=1e-10 * max(1.0, np.abs(a).max()))
+        py, nat = results
+        assert py.ok == nat.ok
+        if py.ok:
+            compared += 1
+            assert np.allclose(py.qdd, nat.qdd, atol=1e-5)
+            assert np.allclose(py.tau, nat.tau, atol=1e-5)
+            for i in py.wrenches:
+                assert np.allclose(py.wrenches[i], nat.wrenches[i], atol=1e-5)
+        reached += {"tangential": any(t and t > 0 for _, t in weights),
+                    "support_axis": "support_axis" in references,
+                    "projected": bool(references.get("swing")),
+                    "flat": bool(stance.any())}[branch]
+    wbc.dynamics = python_dyn
+    del wbc._run_qp
+    assert compared > 50
+    assert reached > 10, f"the {branch} branch was not exercised"
+
+
+def test_a_core_that_cannot_be_built_falls_back_to_python_and_says_why(monkeypatch, tmp_path, caplog):
+    monkeypatch.setenv("CXX", str(tmp_path / "no-such-compiler"))
+    monkeypatch.setenv("STRIDELAB_NATIVE_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delitem(sys.modules, native._MODULE, raising=False)   # as in a fresh process
+    robot = load_robot("littledog")
+    native.reset()
+    try:
+        with caplog.at_level(logging.WARNING):
+            dyn = make_robot_dynamics(robot, "auto")
+        assert type(dyn) is RobotDynamics
+        assert "not available" in caplog.text and "no-such-compiler" in caplog.text
+        with pytest.raises(RuntimeError, match="not available"):
+            make_robot_dynamics(robot, "native")
+        monkeypatch.setenv("STRIDELAB_NATIVE", "0")
+        assert type(make_robot_dynamics(robot, "auto")) is RobotDynamics
+        assert "STRIDELAB_NATIVE=0" in native.why_unavailable()
+    finally:
+        native.reset()
+    with pytest.raises(ValueError, match="unknown WBC backend"):
+        make_robot_dynamics(robot, "fortran")
