@@ -110,21 +110,11 @@ class NativeRobotDynamics(RobotDynamics):
         self.R, self.foot_pos, rot, self.com, self.vcom = self.core.update(self.q, self.v)
         self.foot_rot = [rot[i].reshape(3, 3) if flat else None for i, flat in enumerate(self.flat)]
 
-    @property
-    def M(self) -> np.ndarray:
-        return self.core.M()
-
-    @property
-    def h(self) -> np.ndarray:
-        return self.core.h()
-
-    @property
-    def J_all(self) -> np.ndarray:
-        return self.core.J_all()
-
-    @property
-    def Jdot_v_all(self) -> np.ndarray:
-        return self.core.Jdot_v_all()
+    # fetched from the core on each read (a copy): M, h, the stacked Jacobian and drift terms
+    M = property(lambda self: self.core.M())
+    h = property(lambda self: self.core.h())
+    J_all = property(lambda self: self.core.J_all())
+    Jdot_v_all = property(lambda self: self.core.Jdot_v_all())
 
     @property
     def J(self) -> list[np.ndarray]:
