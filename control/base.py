@@ -20,6 +20,11 @@ class Controller(abc.ABC):
     def act(self, state: RobotState, command: Command) -> JointCommand:
         """One control tick."""
 
+    def after_command(self) -> None:
+        """Work put off until this tick's command has gone out; a real-time runner calls it
+        after publishing (sdk/deploy.py), and the next `act` does it first where none did. The
+        reference controller solves a deferred MPC here (`ReferenceConfig.defer_mpc`)."""
+
     def stats(self) -> dict:
         """Solve times and fault counts, with METRICS.md key names."""
         return {}

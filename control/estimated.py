@@ -120,5 +120,8 @@ class EstimatedController(Controller):
             sched.advance(extra, t)
             self.missed_s += extra
 
+    def after_command(self) -> None:
+        self.inner.after_command()
+
     def stats(self) -> dict:
         return self.inner.stats()

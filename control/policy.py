@@ -220,6 +220,9 @@ class ResidualController(_LearnedController):
         self.last_reference = cmd
         return self.map.residual(cmd, self.action)
 
+    def after_command(self) -> None:
+        self.reference.after_command()
+
     def stats(self) -> dict:
         return self.reference.stats()
 

@@ -50,6 +50,11 @@ class ReferenceConfig:
     # --- rates ---------------------------------------------------------------------------------
     control_dt: float = 0.002                # the QP runs every control tick (500 Hz)
     mpc_every: int = 12                      # control ticks per MPC solve (24 ms at 500 Hz)
+    # True: a due MPC is solved in `after_command`, after the tick's command went out, and its
+    # plan is used from the next tick on (the same plan, from the same state, one tick later).
+    # The deploy runner sets it (sdk/deploy.py): there a tick that also solved the MPC took
+    # longer than the 2 ms between LowStates and every such tick missed one (T1: 8% of them).
+    defer_mpc: bool = False
 
     # --- MPC (quadrupeds; bipeds use mpc_biped) ---------------------------------------------------
     mpc: MPCConfig = field(default_factory=MPCConfig)
@@ -341,6 +346,7 @@ class ReferenceController(Controller):
         self.force_plan[:, :, 2] = self.mass * GRAVITY / self.n_feet
         self.moment_plan = np.zeros_like(self.force_plan)
         self.plan_age = 0
+        self._mpc_due = None            # (state, command, v_cmd, contact) of a deferred solve
         self.consecutive_mpc_failures = 0
         self.consecutive_wbc_failures = 0
         self.crawl_holds = 0
@@ -394,9 +400,16 @@ class ReferenceController(Controller):
             log.warning(message)
 
     # --- one tick ----------------------------------------------------------------------------
+    def after_command(self) -> None:
+        """Solve the MPC a tick deferred (`ReferenceConfig.defer_mpc`), from that tick's state."""
+        if self._mpc_due is not None:
+            due, self._mpc_due = self._mpc_due, None
+            self._solve_mpc(*due, aged=True)
+
     def act(self, state: RobotState, command: Command) -> JointCommand:
         if not state.is_finite():
             raise ControllerFault(f"t={state.t:.3f} s: the robot state contains NaN or inf; stopping")
+        self.after_command()    # a deferred solve whose runner did not call after_command
         cfg = self.config
         dt = self.control_dt
         dyn = self.dyn
@@ -535,9 +548,11 @@ class ReferenceController(Controller):
         self.prev_contact = contact.copy()
 
         # --- MPC at its rate ---------------------------------------------------------------------
-        if self.tick % cfg.mpc_every == 0:
+        if self.tick % cfg.mpc_every == 0 and not cfg.defer_mpc:
             self._solve_mpc(state, command, v_cmd, contact)
         else:
+            if self.tick % cfg.mpc_every == 0:    # deferred: this tick runs on the last plan
+                self._mpc_due = (state, command, v_cmd, contact.copy())
             self.plan_age += 1
         k = min(int(self.plan_age * dt / self.mpc_config.dt), self.mpc_config.horizon - 1)
         f_ref = self.force_plan[k].copy()
@@ -827,7 +842,10 @@ class ReferenceController(Controller):
         v = ds / dur * (self.crawl_target - self.crawl_start)
         return p, v
 
-    def _solve_mpc(self, state: RobotState, command: Command, v_cmd: np.ndarray, contact: np.ndarray) -> None:
+    def _solve_mpc(self, state: RobotState, command: Command, v_cmd: np.ndarray, contact: np.ndarray,
+                   aged: bool = False) -> None:
+        """One MPC solve from this tick's state. `aged`: the tick already aged the last plan
+        (a deferred solve), so a failure does not age it again."""
         cfg = self.mpc_config
         dyn = self.dyn
         N, dt = cfg.horizon, cfg.dt
@@ -885,7 +903,8 @@ class ReferenceController(Controller):
         self.qp_failures += 1
         self.mpc_failures += 1
         self.consecutive_mpc_failures += 1
-        self.plan_age += 1
+        if not aged:
+            self.plan_age += 1
         self._log_once("mpc", f"t={state.t:.3f} s: MPC failed ({getattr(sol, 'status', 'exception')}); "
                               "keeping the last good force plan (logged once)")
         if self.consecutive_mpc_failures >= self.config.max_consecutive_mpc_failures:

@@ -101,6 +101,7 @@ class DeployConfig:
     max_pitch_rad: float = 1.0
     stale_s: float = 0.05
     joint_limit_margin_rad: float = 0.1
+    defer_mpc: bool = True
     extra: dict = field(default_factory=dict)
 
 
@@ -160,7 +161,9 @@ def load_deploy_config(source, base_dir: Path | None = None) -> DeployConfig:
       prepare: {duration_s, stiffness[], damping[], default_qpos[] (optional: the default pose)}
       damping_mode: {damping[]}            (optional: common.damping)
       controller: {name: stand | reference | policy | residual, control_dt, policy_path, filter_targets,
-                   gait (reference: the gait it starts with; default trot for quadrupeds, stand for bipeds)}
+                   gait (reference: the gait it starts with; default trot for quadrupeds, stand for bipeds),
+                   defer_mpc (default true: a due MPC is solved after the tick's LowCmd went out and
+                   its plan used from the next tick; ReferenceConfig.defer_mpc)}
       command: {vx, vy, yaw_rate}         (optional: the velocity command when no flag / file gives one)
       safety: {max_roll_rad, max_pitch_rad, stale_s, joint_limit_margin_rad}   (optional)
     """
@@ -279,6 +282,7 @@ def load_deploy_config(source, base_dir: Path | None = None) -> DeployConfig:
         controller=cfg_name, control_dt=control_dt,
         filter_targets=bool(ctrl.get("filter_targets", cfg_name == "policy")), policy_path=policy_path,
         gait=gait, command=command, sync_to_state=_flag(common, "sync_to_state", True, where),
+        defer_mpc=_flag(ctrl, "defer_mpc", True, where),
         max_roll_rad=number(safety, "safety", "max_roll_rad", 1.0),
         max_pitch_rad=number(safety, "safety", "max_pitch_rad", 1.0),
         stale_s=number(safety, "safety", "stale_s", 0.05),
@@ -313,6 +317,7 @@ def make_controller(config: DeployConfig) -> Controller:
         from stridelab.estimation.kalman import LegKinematicsKF
 
         inner = make_reference_controller(config.robot, config.gait)
+        _defer_mpc(inner, config.defer_mpc)
         if abs(inner.control_dt - config.control_dt) > 1e-12:
             raise UserError(f"{config.path}: controller.control_dt is {config.control_dt} s but the reference "
                             f"controller ticks every {inner.control_dt} s; set controller.control_dt: {inner.control_dt}")
@@ -321,6 +326,13 @@ def make_controller(config: DeployConfig) -> Controller:
         return make_learned_controller(config)
     raise UserError(f"controller {config.controller!r} is not available in the deploy runner; "
                     f"choose one of {', '.join(CONTROLLERS)}")
+
+
+def _defer_mpc(controller, defer: bool) -> None:
+    """The reference controller's MPC after the command (ReferenceConfig.defer_mpc), where it has one."""
+    config = getattr(controller, "config", None)
+    if config is not None and hasattr(config, "defer_mpc"):
+        config.defer_mpc = defer
 
 
 def make_learned_controller(config: DeployConfig) -> Controller:
@@ -343,6 +355,8 @@ def make_learned_controller(config: DeployConfig) -> Controller:
         warnings.simplefilter("ignore", DeprecationWarning)
         inner = load_policy_controller(config.policy_path, config.robot)
     residual = isinstance(inner, ResidualController)
+    if residual:
+        _defer_mpc(inner.reference, config.defer_mpc)
     if residual != (config.controller == "residual"):
         kind = "residual" if residual else "direct"
         raise UserError(f"{config.path}: policy {Path(config.policy_path).name} is a {kind} policy; use "
@@ -606,6 +620,7 @@ class DeployRunner:
                 est = getattr(self.controller, "last_estimate", None)
                 if est is not None:
                     self._recorder = MetricsRecorder(len(self.robot.spec.feet), est.base_pos[:2].copy())
+        acted = False
         if self.mode == MODE_CUSTOM:
             if self._custom_ticks % self.decimation == 0:
                 state = robot_state_from_low_state(self._low, robot=self.robot)
@@ -625,6 +640,7 @@ class DeployRunner:
                     self.trip(now, f"controller error: {exc}")
                     new = None
                 if new is not None:
+                    acted = True
                     self._record_metrics(t_custom, command)
                     if cfg.filter_targets and self._ctrl_cmd is not None:
                         q_f = 0.8 * self._ctrl_cmd.q_des + 0.2 * new.q_des
@@ -637,6 +653,11 @@ class DeployRunner:
             cmd = self.damping_command()
         cmd, clipped = self.make_safe(cmd)
         self.publish(cmd, now, clipped)
+        if acted and self.mode == MODE_CUSTOM:
+            try:   # what the controller put off (a deferred MPC solve): the LowCmd is already out
+                self.controller.after_command()
+            except Exception as exc:  # as in act: a controller failure trips, never crashes
+                self.trip(now, f"controller error: {exc}")
         self.ticks += 1
         return cmd
 

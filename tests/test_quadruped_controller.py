@@ -230,3 +230,39 @@ def test_rotation_about_two_feet_is_asked_for_only_where_friction_can_hold_it():
     assert controller._unheld_support_axis(diagonal) is None          # the CoM is on the diagonal
     dyn.foot_pos[left, 1] = dyn.com[1] + 0.9 * mu * h                # the pace's narrow stance
     assert controller._unheld_support_axis(left) is None
+
+
+def test_a_deferred_mpc_makes_the_same_plan_from_the_same_state_one_tick_later():
+    """ReferenceConfig.defer_mpc: the due tick runs on the last plan; after_command (or, where no
+    runner calls it, the next act) solves from that tick's state, to the same plan bit for bit."""
+    from stridelab.control.reference import ReferenceConfig
+    robot = load_robot("littledog")
+    sim = Simulator(robot)
+    inline = ReferenceController(robot, "trot")
+    deferred = ReferenceController(robot, "trot", config=ReferenceConfig(defer_mpc=True))
+    lazy = ReferenceController(robot, "trot", config=ReferenceConfig(defer_mpc=True))
+    state = sim.state()
+    for c in (inline, deferred, lazy):
+        c.reset(state)
+    command = Command(vx=0.3, gait="trot")
+    every = inline.config.mpc_every
+    compared = 0
+    for tick in range(4 * every + 1):
+        solves = len(deferred.mpc_times)
+        plan_before = deferred.force_plan.copy()
+        cmd = inline.act(state, command)
+        deferred.act(state, command)
+        lazy.act(state, command)
+        if tick % every == 0:
+            assert len(deferred.mpc_times) == solves               # not solved inside the tick
+            assert np.array_equal(deferred.force_plan, plan_before)
+            deferred.after_command()
+            assert np.array_equal(deferred.force_plan, inline.force_plan)
+            compared += 1
+        elif tick % every == 1 and tick > 1:
+            # the lazy controller's runner never called after_command: this act solved it first
+            assert np.array_equal(lazy.force_plan, inline.force_plan)
+        assert deferred.plan_age == inline.plan_age      # plans aged alike from the state solved on
+        sim.step(cmd, 2)
+        state = sim.state()
+    assert compared == 5

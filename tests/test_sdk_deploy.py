@@ -506,3 +506,53 @@ def test_t1_settle_is_not_advanced_by_missed_low_states():
     log = runner.log_arrays()
     assert runner.safety_trips == [] and not bridge.ground_truth()["fell"]
     assert np.max(np.abs(log["low_state"][log["mode"] == MODE_CUSTOM][:, 3:5])) < 0.3
+
+
+def test_the_runner_calls_after_command_once_the_low_cmd_is_out():
+    """A deferred MPC (ReferenceConfig.defer_mpc, on in deploy configs) is solved after the tick's
+    LowCmd went out: the runner calls after_command after publishing, once per controller call."""
+    config = load_deploy_config("littledog")
+    assert config.defer_mpc
+    events = []
+
+    class Recorder(Controller):
+        control_dt = config.control_dt
+
+        def act(self, state, command):
+            events.append("act")
+            return JointCommand.hold(config.default_qpos, config.stiffness, config.damping)
+
+        def after_command(self):
+            events.append("after")
+
+    factory = make_channel_factory("inprocess")
+    bridge = Bridge(config.robot, factory)
+    runner = DeployRunner(config, factory, controller=Recorder(), clock=lambda: bridge.sim.t)
+    publish = runner.publish
+    runner.publish = lambda *args, **kw: (events.append("publish"), publish(*args, **kw))[1]
+    try:
+        bridge.publish_initial()
+        while bridge.sim.t < config.prepare_duration_s + 0.2:
+            runner.tick()
+            bridge.tick()
+    finally:
+        runner.close()
+        bridge.close()
+    custom = events[events.index("act"):]
+    assert custom[:6] == ["act", "publish", "after"] * 2
+    assert custom.count("act") == custom.count("after") > 50
+
+
+def test_deploy_configs_defer_the_reference_mpc():
+    from stridelab.control.estimated import gait_owner
+    from stridelab.sdk.deploy import make_controller
+    config = load_deploy_config("t1_rested")
+    assert gait_owner(make_controller(config)).config.defer_mpc
+    import yaml
+    from stridelab.sdk.deploy import CONFIG_DIR
+    raw = yaml.safe_load((CONFIG_DIR / "t1_rested.yaml").read_text())
+    raw["controller"]["defer_mpc"] = False
+    assert not gait_owner(make_controller(load_deploy_config(raw))).config.defer_mpc
+    raw["controller"]["defer_mpc"] = "yes"
+    with pytest.raises(UserError, match="defer_mpc must be true or false"):
+        load_deploy_config(raw)
