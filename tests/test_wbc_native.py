@@ -160,3 +160,37 @@ def test_a_core_that_cannot_be_built_falls_back_to_python_and_says_why(monkeypat
         native.reset()
     with pytest.raises(ValueError, match="unknown WBC backend"):
         make_robot_dynamics(robot, "fortran")
+
+
+def test_the_core_rebuilds_revolute_joints_about_any_axis_and_refuses_other_joints():
+    """A user's robot with hinges off the frame axes (Pinocchio's RevoluteUnaligned) builds
+    natively, to the same terms; a joint type the core does not know is refused by name (and
+    make_robot_dynamics then takes the Python path)."""
+    import pinocchio as pin
+    from stridelab.wbc.dynamics import NativeUnsupported, native_model_arrays
+
+    rng = np.random.default_rng(3)
+    model = pin.Model()
+    parent = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "base")
+    model.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Identity())
+    for k, axis in enumerate(([0.6, 0.8, 0.0], [0.0, 0.28, 0.96])):
+        parent = model.addJoint(parent, pin.JointModelRevoluteUnaligned(np.array(axis)), pin.SE3.Random(), f"j{k}")
+        model.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Identity())
+    foot = model.addFrame(pin.Frame("foot", parent, pin.SE3.Random(), pin.FrameType.OP_FRAME))
+    core = native.load().WBCCore(*native_model_arrays(model, [foot], [False]))
+    q = np.r_[rng.normal(size=3), pin.Quaternion(pin.SE3.Random().rotation).coeffs(), rng.normal(size=2)]
+    v = rng.normal(size=model.nv)
+    _, foot_pos, _, com, _ = core.update(q, v)
+    data = model.createData()
+    pin.computeAllTerms(model, data, q, v)
+    pin.updateFramePlacements(model, data)
+    M = np.triu(data.M) + np.triu(data.M, 1).T
+    assert np.allclose(core.M(), M, atol=1e-12) and np.allclose(core.h(), data.nle, atol=1e-12)
+    assert np.allclose(foot_pos[0], data.oMf[foot].translation) and np.allclose(com, data.com[0])
+    J = pin.getFrameJacobian(model, data, foot, pin.LOCAL_WORLD_ALIGNED)[:3]
+    assert np.allclose(core.J_all(), J, atol=1e-12)
+
+    slider = model.addJoint(parent, pin.JointModelPZ(), pin.SE3.Identity(), "slider")
+    model.appendBodyToJoint(slider, pin.Inertia.Random(), pin.SE3.Identity())
+    with pytest.raises(NativeUnsupported, match="slider"):
+        native_model_arrays(model, [foot], [False])

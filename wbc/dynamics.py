@@ -68,17 +68,18 @@ class RobotDynamics:
         return self.data.Ig.inertia.copy()
 
 
-_JOINT_CODES = {"JointModelFreeFlyer": 0, "JointModelRX": 1, "JointModelRY": 2, "JointModelRZ": 3}
+_JOINT_CODES = {"JointModelFreeFlyer": 0, "JointModelRX": 1, "JointModelRY": 2, "JointModelRZ": 3,
+                "JointModelRevoluteUnaligned": 4}
 
 
 class NativeUnsupported(ValueError):
     """The robot has a joint type the compiled core does not build (it knows the free flyer and
-    axis-aligned revolute joints, all this project's robots use)."""
+    revolute joints, about a frame axis or any other)."""
 
 
 def native_model_arrays(model: pin.Model, foot_frames, flat) -> tuple:
     """The Pinocchio model as the arrays wbc_core.cpp rebuilds it from, joint by joint."""
-    types, parents, placements, inertias = [], [], [], []
+    types, parents, placements, inertias, axes = [], [], [], [], []
     for j in range(1, model.njoints):
         name = model.joints[j].shortname()
         if name not in _JOINT_CODES:
@@ -89,9 +90,10 @@ def native_model_arrays(model: pin.Model, foot_frames, flat) -> tuple:
         placements.append(np.r_[X.rotation.ravel(), X.translation])
         inertia = model.inertias[j]
         inertias.append(np.r_[inertia.mass, inertia.lever, inertia.inertia.ravel()])
+        axes.append(model.joints[j].extract().axis if name == "JointModelRevoluteUnaligned" else np.zeros(3))
     feet = [model.frames[f] for f in foot_frames]
     foot_placements = np.array([np.r_[f.placement.rotation.ravel(), f.placement.translation] for f in feet])
-    return (types, parents, np.array(placements), np.array(inertias), np.asarray(model.armature, float),
+    return (types, parents, np.array(placements), np.array(inertias), np.array(axes), np.asarray(model.armature, float),
             np.asarray(model.gravity.linear, float), [int(f.parentJoint) for f in feet], foot_placements,
             list(flat))
 

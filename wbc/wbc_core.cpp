@@ -35,15 +35,16 @@ using BoolArray = py::array_t<bool, py::array::c_style | py::array::forcecast>;
 constexpr double kInf = 1e10;       // contacts.py's INF: DAQP's "no bound"
 constexpr int kDaqpEquality = 5;    // DAQP's sense flag for an equality row
 
-enum JointType { kFreeFlyer = 0, kRX = 1, kRY = 2, kRZ = 3 };
+enum JointType { kFreeFlyer = 0, kRX = 1, kRY = 2, kRZ = 3, kRevoluteUnaligned = 4 };
 
 class WBCCore {
  public:
   // The model is rebuilt joint by joint from the Python Pinocchio model (native.py extracts it):
   // per joint its type, parent, placement in the parent (R row-major, then p: 12 numbers) and
-  // inertia (mass, CoM lever, 3x3 rotational inertia about the CoM: 13 numbers).
+  // inertia (mass, CoM lever, 3x3 rotational inertia about the CoM: 13 numbers) and axis (a
+  // revolute joint's, in its own frame: 3 numbers).
   WBCCore(const std::vector<int>& types, const std::vector<int>& parents, const MatR& placements,
-          const MatR& inertias, const Vec& armature, const Vec3& gravity,
+          const MatR& inertias, const MatR& axes, const Vec& armature, const Vec3& gravity,
           const std::vector<int>& foot_parents, const MatR& foot_placements,
           const std::vector<bool>& flat)
       : flat_(flat) {
@@ -56,6 +57,10 @@ class WBCCore {
         case kRX: id = model_.addJoint(parents[j], pin::JointModelRX(), placement, name); break;
         case kRY: id = model_.addJoint(parents[j], pin::JointModelRY(), placement, name); break;
         case kRZ: id = model_.addJoint(parents[j], pin::JointModelRZ(), placement, name); break;
+        case kRevoluteUnaligned:
+          id = model_.addJoint(parents[j], pin::JointModelRevoluteUnaligned(axes.row(j).transpose().eval()),
+                               placement, name);
+          break;
         default: throw std::invalid_argument("unsupported joint type " + std::to_string(types[j]));
       }
       Mat3 I = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(inertias.row(j).data() + 4);
@@ -360,7 +365,7 @@ class WBCCore {
 PYBIND11_MODULE(_wbc_core, m) {
   m.doc() = "The whole-body QP's per-tick work (dynamics terms, task rows, QP matrices) in C++";
   py::class_<WBCCore>(m, "WBCCore")
-      .def(py::init<const std::vector<int>&, const std::vector<int>&, const MatR&, const MatR&, const Vec&,
+      .def(py::init<const std::vector<int>&, const std::vector<int>&, const MatR&, const MatR&, const MatR&, const Vec&,
                     const Vec3&, const std::vector<int>&, const MatR&, const std::vector<bool>&>())
       .def_property_readonly("nv", &WBCCore::nv)
       .def("update", &WBCCore::update)
