@@ -194,3 +194,18 @@ def test_the_core_rebuilds_revolute_joints_about_any_axis_and_refuses_other_join
     model.appendBodyToJoint(slider, pin.Inertia.Random(), pin.SE3.Identity())
     with pytest.raises(NativeUnsupported, match="slider"):
         native_model_arrays(model, [foot], [False])
+
+
+def test_a_cache_folder_that_cannot_be_written_moves_to_the_temporary_folder(monkeypatch, tmp_path):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    monkeypatch.setenv("STRIDELAB_NATIVE_CACHE", str(locked / "cache"))
+    try:
+        if os.access(locked, os.W_OK):       # root may write anywhere: make it a file instead
+            locked.chmod(0o700)
+            (locked / "cache").write_text("not a folder")
+        path = native._cache_path("g++", [])
+    finally:
+        locked.chmod(0o700)
+    assert path.parent.name.startswith("stridelab-native") and locked not in path.parents

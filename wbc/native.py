@@ -12,7 +12,8 @@ versions (about a minute, once). Where it cannot be built (no compiler, no heade
 path runs, with one warning saying why. Settings:
 
     STRIDELAB_NATIVE=0            never use it (the Python path)
-    STRIDELAB_NATIVE_CACHE=DIR    where the built module goes (default ~/.cache/stridelab)
+    STRIDELAB_NATIVE_CACHE=DIR    where the built module goes (default ~/.cache/stridelab, or the
+                                  temporary folder where that cannot be written)
     CXX                           the compiler (default g++)
 """
 from __future__ import annotations
@@ -77,6 +78,13 @@ def _cache_path(compiler: str, includes: list[str]) -> Path:
     key = hashlib.sha256("\n".join([SOURCE.read_text(), compiler, *FLAGS, *DEFINES, *includes, cpu,
                                     pinocchio.__version__, pybind11.__version__, sys.version]).encode()).hexdigest()[:16]
     root = Path(os.environ.get("STRIDELAB_NATIVE_CACHE", Path.home() / ".cache" / "stridelab"))
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        writable = os.access(root, os.W_OK)
+    except OSError:
+        writable = False
+    if not writable:    # a read-only home (some CI runners): the machine's temporary folder
+        root = Path(tempfile.gettempdir()) / f"stridelab-native-{os.getuid()}"
     suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
     return root / f"_wbc_core-{key}{suffix}"
 
@@ -88,7 +96,7 @@ def _build(target: Path, compiler: str, includes: list[str]) -> None:
     os.close(fd)
     cmd = [*shlex.split(compiler), *FLAGS, *[f"-D{d}" for d in DEFINES], *[f"-I{d}" for d in includes],
            str(SOURCE), "-o", tmp]
-    print("stridelab: compiling the native whole-body QP core (once per machine, about a minute) ...",
+    print("stridelab: compiling the native whole-body QP core (once per machine, a minute or two) ...",
           file=sys.stderr, flush=True)
     try:
         run = subprocess.run(cmd, capture_output=True, text=True)
