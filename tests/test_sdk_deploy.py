@@ -22,10 +22,12 @@ from stridelab.sdk.deploy import MODE_CUSTOM, MODE_DAMPING, DeployRunner, load_d
 N_MOTOR = 7
 
 
-def lockstep(config, seconds, controller=None):
+def lockstep(config, seconds, controller=None, before=None):
     factory = make_channel_factory("inprocess")
     bridge = Bridge(config.robot, factory)
     runner = DeployRunner(config, factory, controller=controller, clock=lambda: bridge.sim.t)
+    if before is not None:
+        before(runner)
     try:
         bridge.publish_initial()
         while bridge.sim.t < seconds:
@@ -525,19 +527,11 @@ def test_the_runner_calls_after_command_once_the_low_cmd_is_out():
         def after_command(self):
             events.append("after")
 
-    factory = make_channel_factory("inprocess")
-    bridge = Bridge(config.robot, factory)
-    runner = DeployRunner(config, factory, controller=Recorder(), clock=lambda: bridge.sim.t)
-    publish = runner.publish
-    runner.publish = lambda *args, **kw: (events.append("publish"), publish(*args, **kw))[1]
-    try:
-        bridge.publish_initial()
-        while bridge.sim.t < config.prepare_duration_s + 0.2:
-            runner.tick()
-            bridge.tick()
-    finally:
-        runner.close()
-        bridge.close()
+    def spy_on_publish(runner):
+        publish = runner.publish
+        runner.publish = lambda *args, **kw: (events.append("publish"), publish(*args, **kw))[1]
+
+    lockstep(config, config.prepare_duration_s + 0.2, controller=Recorder(), before=spy_on_publish)
     custom = events[events.index("act"):]
     assert custom[:6] == ["act", "publish", "after"] * 2
     assert custom.count("act") == custom.count("after") > 50
