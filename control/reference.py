@@ -548,10 +548,11 @@ class ReferenceController(Controller):
         self.prev_contact = contact.copy()
 
         # --- MPC at its rate ---------------------------------------------------------------------
-        if self.tick % cfg.mpc_every == 0 and not cfg.defer_mpc:
+        mpc_due = self.tick % cfg.mpc_every == 0
+        if mpc_due and not cfg.defer_mpc:
             self._solve_mpc(state, command, v_cmd, contact)
         else:
-            if self.tick % cfg.mpc_every == 0:    # deferred: this tick runs on the last plan
+            if mpc_due:    # deferred to after_command: this tick runs on the last plan
                 self._mpc_due = (state, command, v_cmd, contact.copy())
             self.plan_age += 1
         k = min(int(self.plan_age * dt / self.mpc_config.dt), self.mpc_config.horizon - 1)

@@ -317,22 +317,24 @@ def make_controller(config: DeployConfig) -> Controller:
         from stridelab.estimation.kalman import LegKinematicsKF
 
         inner = make_reference_controller(config.robot, config.gait)
-        _defer_mpc(inner, config.defer_mpc)
         if abs(inner.control_dt - config.control_dt) > 1e-12:
             raise UserError(f"{config.path}: controller.control_dt is {config.control_dt} s but the reference "
                             f"controller ticks every {inner.control_dt} s; set controller.control_dt: {inner.control_dt}")
-        return EstimatedController(LegKinematicsKF(config.robot, dt=inner.control_dt), inner)
+        return _defer_mpc(EstimatedController(LegKinematicsKF(config.robot, dt=inner.control_dt), inner), config)
     if config.controller in ("policy", "residual"):
         return make_learned_controller(config)
     raise UserError(f"controller {config.controller!r} is not available in the deploy runner; "
                     f"choose one of {', '.join(CONTROLLERS)}")
 
 
-def _defer_mpc(controller, defer: bool) -> None:
-    """The reference controller's MPC after the command (ReferenceConfig.defer_mpc), where it has one."""
-    config = getattr(controller, "config", None)
-    if config is not None and hasattr(config, "defer_mpc"):
-        config.defer_mpc = defer
+def _defer_mpc(controller: Controller, config: DeployConfig) -> Controller:
+    """The config's `defer_mpc` on the reference controller `controller` runs (gait_owner finds it
+    inside the estimator and residual wrappers); a controller without one is left as it is."""
+    from stridelab.control.estimated import gait_owner
+    owner = gait_owner(controller)
+    if owner is not None and hasattr(owner.config, "defer_mpc"):
+        owner.config.defer_mpc = config.defer_mpc
+    return controller
 
 
 def make_learned_controller(config: DeployConfig) -> Controller:
@@ -355,13 +357,11 @@ def make_learned_controller(config: DeployConfig) -> Controller:
         warnings.simplefilter("ignore", DeprecationWarning)
         inner = load_policy_controller(config.policy_path, config.robot)
     residual = isinstance(inner, ResidualController)
-    if residual:
-        _defer_mpc(inner.reference, config.defer_mpc)
     if residual != (config.controller == "residual"):
         kind = "residual" if residual else "direct"
         raise UserError(f"{config.path}: policy {Path(config.policy_path).name} is a {kind} policy; use "
                         f"controller.name: {'residual' if residual else 'policy'} for it")
-    return EstimatedController(LegKinematicsKF(config.robot, dt=inner.control_dt), inner)
+    return _defer_mpc(EstimatedController(LegKinematicsKF(config.robot, dt=inner.control_dt), inner), config)
 
 
 # --------------------------------------------------------------------------------------------

@@ -286,13 +286,10 @@ class WholeBodyQP:
 
         solved, x, status = self._run_qp(key, (n, _N_EQ, n_in), H, g, C, lo, up, sense)
         if not solved:
-            if torque_limits:
-                self.failures += 1         # (_run_qp has dropped the pattern's warm start)
-            ms = (time.perf_counter() - t0) * 1e3
-            return WBCResult(np.zeros(nv), {}, np.zeros(nj), False, ms, status)
+            return self._failed(t0, status, torque_limits)
 
         qdd = x[:nv].copy()
-        wrenches = {i: x[col:col + (6 if dyn.flat[i] else 3)].copy() for i, col in offsets.items()}
+        wrenches = self._wrenches(x, offsets)
         tau = dyn.M[6:] @ qdd + dyn.h[6:] - Js[:, 6:].T @ x[nv:]
         ms = (time.perf_counter() - t0) * 1e3
         return WBCResult(qdd, wrenches, np.minimum(np.maximum(tau, -self.effort), self.effort), True, ms, status)
@@ -316,10 +313,19 @@ class WholeBodyQP:
         n_in = len(lo) - _N_EQ
         solved, x, status = self._run_qp(key, (n, _N_EQ, n_in), H, g, C, lo, up, sense)
         if not solved:
-            if torque_limits:
-                self.failures += 1
-            ms = (time.perf_counter() - t0) * 1e3
-            return WBCResult(np.zeros(dyn.nv), {}, np.zeros(dyn.nv - 6), False, ms, status)
+            return self._failed(t0, status, torque_limits)
         qdd, tau = core.torques(x, self.effort)
-        wrenches = {i: x[col:col + (6 if dyn.flat[i] else 3)].copy() for i, col in offsets.items()}
-        return WBCResult(qdd, wrenches, tau, True, (time.perf_counter() - t0) * 1e3, status)
+        return WBCResult(qdd, self._wrenches(x, offsets), tau, True, (time.perf_counter() - t0) * 1e3, status)
+
+    def _failed(self, t0: float, status: str, torque_limits: bool) -> WBCResult:
+        """A solve that failed; counted once, on the first try (with the torque limits).
+        (_run_qp has dropped the pattern's warm start.)"""
+        if torque_limits:
+            self.failures += 1
+        nv = self.dynamics.nv
+        return WBCResult(np.zeros(nv), {}, np.zeros(nv - 6), False, (time.perf_counter() - t0) * 1e3, status)
+
+    def _wrenches(self, x: np.ndarray, offsets: dict) -> dict:
+        """Each stance foot's wrench from the solution: 6 numbers for a flat sole, 3 for a point foot."""
+        flat = self.dynamics.flat
+        return {i: x[col:col + (6 if flat[i] else 3)].copy() for i, col in offsets.items()}
