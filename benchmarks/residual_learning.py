@@ -2,8 +2,8 @@
 
     python benchmarks/residual_learning.py [--budget-s 900] [--episodes 20] [--only residual_td3 ...]
 
-Scenario (fixed, stated in the JSON): LittleDog trots at 0.25 m/s with its torso 40% heavier, the
-torso's centre of mass moved 15 mm forward and 5 mm left, and ground friction 0.5. The reference
+Scenario (fixed, stated in the JSON; SCENARIOS below): LittleDog trots at 0.25 m/s with its torso
+60% heavier, the torso's centre of mass moved 20 mm forward and 8 mm left, and ground friction 0.5. The reference
 controller keeps its nominal model, so it over-runs the command and drifts sideways; its trot also
 rocks in yaw at the step frequency, the largest part of velocity_rmse.
 
