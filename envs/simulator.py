@@ -74,6 +74,7 @@ class Simulator:
         self._nfeet = len(self._foot_geoms)
         self._is_ground_list = self._is_ground.tolist()
         self._foot_of_geom_list = self._foot_of_geom.tolist()
+        self._servo = False
         self.rng = np.random.default_rng(seed)
         self.reset()
 
@@ -109,62 +110,86 @@ class Simulator:
             raise ValueError(f"command has {command.n} joints, robot has {self._njoints}")
         if n < 1:
             return
+        if self.delay_steps:
+            self._step_delayed(command, n)
+            return
+        kp, kd = command.kp, command.kd
+        ctrl = command.tau_ff + kp * command.q_des + kd * command.dq_des
+        if not math.isfinite(float(ctrl.sum() + kp.sum() + kd.sum())):   # NaN and inf propagate
+            raise FloatingPointError(f"t={self.t:.3f}s: the joint command is not finite")
+        self._command = command
+        self._servo_law(ctrl, kp, kd, n, check_every=n)
+
+    def _step_delayed(self, command: JointCommand, n: int) -> None:
+        """step() with a command delay: the law in Python, one physics step at a time, each
+        applying the command sent delay_steps earlier."""
         d, m = self.data, self.model
-        if getattr(self, "_servo", False):
+        if self._servo:
             self._torque_mode()
         qadr, dadr, effort, ctrl = self._qadr, self._dadr, self._effort, d.ctrl
         for _ in range(n):
-            if self.delay_steps:
-                self._pending.append(command)
-                if len(self._pending) > self.delay_steps:
-                    self._command = self._pending.popleft()
-            else:
-                self._command = command
+            self._pending.append(command)
+            if len(self._pending) > self.delay_steps:
+                self._command = self._pending.popleft()
             tau = self._command.torque(d.qpos[qadr], d.qvel[dadr], effort)
             if not math.isfinite(tau.sum()):       # NaN and inf propagate through the sum
                 raise FloatingPointError(f"t={self.t:.3f}s: the joint command is not finite")
             ctrl[:] = tau
-            if self._impulse_until >= 0 and d.time >= self._impulse_until:
-                d.xfrc_applied[self._base, :3] = 0.0
-                self._impulse_until = -1.0
+            self._end_impulse()
             mujoco.mj_step(m, d)
         self.last_tau = tau
         self._update_fall(n)
 
+    def _end_impulse(self) -> None:
+        d = self.data
+        if self._impulse_until >= 0 and d.time >= self._impulse_until:
+            d.xfrc_applied[self._base, :3] = 0.0
+            self._impulse_until = -1.0
+
     def step_servo(self, q_des: np.ndarray, kp: np.ndarray, kd: np.ndarray, n: int, check_every: int = 1) -> None:
-        """The fast path for a pure PD command (tau_ff = 0, dq* = 0; what a direct position policy
-        sends): the same joint law, tau = kp (q* - q) - kd dq clipped to the effort limit, evaluated
-        inside MuJoCo's step as a position servo, so n physics steps cost one call per `check_every`
-        steps. Falls are checked every `check_every` steps (a body contact is counted as lasting
-        those steps). No command delay on this path."""
+        """A pure PD command (tau_ff = 0, dq* = 0; what a direct position policy sends) held for
+        n physics steps, falls checked every `check_every` steps (a body contact is counted as
+        lasting those steps). No command delay on this path."""
         if self.delay_steps:
             raise ValueError("step_servo has no command delay; use step()")
+        self._servo_law(kp * q_des, kp, kd, n, check_every)
+
+    def _servo_law(self, ctrl: np.ndarray, kp: np.ndarray, kd: np.ndarray, n: int, check_every: int) -> None:
+        """The joint law evaluated inside MuJoCo's step, each actuator an affine servo:
+        force = ctrl - kp q - kd dq, with ctrl = tau_ff + kp q* + kd dq*, clipped to the effort
+        limit. That is tau_ff + kp (q* - q) + kd (dq* - dq), computed every physics step (n
+        steps cost one call per `check_every`). MuJoCo's implicitfast integrator treats the
+        kd term implicitly, as a motor driver's much faster loop would act: stable at gains an
+        explicit 1 ms step would not be."""
         m, d = self.model, self.data
-        if not getattr(self, "_servo", False):
+        if not self._servo:
             self._torque_actuators = (m.actuator_gainprm.copy(), m.actuator_biasprm.copy(), m.actuator_biastype.copy(),
                                       m.actuator_ctrllimited.copy(), m.actuator_forcelimited.copy(),
                                       m.actuator_forcerange.copy())
+            m.actuator_gainprm[:, 0] = 1.0
             m.actuator_biastype[:] = mujoco.mjtBias.mjBIAS_AFFINE
+            m.actuator_biasprm[:, 0] = 0.0
             m.actuator_ctrllimited[:] = 0
             m.actuator_forcelimited[:] = 1
             m.actuator_forcerange[:] = np.c_[-self._effort, self._effort]
             self._servo = True
-        m.actuator_gainprm[:, 0] = kp
-        m.actuator_biasprm[:, 0] = 0.0
         m.actuator_biasprm[:, 1] = -kp
         m.actuator_biasprm[:, 2] = -kd
-        d.ctrl[:] = q_des
-        k = max(1, int(check_every))
+        d.ctrl[:] = ctrl
+        k = n if self._impulse_until < 0 else 1     # an impulse ends on its own physics step
         done = 0
         while done < n:
-            steps = min(k, n - done)
+            steps = min(k, check_every, n - done)
             mujoco.mj_step(m, d, steps)
             done += steps
             self._update_fall(steps)
+            if self._impulse_until >= 0:
+                self._end_impulse()
+                k = n if self._impulse_until < 0 else 1
         self.last_tau = d.actuator_force.copy()
 
     def _torque_mode(self) -> None:
-        """Back to plain torque motors after step_servo."""
+        """Back to plain torque motors (the delayed path computes the law itself)."""
         m = self.model
         (m.actuator_gainprm[:], m.actuator_biasprm[:], m.actuator_biastype[:], m.actuator_ctrllimited[:],
          m.actuator_forcelimited[:], m.actuator_forcerange[:]) = self._torque_actuators

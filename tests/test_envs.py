@@ -88,31 +88,40 @@ def test_a_zero_reference_residual_keeps_the_gaits_own_body_height():
     assert seen and all(h == pytest.approx(gait_height) for h in seen)
 
 
-def test_servo_fast_path_is_the_same_joint_law_as_the_python_one():
-    """Simulator.step_servo (law inside MuJoCo) against JointCommand.torque (law in Python): the
-    same torque at the same state, clipped alike; closed loop, the trajectories differ only by
-    MuJoCo's implicit integration of the kd term (implicitfast), a small amount over 0.1 s."""
-    import mujoco
+def test_the_joint_law_inside_mujoco_is_the_same_as_the_python_one():
+    """Simulator.step and step_servo evaluate the joint law inside MuJoCo (actuators as affine
+    servos); JointCommand.torque is the law in Python (the command-delay path uses it). The same
+    torque at the same state, clipped alike, with tau_ff and dq* too; closed loop, the
+    trajectories differ only by MuJoCo's implicit integration of the kd term (implicitfast), a
+    small amount over 0.1 s."""
     robot = load_robot("littledog")
     a, b = Simulator(robot), Simulator(robot)
     rng = np.random.default_rng(0)
-    q = robot.spec.home + rng.uniform(-0.3, 0.3, len(robot.spec.home))
+    n = len(robot.spec.home)
+    q = robot.spec.home + rng.uniform(-0.3, 0.3, n)
     kp, kd = np.asarray(robot.spec.kp) * 3, np.asarray(robot.spec.kd)
-    cmd = JointCommand(q, np.zeros_like(q), np.zeros_like(q), kp, kd)
-    b.step_servo(q, kp, kd, 1)
-    b.data.qvel[b.robot.mj_dof_adr] = rng.uniform(-5, 5, len(q))
-    mujoco.mj_forward(b.model, b.data)
-    expected = cmd.torque(b.data.qpos[robot.mj_qpos_adr], b.data.qvel[robot.mj_dof_adr], np.asarray(robot.spec.effort))
+    effort = np.asarray(robot.spec.effort)
+    cmd = JointCommand(q, rng.uniform(-2, 2, n), rng.uniform(-0.5, 0.5, n), kp, kd)
+    b.data.qvel[b.robot.mj_dof_adr] = rng.uniform(-5, 5, n)
+    q0, dq0 = b.data.qpos[robot.mj_qpos_adr].copy(), b.data.qvel[robot.mj_dof_adr].copy()
+    b.step(cmd, 1)
+    expected = cmd.torque(q0, dq0, effort)
     np.testing.assert_allclose(b.data.actuator_force, expected, atol=1e-12)
-    assert np.any(np.abs(expected) >= np.asarray(robot.spec.effort) - 1e-12)   # the clip was exercised
+    np.testing.assert_allclose(b.state().tau, expected, atol=1e-12)
+    assert np.any(np.abs(expected) >= effort - 1e-12)   # the clip was exercised
+    b.reset()
+    q1, dq1 = b.data.qpos[robot.mj_qpos_adr].copy(), b.data.qvel[robot.mj_dof_adr].copy()
+    b.step_servo(q, kp, kd, 1)
+    hold = JointCommand(q, np.zeros(n), np.zeros(n), kp, kd)
+    np.testing.assert_allclose(b.data.actuator_force, hold.torque(q1, dq1, effort), atol=1e-12)
     b.reset()
     for _ in range(10):
-        a.step(cmd, 10)
-        b.step_servo(q, kp, kd, 10, check_every=10)
+        a._step_delayed(cmd, 10)      # the Python law (no delay set: each step's own command)
+        b.step(cmd, 10)
     np.testing.assert_allclose(b.data.qpos[robot.mj_qpos_adr], a.data.qpos[robot.mj_qpos_adr], atol=0.02)
-    a.step(cmd, 1)
-    b.step(cmd, 1)        # back to torque motors after the servo path
-    assert not getattr(b, "_servo", False)
+    assert np.abs(b.data.qpos - a.data.qpos).max() > 1e-9      # not the same integration
+    a.step(cmd, 1)            # back to the servo law after the Python one
+    assert a._servo
 
 
 def test_same_seed_same_episode_other_seed_other_episode():

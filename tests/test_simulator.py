@@ -20,10 +20,10 @@ def test_joint_law_is_applied_and_clipped(dog):
     q, dq = sim.data.qpos[dog.mj_qpos_adr].copy(), sim.data.qvel[dog.mj_dof_adr].copy()
     sim.step(cmd)
     expected = cmd.tau_ff + 5.0 * (cmd.q_des - q) + 0.1 * (cmd.dq_des - dq)
-    np.testing.assert_allclose(sim.data.ctrl, np.clip(expected, -3, 3), atol=1e-12)
+    np.testing.assert_allclose(sim.data.actuator_force, np.clip(expected, -3, 3), atol=1e-12)
     big = JointCommand.hold(dog.spec.home, kp=0.0, kd=0.0, tau_ff=np.full(n, 100.0))
     sim.step(big)
-    np.testing.assert_allclose(sim.data.ctrl, dog.spec.effort)
+    np.testing.assert_allclose(sim.data.actuator_force, dog.spec.effort)
 
 
 def test_command_delay_holds_the_old_command(dog):
@@ -32,9 +32,9 @@ def test_command_delay_holds_the_old_command(dog):
     push = JointCommand.hold(dog.spec.home, 0.0, 0.0, tau_ff=np.full(n, 1.0))
     for _ in range(5):  # 5 ms of delay at 1 ms steps: the initial damping command still acts
         sim.step(push)
-        assert np.all(np.abs(sim.data.ctrl - 1.0) > 0.5)
+        assert np.all(np.abs(sim.data.actuator_force - 1.0) > 0.5)
     sim.step(push)
-    np.testing.assert_allclose(sim.data.ctrl, 1.0)
+    np.testing.assert_allclose(sim.data.actuator_force, 1.0)
 
 
 def test_stand_holds_height_for_every_robot(robot_variant):
