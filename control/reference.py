@@ -961,4 +961,6 @@ class ReferenceController(Controller):
             "mpc_failures": int(self.mpc_failures), "wbc_failures": int(self.wbc_failures),
             # where the WBC's dynamics and matrices were computed (wbc/native.py)
             "wbc_backend": "native" if getattr(self.dyn, "core", None) is not None else "python",
+            # active-set solves without a certified answer, re-solved by DAQP (not failures)
+            "wbc_qp_fallbacks": int(self.wbc.fallbacks),
         }

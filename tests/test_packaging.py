@@ -39,6 +39,7 @@ def test_wheel_installs_and_every_subpackage_imports(tmp_path):
         f"    assert '{venv}' in str(r.spec.mjcf_path), r.spec.mjcf_path\n"
         "from stridelab.wbc import native\n"     # the compiled core's source ships with the wheel
         f"assert native.SOURCE.is_file() and '{venv}' in str(native.SOURCE), native.SOURCE\n"
+        "assert all(h.is_file() for h in native.HEADERS), native.HEADERS\n"
         "print('ok', len(list_robots()))\n"
     )
     out = subprocess.run([str(py), "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=300)

@@ -20,6 +20,7 @@ from stridelab.control.reference import ReferenceConfig, ReferenceController
 from stridelab.envs import Simulator
 from stridelab.models import Command, load_robot
 from stridelab.wbc import NativeRobotDynamics, RobotDynamics, make_robot_dynamics, native
+from stridelab.wbc.active_set import solve_active_set
 
 pytestmark = pytest.mark.skipif(os.environ.get("STRIDELAB_NATIVE") == "0",
                                 reason="STRIDELAB_NATIVE=0: the native core is switched off")
@@ -100,12 +101,13 @@ def test_native_qp_matrices_and_solutions_equal_the_python_ones(name, gait, vx, 
     run_qp = wbc._run_qp
     problems = {}
 
-    def grab(key, dims, H, g, C, lo, up, sense):
+    def grab(key, dims, H, g, C, lo, up, sense, solver=None):
         problems["last"] = [np.array(a) for a in (H, g, C, lo, up, sense)]
-        return run_qp(key, dims, H, g, C, lo, up, sense)
+        return run_qp(key, dims, H, g, C, lo, up, sense, solver)
 
     wbc._run_qp = grab
     reached = compared = 0
+    solver = wbc.config.solver
     for state, stance, references, torque_limits, weights, contact in captured[::5]:
         for task, (weight, tangential) in zip(controller.tasks, weights):
             task.weight = weight
@@ -113,12 +115,23 @@ def test_native_qp_matrices_and_solutions_equal_the_python_ones(name, gait, vx, 
                 task.tangential_weight = tangential
         wbc.config.contact = contact
         results, matrices = [], []
+        wbc.config.solver = "daqp"               # both paths hand their matrices to _run_qp
         for dyn in (python_dyn, native_dyn):
             wbc.dynamics = dyn
             dyn.update(state)
             wbc.reset()                          # both solves start cold
             results.append(wbc._solve(stance, references, torque_limits))
             matrices.append(problems["last"])
+        # the active-set solver, compiled (inside the core) and in Python, against DAQP
+        wbc.config.solver = "active_set"
+        wbc.reset()
+        in_core = wbc._solve(stance, references, torque_limits)
+        x, _ = solve_active_set(*matrices[0][:5], matrices[0][5] == 5, np.zeros(len(matrices[0][3]), int))
+        assert in_core.ok == results[0].ok == (x is not None)
+        if in_core.ok:
+            assert np.allclose(in_core.qdd, results[0].qdd, atol=1e-5)
+            assert np.allclose(in_core.tau, results[0].tau, atol=1e-5)
+            assert np.allclose(x[:robot.nv], results[0].qdd, atol=1e-5)
         for a, b in zip(*matrices):
             assert a.shape == b.shape
             assert np.allclose(a, b, rtol=1e-10, atol=1e-10 * max(1.0, np.abs(a).max()))
@@ -135,9 +148,60 @@ def test_native_qp_matrices_and_solutions_equal_the_python_ones(name, gait, vx, 
                     "projected": bool(references.get("swing")),
                     "flat": bool(stance.any())}[branch]
     wbc.dynamics = python_dyn
+    wbc.config.solver = solver
     del wbc._run_qp
+    assert wbc.fallbacks == 0
     assert compared > 50
     assert reached > 10, f"the {branch} branch was not exercised"
+
+
+@pytest.mark.parametrize("backend", ["native", "python"])
+def test_an_active_set_solve_without_an_answer_goes_to_daqp_and_is_counted(backend):
+    """No iterations allowed: every tick's active-set solve returns no certified answer, DAQP
+    solves it, the walk goes on, and the ticks are counted as fallbacks, not failures."""
+    from stridelab.studies import CommandSchedule, RunOptions, run_controller
+    robot = load_robot("littledog")
+    config = ReferenceConfig()
+    config.wbc.backend, config.wbc.active_set_max_iter = backend, 0
+    controller = ReferenceController(robot, "trot", config=config)
+    result = run_controller(Simulator(robot), controller,
+                            CommandSchedule.constant_command(Command(vx=0.2, gait="trot")), RunOptions(seconds=0.4))
+    assert not result["fell"] and result["qp_failures"] == 0
+    assert result["wbc_qp_fallbacks"] == len(controller.wbc.solve_times) == 200
+
+
+def test_the_active_set_solver_finds_the_optimum_from_any_start():
+    """A captured LittleDog trot QP started from wrong active sets (random rows held at random
+    bounds): the compiled and Python solvers still end at DAQP's answer, or decline."""
+    import daqp
+    robot, controller, captured = _captured_ticks("littledog", "trot", 0.3, 300)
+    wbc = controller.wbc
+    wbc.dynamics = make_robot_dynamics(robot, "native")
+    core = wbc.dynamics.core
+    rng = np.random.default_rng(0)
+    answered = 0
+    for state, stance, references, torque_limits, _, _ in captured[100::40]:
+        wbc.dynamics.update(state)
+        core.begin(stance, wbc.config.regularization)
+        for task in wbc.tasks:
+            task.add_native(core, references)
+        lim = wbc.config.contact
+        weight = wbc.mass * 9.81
+        core.finish(torque_limits, wbc.config.contact_weight, lim.mu, lim.fz_min_weight_share * weight,
+                    lim.fz_max_weight_share * weight, lim.toe, lim.heel, lim.half_width, lim.mu_z, wbc.effort)
+        H, g, C, lo, up, sense = core.matrices()
+        expected, _, flag, _ = daqp.solve(H, g, C, up, lo, sense)
+        assert flag == 1
+        for _ in range(5):
+            start = rng.choice([-1, 0, 0, 1], size=len(lo)).astype(np.intc)
+            ok, x, active, _ = core.solve(start, 100)
+            x_py, _ = solve_active_set(H, g, C, lo, up, sense == 5, start, 100)
+            assert ok == (x_py is not None)
+            if ok:
+                answered += 1
+                assert np.allclose(x, expected, atol=1e-6) and np.allclose(x_py, expected, atol=1e-6)
+                assert np.all(C[active > 0] @ x >= up[active > 0] - 1e-8)   # held rows sit on their bounds
+    assert answered >= 20
 
 
 def test_a_core_that_cannot_be_built_falls_back_to_python_and_says_why(monkeypatch, tmp_path, caplog):

@@ -34,6 +34,7 @@ from pathlib import Path
 log = logging.getLogger(__name__)
 
 SOURCE = Path(__file__).with_name("wbc_core.cpp")
+HEADERS = [Path(__file__).with_name("active_set_qp.hpp")]     # included by SOURCE: part of the key
 # Pinocchio's own CMake config sets these for anything that includes its headers
 DEFINES = ["BOOST_MPL_LIMIT_LIST_SIZE=30", "BOOST_MPL_LIMIT_VECTOR_SIZE=30",
            "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "BOOST_FUSION_INVOKE_MAX_ARITY=12", "NDEBUG"]
@@ -75,8 +76,9 @@ def _cache_path(compiler: str, includes: list[str]) -> Path:
         cpu = next(line for line in Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("model name"))
     except (OSError, StopIteration):
         cpu = platform.processor()
-    key = hashlib.sha256("\n".join([SOURCE.read_text(), compiler, *FLAGS, *DEFINES, *includes, cpu,
-                                    pinocchio.__version__, pybind11.__version__, sys.version]).encode()).hexdigest()[:16]
+    sources = [SOURCE.read_text(), *(h.read_text() for h in HEADERS)]
+    key = hashlib.sha256("\n".join([*sources, compiler, *FLAGS, *DEFINES, *includes, cpu, pinocchio.__version__,
+                                    pybind11.__version__, sys.version]).encode()).hexdigest()[:16]
     root = Path(os.environ.get("STRIDELAB_NATIVE_CACHE", Path.home() / ".cache" / "stridelab"))
     try:
         root.mkdir(parents=True, exist_ok=True)

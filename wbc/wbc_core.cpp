@@ -3,7 +3,8 @@
 // of every line here; tests/test_wbc_native.py checks that both give the same numbers.
 //
 // Why it exists: the QP itself takes ~20 us, but building it from Python costs ~300 us per tick
-// in calls on tiny numpy arrays. The solver call stays in Python (DAQP or proxsuite).
+// in calls on tiny numpy arrays. The QP is solved here too (active_set_qp.hpp); where that
+// solver cannot certify an answer, Python takes the matrices to DAQP or proxsuite.
 //
 // Built on first use by native.py (g++, Pinocchio's headers from the `pin` wheel, Eigen from
 // `cmeel-eigen`, pybind11), header-only: nothing here links against a Pinocchio library.
@@ -17,6 +18,8 @@
 #include <pinocchio/algorithm/compute-all-terms.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
+
+#include "active_set_qp.hpp"
 
 #include <cmath>
 #include <optional>
@@ -258,9 +261,9 @@ class WBCCore {
   }
 
   // whole_body_qp.py _solve: the stance-feet cost, then all constraint rows in one matrix
-  // (contacts, torque limits if asked, the 6 floating-base equalities last). Returns
-  // (H, g, C, lo, up, sense) for the solver.
-  py::tuple finish(bool torque_limits, double contact_weight, double mu, double fz_min, double fz_max,
+  // (contacts, torque limits if asked, the 6 floating-base equalities last), kept for `solve`
+  // and `matrices`.
+  void finish(bool torque_limits, double contact_weight, double mu, double fz_min, double fz_max,
                    double toe, double heel, double half_width, double mu_z, const Vec& effort) {
     if (Js_.rows() > 0) {
       H_.topLeftCorner(nv_, nv_) += contact_weight * (Js_.transpose() * Js_);
@@ -270,9 +273,11 @@ class WBCCore {
     for (size_t i = 0; i < feet_.size(); ++i)
       if (offsets_[i] >= 0) n_contact += flat_[i] ? 11 : 5;
     const int n_in = n_contact + (torque_limits ? nj_ : 0);
-    MatR C = MatR::Zero(n_in + 6, n_);
-    Vec lo = Vec::Zero(n_in + 6), up = Vec::Zero(n_in + 6);
-    Eigen::VectorXi sense = Eigen::VectorXi::Zero(n_in + 6);
+    C_ = MatR::Zero(n_in + 6, n_);
+    lo_ = Vec::Zero(n_in + 6);
+    up_ = Vec::Zero(n_in + 6);
+    MatR& C = C_;
+    Vec &lo = lo_, &up = up_;
     int r = 0;
     for (size_t i = 0; i < feet_.size(); ++i) {
       const int c = offsets_[i];
@@ -315,8 +320,29 @@ class WBCCore {
     if (nw) C.block(n_in, nv_, 6, nw) = -Js_.leftCols(6).transpose();
     lo.tail(6) = -h_.head(6);
     up.tail(6) = -h_.head(6);
+    eq_.assign(n_in + 6, false);
+    std::fill(eq_.end() - 6, eq_.end(), true);
+  }
+
+  // The QP of the last `finish` for DAQP or proxsuite: (H, g, C, lo, up, sense).
+  py::tuple matrices() const {
+    Eigen::VectorXi sense = Eigen::VectorXi::Zero(C_.rows());
     sense.tail(6).setConstant(kDaqpEquality);
-    return py::make_tuple(H_, g_, C, lo, up, sense);
+    return py::make_tuple(H_, g_, C_, lo_, up_, sense);
+  }
+
+  // Solve the QP of the last `finish` (active_set_qp.hpp), starting from the active set
+  // `start` (one int per row: +1 upper, -1 lower, 0 free; None: nothing held). Returns
+  // (ok, x, active set, iterations); x is empty when not ok.
+  py::tuple solve(const std::optional<Eigen::VectorXi>& start, int max_iter) {
+    std::vector<int> active(C_.rows(), 0);
+    if (start && start->size() == C_.rows())
+      for (int i = 0; i < C_.rows(); ++i) active[i] = (*start)[i];
+    Vec x;
+    const active_set::Result res = active_set::solve(H_, g_, C_, lo_, up_, eq_, active, x, max_iter);
+    Eigen::VectorXi out = Eigen::Map<Eigen::VectorXi>(active.data(), active.size());
+    if (!res.ok) x.resize(0);
+    return py::make_tuple(res.ok, x, out, res.iterations);
   }
 
   // tau = M_j qdd + h_j - sum J_i,j^T w_i, clipped to the effort limits; returns (qdd, tau)
@@ -356,7 +382,9 @@ class WBCCore {
   std::vector<std::vector<int>> leg_dofs_;
   int nv_ = 0, nj_ = 0, n_ = 0;
   Vec q_, v_, h_, Jdot_v_all_, g_, Jdot_v_s_;
-  MatR M_, J_all_, foot_pos_, foot_rot_, H_, Js_;
+  MatR M_, J_all_, foot_pos_, foot_rot_, H_, Js_, C_;
+  Vec lo_, up_;
+  std::vector<bool> eq_;
   Mat3 R_;
   Mat6x J6_;
   std::vector<int> offsets_, stance_rows_;
@@ -381,5 +409,7 @@ PYBIND11_MODULE(_wbc_core, m) {
       .def("add_force", &WBCCore::add_force)
       .def("add_swing", &WBCCore::add_swing)
       .def("finish", &WBCCore::finish)
+      .def("matrices", &WBCCore::matrices)
+      .def("solve", &WBCCore::solve, py::arg("start"), py::arg("max_iter"))
       .def("torques", &WBCCore::torques);
 }

@@ -11,12 +11,19 @@ moment (6) for flat soles, world axes at the foot site). Torques are eliminated:
 
 and recovered as tau = M_j qdd + h_j - sum J_i,j^T w_i.
 
-Solved with DAQP (a dual active-set method, called directly: at these sizes qpsolvers' own
-set-up would cost as much as the solve). On 2000 captured LittleDog trot QPs it takes 0.067 ms
-median against 0.138 ms for proxsuite's dense solver kept warm per contact pattern, with the same
-solutions to 1e-3 (median) and no stored solver state. `solver="proxqp"` keeps the proxsuite path:
-one solver object per contact pattern, warm-started from its last solution and retried cold once
-when the warm solve fails.
+Solvers (`WBCConfig.solver`):
+- "active_set" (default): a small primal-dual active-set method (active_set.py; the compiled
+  core runs its C++ twin, active_set_qp.hpp), started from the contact pattern's last active set,
+  which is nearly always the answer. It returns only answers that meet the QP's optimality
+  conditions; where it cannot (a cycle, dependent rows) that tick is solved with DAQP and counted
+  in `qp_fallbacks`. Compiled, it solves in the core with no call from Python: on captured
+  LittleDog trot QPs ~5 us against DAQP's ~25 us, the same solutions to 1e-8.
+- "daqp": DAQP (a dual active-set method, called directly: at these sizes qpsolvers' own set-up
+  would cost as much as the solve). On 2000 captured LittleDog trot QPs it took 0.067 ms median
+  against 0.138 ms for proxsuite's dense solver kept warm per contact pattern, with the same
+  solutions to 1e-3 (median) and no stored solver state.
+- "proxqp": proxsuite's dense solver, one object per contact pattern, warm-started from its last
+  solution and retried cold once when the warm solve fails.
 """
 from __future__ import annotations
 
@@ -30,6 +37,7 @@ import proxsuite
 
 from stridelab.models.contact import ContactLimits
 
+from .active_set import solve_active_set
 from .contacts import flat_contact_rows, point_contact_rows
 from .dynamics import RobotDynamics
 from .tasks import Task, TaskContext
@@ -46,7 +54,8 @@ _SOLE_SIGNS = np.array([[1.0], [-1.0], [1.0], [-1.0], [1.0], [-1.0]])
 class WBCConfig:
     contact: ContactLimits = field(default_factory=ContactLimits)
     regularization: float = 1e-6
-    solver: str = "daqp"          # or "proxqp" (proxsuite dense, warm-started per contact pattern)
+    solver: str = "active_set"    # or "daqp", "proxqp" (module docstring)
+    active_set_max_iter: int = 30  # then the tick goes to DAQP
     eps_abs: float = 1e-5         # proxqp only
     max_iter: int = 200           # proxqp only
     # Stance feet stay put as a heavily weighted cost rather than an equality: with legs that
@@ -84,6 +93,7 @@ class WholeBodyQP:
         self._templates: dict = {}
         self._layouts: dict = {}
         self.cold_retries = 0      # warm solves that failed and a cold solve rescued (not failures)
+        self.fallbacks = 0         # active-set solves handed to DAQP (not failures)
         self.failures = 0
         self.solve_times: list[float] = []
 
@@ -135,13 +145,30 @@ class WholeBodyQP:
         qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         return qp
 
-    def _run_qp(self, key, dims, H, g, rows, lo, up, sense) -> tuple[bool, np.ndarray | None, str]:
+    def _run_qp(self, key, dims, H, g, rows, lo, up, sense, solver: str | None = None) -> tuple[bool, np.ndarray | None, str]:
         """rows, lo, up: the inequality rows, then the equality rows (sense marks them)."""
-        if self.config.solver == "daqp":
+        solver = solver or self.config.solver
+        if solver == "active_set":
+            start = self._solvers.get(("active", key))
+            x, active = solve_active_set(H, g, rows, lo, up, sense == _DAQP_EQUALITY,
+                                         np.zeros(len(lo), int) if start is None else start,
+                                         self.config.active_set_max_iter)
+            if x is not None:
+                self._solvers[("active", key)] = active
+                return True, x, "solved"
+            self._active_set_failed(key)
+            solver = "daqp"
+        if solver == "daqp":
             return self._run_daqp(key, H, g, rows, lo, up, sense)
         n_in = dims[2]
         problem = (H, g, rows[n_in:], up[n_in:], rows[:n_in], lo[:n_in], up[:n_in])
         return self._run_proxqp(key, dims, problem)
+
+    def _active_set_failed(self, key) -> None:
+        """No certified answer from the active-set solver: DAQP solves this tick (counted, not a
+        failure), and the pattern's next tick starts from an empty active set."""
+        self._solvers.pop(("active", key), None)
+        self.fallbacks += 1
 
     def _run_daqp(self, key, H, g, rows, lo, up, sense) -> tuple[bool, np.ndarray | None, str]:
         """min 1/2 x'Hx + g'x s.t. lo <= rows x <= up (equality rows: lo = up), as one DAQP
@@ -306,14 +333,22 @@ class WholeBodyQP:
             task.add_native(core, references)
         lim = c.contact
         weight = self.mass * GRAVITY
-        H, g, C, lo, up, sense = core.finish(torque_limits, c.contact_weight, lim.mu,
-                                             lim.fz_min_weight_share * weight, lim.fz_max_weight_share * weight,
-                                             lim.toe, lim.heel, lim.half_width, lim.mu_z, self.effort)
+        core.finish(torque_limits, c.contact_weight, lim.mu, lim.fz_min_weight_share * weight,
+                    lim.fz_max_weight_share * weight, lim.toe, lim.heel, lim.half_width, lim.mu_z, self.effort)
         key = (stance_key, torque_limits, id(lim))
-        n_in = len(lo) - _N_EQ
-        solved, x, status = self._run_qp(key, (n, _N_EQ, n_in), H, g, C, lo, up, sense)
+        solved, status = False, "solved"
+        if c.solver == "active_set":    # solved inside the core: no matrices cross to Python
+            solved, x, active, _ = core.solve(self._solvers.get(("active", key)), c.active_set_max_iter)
+            if solved:
+                self._solvers[("active", key)] = active
+            else:
+                self._active_set_failed(key)
         if not solved:
-            return self._failed(t0, status, torque_limits)
+            H, g, C, lo, up, sense = core.matrices()
+            solved, x, status = self._run_qp(key, (n, _N_EQ, len(lo) - _N_EQ), H, g, C, lo, up, sense,
+                                             solver="daqp" if c.solver == "active_set" else c.solver)
+            if not solved:
+                return self._failed(t0, status, torque_limits)
         qdd, tau = core.torques(x, self.effort)
         return WBCResult(qdd, self._wrenches(x, offsets), tau, True, (time.perf_counter() - t0) * 1e3, status)
 
