@@ -509,8 +509,9 @@ class ReferenceController(Controller):
             self._biped_sway(contact, dt)
         err = self.p_des[:2] + self.sway - com[:2]
         limit = cfg.max_position_error_share * self.h_nominal
-        if np.linalg.norm(err) > limit:
-            self.p_des[:2] = com[:2] - self.sway + err * (limit / np.linalg.norm(err))
+        err_norm = math.sqrt(float(err @ err))      # np.linalg.norm's arithmetic, without its overhead
+        if err_norm > limit:
+            self.p_des[:2] = com[:2] - self.sway + err * (limit / err_norm)
         self.p_des[2] = ground + height - self.com_offset[2]
         self.v_des[2] = 0.0
 
@@ -577,14 +578,15 @@ class ReferenceController(Controller):
         base_velocity = self.v_des.copy()
         base_velocity[:2] += self.sway_rate
         references = {
-            "base_rotation": _rz(self.yaw_des) @ self.R_home_tilt,
+            "base_rotation": Rz @ self.R_home_tilt,      # Rz: the heading reference of this tick
             "base_omega": np.array([0.0, 0.0, command.yaw_rate]),
             "base_position": base_position,
             "base_velocity": base_velocity,
             # the MPC's planned acceleration, executed by the QP; the PD only corrects around it
-            "base_acceleration": np.clip(base_acc, -2 * GRAVITY, 2 * GRAVITY) * (cfg.static_mpc_feedforward if gait.static else cfg.mpc_feedforward),
+            "base_acceleration": np.minimum(np.maximum(base_acc, -2 * GRAVITY), 2 * GRAVITY)
+                                 * (cfg.static_mpc_feedforward if gait.static else cfg.mpc_feedforward),
             "swing": swing_refs,
-            "sole_rotation": _rz(self.yaw_des),       # flat soles swing level, heading with the body
+            "sole_rotation": Rz,       # flat soles swing level, heading with the body
             "posture": self.spec.home,
             # flat soles get the MPC's moment too (their QP block is a 6-D wrench)
             "wrenches": {i: (np.concatenate((f_ref[i], m_ref[i])) if self.dyn.flat[i] else f_ref[i])

@@ -5,10 +5,12 @@
     sim.step(command)            # one physics step (or n=...)
     state = sim.state()
 
-The motors in the MJCF are plain torque actuators; each physics step the simulator computes
-tau = tau_ff + kp (q* - q) + kd (dq* - dq) from the newest command it has (after the optional
-command delay), clips it to the effort limits, and writes it to the motors: what a motor driver
-does with an SDK's LowCmd. Fall detection follows ../shared/METRICS.md ("fell").
+The motors in the MJCF are plain torque actuators; each physics step the joint law
+tau = tau_ff + kp (q* - q) + kd (dq* - dq) is evaluated for the newest command (after the optional
+command delay), clipped to the effort limits and applied: what a motor driver does with an SDK's
+LowCmd. Without a delay the law runs inside MuJoCo's step (the actuators set as affine servos,
+one call per tick); with one, in Python, one physics step at a time. Fall detection follows
+../shared/METRICS.md ("fell").
 """
 from __future__ import annotations
 

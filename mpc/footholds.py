@@ -8,6 +8,7 @@ position, and placed on the terrain under it.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,34 +35,34 @@ class FootholdPlanner:
         the body is an inverted pendulum sideways over the support line, and only the footholds
         steer it (measured on LittleDog's pace: with 0.03 s it drifted sideways at 0.2-0.5 m/s
         and rolled over; with 0.1 s or more it held its line)."""
-        c, s = np.cos(yaw), np.sin(yaw)
-        v = np.array([v_world[0], v_world[1], 0.0])
-        vd = np.array([v_des_world[0], v_des_world[1], 0.0])
-        # where each hip will be at touch-down, turned by the commanded yaw rate meanwhile
-        yaw_td = yaw + yaw_rate_des * np.asarray(time_to_touchdown)
-        ct, st = np.cos(yaw_td), np.sin(yaw_td)
-        nx, ny = self.nominal_feet_body[:, 0], self.nominal_feet_body[:, 1] * width_share
-        hips = np.empty((len(nx), 3))
-        hips[:, 0] = base_pos[0] + vd[0] * time_to_touchdown + ct * nx - st * ny
-        hips[:, 1] = base_pos[1] + vd[1] * time_to_touchdown + st * nx + ct * ny
-        hips[:, 2] = 0.0
-        gain = np.array([self.k_velocity, self.k_velocity, 0.0])
-        if capture_lateral:
-            gain[1] = np.sqrt(self.base_height / self.gravity)
-        offset = (vd if static else v) * stance_time / 2 + gain * (v - vd)
+        # in Python floats: four feet every control tick, where numpy's per-call cost is the time
+        c, s = math.cos(yaw), math.sin(yaw)
+        vx, vy = float(v_world[0]), float(v_world[1])
+        vdx, vdy = float(v_des_world[0]), float(v_des_world[1])
+        capture = math.sqrt(self.base_height / self.gravity)
+        gain_y = capture if capture_lateral else self.k_velocity
+        # offset from the hip: v T_stance / 2 + k (v - v_des)
+        ox = (vdx if static else vx) * stance_time / 2 + self.k_velocity * (vx - vdx)
+        oy = (vdy if static else vy) * stance_time / 2 + gain_y * (vy - vdy)
         # turning: centripetal term of the capture point, 0.5 sqrt(z/g) (v x omega_des)
-        k = 0.5 * np.sqrt(self.base_height / self.gravity) * yaw_rate_des
-        offset = offset + np.array([v[1] * k, -v[0] * k, 0.0])
+        k = 0.5 * capture * yaw_rate_des
+        ox, oy = ox + vy * k, oy - vx * k
         # clamp in the heading frame to the leg's reach
-        lx, ly = c * offset[0] + s * offset[1], -s * offset[0] + c * offset[1]
-        norm = np.hypot(lx, ly)
+        lx, ly = c * ox + s * oy, -s * ox + c * oy
+        norm = math.hypot(lx, ly)
         if norm > self.reach:
             lx, ly = lx * self.reach / norm, ly * self.reach / norm
-        out = hips
-        out[:, 0] += c * lx - s * ly
-        out[:, 1] += s * lx + c * ly
-        if terrain_height is not None:
-            out[:, 2] = [terrain_height(x, y) for x, y in out[:, :2]]
+        dx, dy = c * lx - s * ly, s * lx + c * ly
+        bx, by = float(base_pos[0]), float(base_pos[1])
+        out = np.zeros((len(self.nominal_feet_body), 3))
+        for i, ((nx, ny, _), ttd) in enumerate(zip(self.nominal_feet_body.tolist(), np.asarray(time_to_touchdown).tolist())):
+            # where the hip will be at touch-down, turned by the commanded yaw rate meanwhile
+            yaw_td = yaw + yaw_rate_des * ttd
+            ct, st = math.cos(yaw_td), math.sin(yaw_td)
+            ny *= width_share
+            x = bx + vdx * ttd + ct * nx - st * ny + dx
+            y = by + vdy * ttd + st * nx + ct * ny + dy
+            out[i] = (x, y, terrain_height(x, y) if terrain_height is not None else 0.0)
         return out
 
 

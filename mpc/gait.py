@@ -160,6 +160,10 @@ class GaitScheduler:
             self.pending = None
 
     def advance(self, dt: float, t: float = 0.0) -> None:
+        if self.pending is None:    # no switch waiting: only the clock moves
+            self.phase = (self.phase + dt / self.gait.period) % 1.0
+            self.lead_in_left -= dt
+            return
         before = self.contact()
         self.phase = (self.phase + dt / self.gait.period) % 1.0
         self.lead_in_left -= dt

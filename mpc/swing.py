@@ -31,23 +31,24 @@ class SwingTrajectory:
 
     def sample(self, u: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity, acceleration at swing progress u in [0, 1]."""
+        # in Python floats (a few feet every control tick), in the order of the array form
+        # p = start + s (end - start), v = ds / T (end - start), a = dds / T^2 (end - start)
         T = self.duration
         s, ds, dds = _blend(u)
-        delta = self.end - self.start
-        p = self.start + s * delta
-        v = ds / T * delta
-        a = dds / T ** 2 * delta
+        (x0, y0, z0), (x1, y1, z1) = self.start.tolist(), self.end.tolist()
+        dx, dy = x1 - x0, y1 - y0
         # vertical: rise to apex (relative to the higher end point) then fall
-        top = max(self.start[2], self.end[2]) + self.height
+        top = max(z0, z1) + self.height
         if u < 0.5:
             sz, dsz, ddsz = _blend(2 * u)
-            z0, z1, k = self.start[2], top, 2.0
+            za, zb = z0, top
         else:
             sz, dsz, ddsz = _blend(2 * u - 1)
-            z0, z1, k = top, self.end[2], 2.0
-        p[2] = z0 + sz * (z1 - z0)
-        v[2] = dsz * k / T * (z1 - z0)
-        a[2] = ddsz * (k / T) ** 2 * (z1 - z0)
+            za, zb = top, z1
+        k = 2.0
+        p = np.array((x0 + s * dx, y0 + s * dy, za + sz * (zb - za)))
+        v = np.array((ds / T * dx, ds / T * dy, dsz * k / T * (zb - za)))
+        a = np.array((dds / T ** 2 * dx, dds / T ** 2 * dy, ddsz * (k / T) ** 2 * (zb - za)))
         if self.keep_out_center is not None and self.keep_out_radius > 0:
             r = p - self.keep_out_center
             dist = np.linalg.norm(r)
