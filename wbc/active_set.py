@@ -8,7 +8,7 @@ holding a working set W of rows at their bounds b_W gives, from H x + g + C_W' l
 
     x = -L^-T (z + B_W lambda),   z = L^-1 g,   (B_W' B_W) lambda = -(b_W + B_W' z)
 
-and every row's value C x = -(B'z + B'B_W lambda): one Gram matrix B'B per QP, then each
+and every row's value C x = -B'(z + B_W lambda): one triangular solve for B per QP, then each
 iteration is a small solve in the rows of W. Each iteration (a primal-dual active-set method)
 releases the held row whose multiplier has the wrong sign for its bound, else holds the most
 violated free row at the bound it crosses, else stops. Started from the last tick's active set
@@ -33,7 +33,6 @@ def solve_active_set(H, g, C, lo, up, eq, active, max_iter: int = 50, primal_tol
         return None, None
     B = np.linalg.solve(L, C.T)            # (L triangular; a plain solve keeps this readable)
     z = np.linalg.solve(L, g)
-    G = B.T @ B
     r = B.T @ z
     eq = np.asarray(eq, dtype=bool)
     active = np.array(active, dtype=int)
@@ -42,7 +41,8 @@ def solve_active_set(H, g, C, lo, up, eq, active, max_iter: int = 50, primal_tol
         W = np.nonzero(eq | (active != 0))[0]
         bound = np.where(eq[W] | (active[W] < 0), lo[W], up[W])
         if len(W):
-            GWW = G[np.ix_(W, W)]
+            BW = B[:, W]
+            GWW = BW.T @ BW
             d = np.abs(np.linalg.eigvalsh(GWW))
             if d.min() <= 1e-12 * max(1.0, d.max()):   # dependent rows: multipliers not unique
                 if restarted:
@@ -53,7 +53,8 @@ def solve_active_set(H, g, C, lo, up, eq, active, max_iter: int = 50, primal_tol
             lam = np.linalg.solve(GWW, -(bound + r[W]))
         else:
             lam = np.zeros(0)
-        Cx = -(r + G[:, W] @ lam)
+        t = z + B[:, W] @ lam          # x = -L^-T t
+        Cx = -(B.T @ t)
         signed = np.where(eq[W], np.inf, active[W] * lam)   # >= 0 where the bound binds
         worst = -dual_tol * max(1.0, np.abs(lam).max(initial=0.0))
         if len(W) and signed.min() < worst:
@@ -68,6 +69,6 @@ def solve_active_set(H, g, C, lo, up, eq, active, max_iter: int = 50, primal_tol
         if violation[i] > -np.inf:
             active[i] = 1 if above[i] >= below[i] else -1
             continue
-        x = -np.linalg.solve(L.T, z + B[:, W] @ lam)
+        x = -np.linalg.solve(L.T, t)
         return (x, active) if np.all(np.isfinite(x)) else (None, None)
     return None, None

@@ -339,7 +339,7 @@ class WBCCore {
     if (start && start->size() == C_.rows())
       for (int i = 0; i < C_.rows(); ++i) active[i] = (*start)[i];
     Vec x;
-    const active_set::Result res = active_set::solve(H_, g_, C_, lo_, up_, eq_, active, x, max_iter);
+    const active_set::Result res = qp_.solve(H_, g_, C_, lo_, up_, eq_, active, x, max_iter);
     Eigen::VectorXi out = Eigen::Map<Eigen::VectorXi>(active.data(), active.size());
     if (!res.ok) x.resize(0);
     return py::make_tuple(res.ok, x, out, res.iterations);
@@ -385,6 +385,7 @@ class WBCCore {
   MatR M_, J_all_, foot_pos_, foot_rot_, H_, Js_, C_;
   Vec lo_, up_;
   std::vector<bool> eq_;
+  active_set::Solver qp_;
   Mat3 R_;
   Mat6x J6_;
   std::vector<int> offsets_, stance_rows_;
