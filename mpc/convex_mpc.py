@@ -77,7 +77,8 @@ class MPCSolution:
 
 
 def skew(r: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+    x, y, z = r.tolist()
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 @dataclass
@@ -104,16 +105,16 @@ class ConvexMPC:
     # --- model ---------------------------------------------------------------------------------
     def _continuous_A(self, yaw: float) -> np.ndarray:
         A = np.zeros((13, 13))
-        c, s = np.cos(yaw), np.sin(yaw)
-        A[0:3, 6:9] = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # Rz^T
-        A[3:6, 9:12] = np.eye(3)
+        c, s = math.cos(yaw), math.sin(yaw)
+        A[0, 6], A[0, 7], A[1, 6], A[1, 7], A[2, 8] = c, s, -s, c, 1.0   # Rz^T
+        A[3, 9] = A[4, 10] = A[5, 11] = 1.0
         A[11, 12] = 1.0
         return A
 
     def _input_block(self, r: np.ndarray, inertia_inv: np.ndarray, flat: bool) -> np.ndarray:
         B = np.zeros((13, 6 if flat else 3))
         B[6:9, 0:3] = inertia_inv @ skew(r)
-        B[9:12, 0:3] = np.eye(3) / self.mass
+        B[9, 0] = B[10, 1] = B[11, 2] = 1.0 / self.mass
         if flat:
             B[6:9, 3:6] = inertia_inv
         return B
@@ -172,7 +173,7 @@ class ConvexMPC:
             U, status = None, f"solver error: {exc}"
         else:
             status = "ok" if U is not None else "infeasible or not converged"
-        if U is None or not np.all(np.isfinite(U)):
+        if U is None or not math.isfinite(float(U.sum())):    # NaN and inf propagate through the sum
             self.failures += 1
             return self._result(np.zeros((n_feet, 3)), np.zeros((n_feet, 3)), np.zeros((N, 13)), t0, False, status)
 
@@ -234,6 +235,8 @@ class ConvexMPC:
         lay.default_init = np.zeros(nu)
         lay.default_init[offs + 2] = self.mass * GRAVITY / 2
         lay.shift = (np.minimum(steps + 1, N - 1), steps + 1 < N)     # (next step, has one)
+        # where each block's columns sit in the previous plan's (N, n_feet, 6) array, flattened
+        lay.warm_source = ((lay.shift[0] * n_feet + feet) * 6)[:, None] + lay.block_entry
 
         big = 1e6
         lay.lb = np.full(nu, -big)
@@ -322,8 +325,7 @@ class ConvexMPC:
         init = lay.default_init.copy()
         take = inside & was_down[k1, feet]
         if take.any():
-            cols = lay.block_cols[take]
-            init[cols] = full[k1[take][:, None], feet[take][:, None], lay.block_entry[take]]
+            init[lay.block_cols[take]] = full.reshape(-1)[lay.warm_source[take]]
         return init
 
     def _constraints(self, lay: "_Layout", contacts):
@@ -360,6 +362,7 @@ class _Layout:
     f_nominal: np.ndarray | None = None
     default_init: np.ndarray | None = None
     shift: tuple | None = None              # (each block's next step, whether it has one)
+    warm_source: np.ndarray | None = None   # each block's columns in the last plan, flattened
     lb: np.ndarray | None = None
     ub: np.ndarray | None = None
     G: np.ndarray | None = None
