@@ -190,6 +190,9 @@ _STEP_INDEX = np.arange(4)
 _STEP_SIDE = np.array([-1.0, 1.0, -1.0, 1.0])     # the lateral offset alternates with the foot
 
 
+_GRAVITY_ACC = np.array([0.0, 0.0, -GRAVITY])
+
+
 def _rz(yaw: float) -> np.ndarray:
     c, s = np.cos(yaw), np.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -338,7 +341,7 @@ class ReferenceController(Controller):
         self.settle_t0 = 0.0
         self.recentring = self.biped and self._off_balance(1.0)
         self.v_des = np.zeros(3)
-        self.prev_contact = np.ones(self.n_feet, dtype=bool)
+        self.prev_contact = [True] * self.n_feet
         self.swing: dict[int, SwingTrajectory] = {}
         self.stance_pos = self.dyn.foot_pos.copy()
         self.landing = self.dyn.foot_pos.copy()
@@ -449,6 +452,10 @@ class ReferenceController(Controller):
                 self.scheduler.touch_down(int(i))
         contact = self.scheduler.contact()
         swing_u = self.scheduler.swing_progress()
+        # the same in Python lists and counts, for the per-foot logic below (numpy's per-element
+        # reads and reductions on four entries cost more than the logic)
+        in_contact, progress = contact.tolist(), swing_u.tolist()
+        n_down = sum(in_contact)
         # feet on the ground now: their positions feed the crawl's support triangle and the MPC
         self.stance_pos[contact] = dyn.foot_pos[contact]
 
@@ -517,10 +524,10 @@ class ReferenceController(Controller):
 
         # --- swing feet ------------------------------------------------------------------------
         swing_height = gait.swing_height if gait.swing_height is not None else cfg.swing_height_share * self.h_nominal
-        time_to_td = np.where(swing_u >= 0, (1 - swing_u) * gait.swing_time, gait.swing_time)
+        time_to_td = [(1 - u) * gait.swing_time if u >= 0 else gait.swing_time for u in progress]
         v_world = state.base_lin_vel
         targets = None
-        if not contact.all():   # footholds matter only for the feet in the air
+        if n_down < self.n_feet:   # footholds matter only for the feet in the air
             if self.biped:
                 targets = self._biped_footholds(contact, time_to_td, command, ground)
             else:
@@ -531,22 +538,20 @@ class ReferenceController(Controller):
                                               capture_lateral=gait.capture_lateral)
         swing_refs = {}
         for i in range(self.n_feet):
-            if not contact[i]:
+            if not in_contact[i]:
                 if self.prev_contact[i] or i not in self.swing:
                     self.swing[i] = SwingTrajectory(dyn.foot_pos[i].copy(), targets[i], swing_height, gait.swing_time)
                 traj = self.swing[i]
-                if swing_u[i] < 0.8:
+                if progress[i] < 0.8:
                     traj.end = targets[i].copy()
                     traj.end[2] += self.spec.feet[i].radius if self.spec.feet[i].type == "point" else 0.0
                     flat = self.spec.feet[i].type == "flat"
                     traj.end[2] -= (cfg.flat_touchdown_depth_share if flat else cfg.touchdown_depth_share) * self.h_nominal
                 self.landing[i] = traj.end
-                swing_refs[i] = traj.sample(swing_u[i] + dt / max(gait.swing_time, 1e-6))
-            else:
-                if not self.prev_contact[i]:
-                    self.swing.pop(i, None)
-                self.stance_pos[i] = dyn.foot_pos[i]
-        self.prev_contact = contact.copy()
+                swing_refs[i] = traj.sample(progress[i] + dt / max(gait.swing_time, 1e-6))
+            elif not self.prev_contact[i]:
+                self.swing.pop(i, None)
+        self.prev_contact = in_contact
 
         # --- MPC at its rate ---------------------------------------------------------------------
         mpc_due = self.tick % cfg.mpc_every == 0
@@ -563,14 +568,14 @@ class ReferenceController(Controller):
         if plan_lost:   # no usable plan: share the weight over the stance feet, base tasks lead
             f_ref[:] = 0.0
             m_ref[:] = 0.0
-        down = max(int(contact.sum()), 1)
+        down = max(n_down, 1)
         for i in range(self.n_feet):
-            if contact[i] and f_ref[i, 2] <= 1e-6:
-                f_ref[i] = (0.0, 0.0, self.mass * GRAVITY / down)
-            if not contact[i]:
+            if not in_contact[i]:
                 f_ref[i] = 0.0
-        total = f_ref[contact].sum(axis=0) if contact.any() else np.zeros(3)
-        base_acc = total / self.mass + np.array([0.0, 0.0, -GRAVITY]) if contact.any() else np.zeros(3)
+            elif f_ref[i, 2] <= 1e-6:
+                f_ref[i] = (0.0, 0.0, self.mass * GRAVITY / down)
+        # (the feet in the air hold zeros: the sum over all is the stance feet's)
+        base_acc = f_ref.sum(axis=0) / self.mass + _GRAVITY_ACC if n_down else np.zeros(3)
 
         # --- WBC every tick --------------------------------------------------------------------
         base_position = self.p_des + self.com_offset
