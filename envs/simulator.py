@@ -66,7 +66,8 @@ class Simulator:
         self._foot_of_geom[self._foot_geoms] = np.arange(len(self._foot_geoms))
         self._cos_tilt_fall = float(np.cos(TILT_FALL_RAD))
         not_allowed = ~self._is_allowed
-        self._bad_pair = np.outer(self._is_ground, not_allowed) | np.outer(not_allowed, self._is_ground)
+        # per geom pair: a ground contact not allowed (nested lists: read every tick, per contact)
+        self._bad_pair = (np.outer(self._is_ground, not_allowed) | np.outer(not_allowed, self._is_ground)).tolist()
         self._flat = self.terrain.kind == "flat"
         self._fall_height = float(robot.spec.fall_height)
         self._gyro_adr = m.sensor_adr[m.sensor("imu_gyro").id]
@@ -117,7 +118,7 @@ class Simulator:
             return
         kp, kd = command.kp, command.kd
         ctrl = command.tau_ff + kp * command.q_des + kd * command.dq_des
-        if not math.isfinite(float(ctrl.sum() + kp.sum() + kd.sum())):   # NaN and inf propagate
+        if not math.isfinite(sum(ctrl.tolist() + kp.tolist() + kd.tolist())):   # NaN and inf propagate
             raise FloatingPointError(f"t={self.t:.3f}s: the joint command is not finite")
         self._command = command
         self._servo_law(ctrl, kp, kd, n, check_every=n)
@@ -325,8 +326,8 @@ class Simulator:
         ncon = self.data.ncon
         if not ncon:
             return 0
-        geoms = self.data.contact.geom[:ncon]
-        return int(self._bad_pair[geoms[:, 0], geoms[:, 1]].sum())
+        bad = self._bad_pair
+        return sum(bad[g1][g2] for g1, g2 in self.data.contact.geom[:ncon].tolist())
 
     def ground_contacts(self) -> list[str]:
         """Names of the robot geoms touching the ground now (for checks and debugging)."""
