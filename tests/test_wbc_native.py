@@ -170,6 +170,13 @@ def test_an_active_set_solve_without_an_answer_goes_to_daqp_and_is_counted(backe
     assert result["wbc_qp_fallbacks"] == len(controller.wbc.solve_times) == 200
 
 
+def test_an_unknown_wbc_solver_is_refused_by_name():
+    config = ReferenceConfig()
+    config.wbc.solver = "qpoases"
+    with pytest.raises(ValueError, match="unknown WBC solver 'qpoases'; choose one of active_set, daqp, proxqp"):
+        ReferenceController(load_robot("littledog"), "trot", config=config)
+
+
 def test_the_active_set_solver_finds_the_optimum_from_any_start():
     """A captured LittleDog trot QP started from wrong active sets (random rows held at random
     bounds): the compiled and Python solvers still end at DAQP's answer, or decline."""

@@ -45,6 +45,7 @@ from .tasks import Task, TaskContext
 GRAVITY = 9.81
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 _DAQP_EQUALITY = 5                              # DAQP's constraint sense for an equality row
+SOLVERS = ("active_set", "daqp", "proxqp")
 _N_EQ = 6                                       # floating-base rows of the equation of motion
 _SOLE_AXES = [1, 1, 0, 0, 2, 2]                 # rows of R^T: the sole's y, x and z axes
 _SOLE_SIGNS = np.array([[1.0], [-1.0], [1.0], [-1.0], [1.0], [-1.0]])
@@ -89,6 +90,8 @@ class WholeBodyQP:
     config: WBCConfig = field(default_factory=WBCConfig)
 
     def __post_init__(self):
+        if self.config.solver not in SOLVERS:
+            raise ValueError(f"unknown WBC solver {self.config.solver!r}; choose one of {', '.join(SOLVERS)}")
         self._solvers: dict = {}     # per QP pattern: DAQP's last solution or a proxqp solver
         self._templates: dict = {}
         self._layouts: dict = {}
