@@ -179,6 +179,7 @@ class Simulator:
         m.actuator_biasprm[:, 1] = -kp
         m.actuator_biasprm[:, 2] = -kd
         d.ctrl[:] = ctrl
+        check_every = max(1, int(check_every))
         k = n if self._impulse_until < 0 else 1     # an impulse ends on its own physics step
         done = 0
         while done < n:
