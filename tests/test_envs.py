@@ -124,6 +124,14 @@ def test_the_joint_law_inside_mujoco_is_the_same_as_the_python_one():
     assert a._servo
 
 
+def test_step_servo_with_check_every_below_one_still_steps():
+    robot = load_robot("littledog")
+    sim = Simulator(robot)
+    t0 = sim.t
+    sim.step_servo(robot.spec.home, np.asarray(robot.spec.kp), np.asarray(robot.spec.kd), 5, check_every=0)
+    assert sim.t == pytest.approx(t0 + 5 * sim.dt)
+
+
 def test_same_seed_same_episode_other_seed_other_episode():
     def rollout(seed):
         env = make("littledog", "direct", episode_s=0.5)
