@@ -55,7 +55,8 @@ class FootholdPlanner:
         dx, dy = c * lx - s * ly, s * lx + c * ly
         bx, by = float(base_pos[0]), float(base_pos[1])
         out = np.zeros((len(self.nominal_feet_body), 3))
-        for i, ((nx, ny, _), ttd) in enumerate(zip(self.nominal_feet_body.tolist(), np.asarray(time_to_touchdown).tolist())):
+        feet = zip(self.nominal_feet_body.tolist(), np.asarray(time_to_touchdown).tolist())
+        for i, ((nx, ny, _), ttd) in enumerate(feet):
             # where the hip will be at touch-down, turned by the commanded yaw rate meanwhile
             yaw_td = yaw + yaw_rate_des * ttd
             ct, st = math.cos(yaw_td), math.sin(yaw_td)

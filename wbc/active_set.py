@@ -26,7 +26,7 @@ import numpy as np
 def solve_active_set(H, g, C, lo, up, eq, active, max_iter: int = 50, primal_tol: float = 1e-9,
                      dual_tol: float = 1e-9):
     """Returns (x, active) at the optimum, or (None, None). `active` (m ints): +1 row held at its
-    upper bound, -1 at its lower, 0 free; the starting guess (not modified)."""
+    upper bound, -1 at its lower, 0 free; the starting guess (not modified; None: nothing held)."""
     try:
         L = np.linalg.cholesky(H)
     except np.linalg.LinAlgError:
@@ -35,7 +35,7 @@ def solve_active_set(H, g, C, lo, up, eq, active, max_iter: int = 50, primal_tol
     z = np.linalg.solve(L, g)
     r = B.T @ z
     eq = np.asarray(eq, dtype=bool)
-    active = np.array(active, dtype=int)
+    active = np.zeros(len(lo), dtype=int) if active is None else np.array(active, dtype=int)
     restarted = False
     for _ in range(max_iter):
         W = np.nonzero(eq | (active != 0))[0]

@@ -16,8 +16,9 @@ Solvers (`WBCConfig.solver`):
   core runs its C++ twin, active_set_qp.hpp), started from the contact pattern's last active set,
   which is nearly always the answer. It returns only answers that meet the QP's optimality
   conditions; where it cannot (a cycle, dependent rows) that tick is solved with DAQP and counted
-  in `qp_fallbacks`. Compiled, it solves in the core with no call from Python: on captured
-  LittleDog trot QPs ~5 us against DAQP's ~25 us, the same solutions to 1e-8.
+  (`fallbacks`; the controller's `wbc_qp_fallbacks`). Compiled, it solves in the core with no
+  matrices crossing to Python: on captured LittleDog trot QPs ~9 us a call against DAQP's ~25 us,
+  the same solutions to ~1e-8.
 - "daqp": DAQP (a dual active-set method, called directly: at these sizes qpsolvers' own set-up
   would cost as much as the solve). On 2000 captured LittleDog trot QPs it took 0.067 ms median
   against 0.138 ms for proxsuite's dense solver kept warm per contact pattern, with the same
@@ -152,14 +153,11 @@ class WholeBodyQP:
         """rows, lo, up: the inequality rows, then the equality rows (sense marks them)."""
         solver = solver or self.config.solver
         if solver == "active_set":
-            start = self._solvers.get(("active", key))
-            x, active = solve_active_set(H, g, rows, lo, up, sense == _DAQP_EQUALITY,
-                                         np.zeros(len(lo), int) if start is None else start,
-                                         self.config.active_set_max_iter)
+            eq = sense == _DAQP_EQUALITY
+            x = self._active_set(key, lambda start: solve_active_set(H, g, rows, lo, up, eq, start,
+                                                                     self.config.active_set_max_iter))
             if x is not None:
-                self._solvers[("active", key)] = active
                 return True, x, "solved"
-            self._active_set_failed(key)
             solver = "daqp"
         if solver == "daqp":
             return self._run_daqp(key, H, g, rows, lo, up, sense)
@@ -167,11 +165,18 @@ class WholeBodyQP:
         problem = (H, g, rows[n_in:], up[n_in:], rows[:n_in], lo[:n_in], up[:n_in])
         return self._run_proxqp(key, dims, problem)
 
-    def _active_set_failed(self, key) -> None:
-        """No certified answer from the active-set solver: DAQP solves this tick (counted, not a
-        failure), and the pattern's next tick starts from an empty active set."""
-        self._solvers.pop(("active", key), None)
-        self.fallbacks += 1
+    def _active_set(self, key, solve) -> np.ndarray | None:
+        """One active-set solve, `solve(start) -> (x or None, active set)`, started from the
+        pattern's last active set (None: nothing held). Without a certified answer the caller
+        solves the tick with DAQP: counted (not a failure), and the pattern's next tick starts
+        from an empty active set."""
+        x, active = solve(self._solvers.get(("active", key)))
+        if x is None:
+            self._solvers.pop(("active", key), None)
+            self.fallbacks += 1
+        else:
+            self._solvers[("active", key)] = active
+        return x
 
     def _run_daqp(self, key, H, g, rows, lo, up, sense) -> tuple[bool, np.ndarray | None, str]:
         """min 1/2 x'Hx + g'x s.t. lo <= rows x <= up (equality rows: lo = up), as one DAQP
@@ -339,14 +344,10 @@ class WholeBodyQP:
         core.finish(torque_limits, c.contact_weight, lim.mu, lim.fz_min_weight_share * weight,
                     lim.fz_max_weight_share * weight, lim.toe, lim.heel, lim.half_width, lim.mu_z, self.effort)
         key = (stance_key, torque_limits, id(lim))
-        solved, status = False, "solved"
+        x, status = None, "solved"
         if c.solver == "active_set":    # solved inside the core: no matrices cross to Python
-            solved, x, active, _ = core.solve(self._solvers.get(("active", key)), c.active_set_max_iter)
-            if solved:
-                self._solvers[("active", key)] = active
-            else:
-                self._active_set_failed(key)
-        if not solved:
+            x = self._active_set(key, lambda start: _core_solve(core, start, c.active_set_max_iter))
+        if x is None:
             H, g, C, lo, up, sense = core.matrices()
             solved, x, status = self._run_qp(key, (n, _N_EQ, len(lo) - _N_EQ), H, g, C, lo, up, sense,
                                              solver="daqp" if c.solver == "active_set" else c.solver)
@@ -367,3 +368,9 @@ class WholeBodyQP:
         """Each stance foot's wrench from the solution: 6 numbers for a flat sole, 3 for a point foot."""
         flat = self.dynamics.flat
         return {i: x[col:col + (6 if flat[i] else 3)].copy() for i, col in offsets.items()}
+
+
+def _core_solve(core, start, max_iter: int):
+    """The compiled core's active-set solve in solve_active_set's form: (x or None, active set)."""
+    ok, x, active, _ = core.solve(start, max_iter)
+    return (x if ok else None), active
