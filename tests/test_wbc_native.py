@@ -189,13 +189,7 @@ def test_the_active_set_solver_finds_the_optimum_from_any_start():
     answered = 0
     for state, stance, references, torque_limits, _, _ in captured[100::40]:
         wbc.dynamics.update(state)
-        core.begin(stance, wbc.config.regularization)
-        for task in wbc.tasks:
-            task.add_native(core, references)
-        lim = wbc.config.contact
-        weight = wbc.mass * 9.81
-        core.finish(torque_limits, wbc.config.contact_weight, lim.mu, lim.fz_min_weight_share * weight,
-                    lim.fz_max_weight_share * weight, lim.toe, lim.heel, lim.half_width, lim.mu_z, wbc.effort)
+        wbc._solve(stance, references, torque_limits)     # builds this tick's QP in the core
         H, g, C, lo, up, sense = core.matrices()
         expected, _, flag, _ = daqp.solve(H, g, C, up, lo, sense)
         assert flag == 1
