@@ -190,11 +190,8 @@ _STEP_INDEX = np.arange(4)
 _STEP_SIDE = np.array([-1.0, 1.0, -1.0, 1.0])     # the lateral offset alternates with the foot
 
 
-_GRAVITY_ACC = np.array([0.0, 0.0, -GRAVITY])
-
-
 def _rz(yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
+    c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
@@ -450,14 +447,15 @@ class ReferenceController(Controller):
             swing_u = self.scheduler.swing_progress()
             for i in np.nonzero((swing_u > cfg.early_contact_after) & state.foot_contact)[0]:
                 self.scheduler.touch_down(int(i))
-        contact = self.scheduler.contact()
         swing_u = self.scheduler.swing_progress()
+        contact = swing_u < 0              # the scheduler's contact(), from the same progress
         # the same in Python lists and counts, for the per-foot logic below (numpy's per-element
         # reads and reductions on four entries cost more than the logic)
-        in_contact, progress = contact.tolist(), swing_u.tolist()
+        progress = swing_u.tolist()
+        in_contact = [u < 0 for u in progress]
         n_down = sum(in_contact)
         # feet on the ground now: their positions feed the crawl's support triangle and the MPC
-        self.stance_pos[contact] = dyn.foot_pos[contact]
+        np.copyto(self.stance_pos, dyn.foot_pos, where=contact[:, None])
 
         # --- body reference: integrate the command, stay near the robot ----------------------
         settling = self._settling()
@@ -477,8 +475,9 @@ class ReferenceController(Controller):
         yaw_err = (self.yaw_des - state.yaw + np.pi) % (2 * np.pi) - np.pi
         if abs(yaw_err) > 0.3:
             self.yaw_des = state.yaw + np.sign(yaw_err) * 0.3
-        Rz = _rz(self.yaw_des)
-        v_cmd = Rz @ np.array([command.vx, command.vy, 0.0])
+        c_yaw, s_yaw = math.cos(self.yaw_des), math.sin(self.yaw_des)
+        Rz = np.array(((c_yaw, -s_yaw, 0.0), (s_yaw, c_yaw, 0.0), (0.0, 0.0, 1.0)))     # _rz(yaw_des)
+        v_cmd = np.array((c_yaw * command.vx - s_yaw * command.vy, s_yaw * command.vx + c_yaw * command.vy, 0.0))
         com = dyn.com
         height = command.body_height
         if height is None:
@@ -574,22 +573,27 @@ class ReferenceController(Controller):
                 f_ref[i] = 0.0
             elif f_ref[i, 2] <= 1e-6:
                 f_ref[i] = (0.0, 0.0, self.mass * GRAVITY / down)
-        # (the feet in the air hold zeros: the sum over all is the stance feet's)
-        base_acc = f_ref.sum(axis=0) / self.mass + _GRAVITY_ACC if n_down else np.zeros(3)
+        # The planned base acceleration: the forces' sum over the mass, plus gravity, clipped to
+        # +-2 g (the feet in the air hold zeros: the sum over all is the stance feet's). In
+        # floats, summed foot by foot as numpy's sum over the rows.
+        if n_down:
+            fx, fy, fz = (sum(column) for column in zip(*f_ref.tolist()))
+            base_acc = (fx / self.mass, fy / self.mass, fz / self.mass - GRAVITY)
+        else:
+            base_acc = (0.0, 0.0, 0.0)
+        feedforward = cfg.static_mpc_feedforward if gait.static else cfg.mpc_feedforward
+        a_max = 2 * GRAVITY
 
         # --- WBC every tick --------------------------------------------------------------------
-        base_position = self.p_des + self.com_offset
-        base_position[:2] += self.sway
-        base_velocity = self.v_des.copy()
-        base_velocity[:2] += self.sway_rate
+        (px, py, pz), (ox, oy, oz), (sx, sy) = self.p_des.tolist(), self.com_offset.tolist(), self.sway.tolist()
+        (vx, vy, vz), (wx, wy) = self.v_des.tolist(), self.sway_rate.tolist()
         references = {
             "base_rotation": Rz @ self.R_home_tilt,      # Rz: the heading reference of this tick
             "base_omega": np.array([0.0, 0.0, command.yaw_rate]),
-            "base_position": base_position,
-            "base_velocity": base_velocity,
+            "base_position": np.array((px + ox + sx, py + oy + sy, pz + oz)),
+            "base_velocity": np.array((vx + wx, vy + wy, vz)),
             # the MPC's planned acceleration, executed by the QP; the PD only corrects around it
-            "base_acceleration": np.minimum(np.maximum(base_acc, -2 * GRAVITY), 2 * GRAVITY)
-                                 * (cfg.static_mpc_feedforward if gait.static else cfg.mpc_feedforward),
+            "base_acceleration": np.array([min(max(a, -a_max), a_max) * feedforward for a in base_acc]),
             "swing": swing_refs,
             "sole_rotation": Rz,       # flat soles swing level, heading with the body
             "posture": self.spec.home,
@@ -599,11 +603,16 @@ class ReferenceController(Controller):
         }
         # Early touchdown: a swinging foot late in its swing that already touches the ground is
         # a stance foot for the QP (otherwise the swing task keeps pushing it into the ground).
-        early = (~contact) & state.foot_contact & (swing_u > cfg.early_contact_after)
-        stance = contact | early
-        for i in np.nonzero(early)[0]:
-            references["swing"].pop(int(i), None)
-        down = np.nonzero(stance)[0]
+        touching, after = state.foot_contact.tolist(), cfg.early_contact_after
+        early = [not c and f and u > after for c, f, u in zip(in_contact, touching, progress)]
+        if any(early):
+            for i, e in enumerate(early):
+                if e:
+                    references["swing"].pop(i, None)
+            stance = contact | np.array(early)
+        else:
+            stance = contact
+        down = [i for i, (c, e) in enumerate(zip(in_contact, early)) if c or e]
         if len(down) == 2 and not any(self.dyn.flat[i] for i in down):
             axis = self._unheld_support_axis(down)
             if axis is not None:
