@@ -71,6 +71,7 @@ class ActionMap:
         self.kp = np.asarray(spec.kp, dtype=float)
         self.kd = np.asarray(spec.kd, dtype=float)
         self.dim = self.config.dim(len(self.home))
+        self._residual_key, self._residual = None, None     # residual(): the last action's correction
 
     def direct(self, action: np.ndarray) -> JointCommand:
         c, a, n = self.config, np.clip(action, -1.0, 1.0), len(self.home)
@@ -97,11 +98,18 @@ class ActionMap:
         kind = self.config.kind
         if kind == "reference":
             return cmd
-        a = np.clip(action, -1.0, 1.0)
+        # The correction depends on the action alone, which is held for a policy step (ten
+        # control ticks): computed once per action value (compared by its bytes, so an action
+        # changed in place is seen too).
+        key = action.tobytes()
+        if key != self._residual_key:
+            a = np.clip(action, -1.0, 1.0)
+            self._residual = self.config.scale * a if kind == "joint_targets" else self.config.scale * a * self.effort
+            self._residual_key = key
         # built directly: dataclasses.replace cost as much as the rest of this, every tick
         if kind == "joint_targets":
-            return JointCommand(cmd.q_des + self.config.scale * a, cmd.dq_des, cmd.tau_ff, cmd.kp, cmd.kd)
-        return JointCommand(cmd.q_des, cmd.dq_des, cmd.tau_ff + self.config.scale * a * self.effort, cmd.kp, cmd.kd)
+            return JointCommand(cmd.q_des + self._residual, cmd.dq_des, cmd.tau_ff, cmd.kp, cmd.kd)
+        return JointCommand(cmd.q_des, cmd.dq_des, cmd.tau_ff + self._residual, cmd.kp, cmd.kd)
 
 
 class _PolicyClock:

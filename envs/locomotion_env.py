@@ -290,9 +290,12 @@ class LocomotionEnv(gym.Env):
             if not state.is_finite():
                 self.fault = f"t={sim.t:.3f} s: the simulated state became NaN"
         else:
+            goal = c.task == "goal"           # a velocity task's command is held for the policy step
+            command = None if goal else self._reference_command()
             for _ in range(self.n_control):
                 self._maybe_push(sim.t)
-                command = self._reference_command()
+                if goal:
+                    command = self._reference_command()
                 try:
                     jc = self.controller.act(self.state, command)
                 except ControllerFault as exc:
@@ -307,7 +310,9 @@ class LocomotionEnv(gym.Env):
                     self.fault = f"t={sim.t:.3f} s: the simulated state became NaN"
                     break
                 ticks += 1
-                yaw_rate_sum += float((state.rotation @ state.base_ang_vel)[2])
+                # the world yaw rate, (R w)[2], in floats
+                (r20, r21, r22), (wx, wy, wz) = state.rotation[2].tolist(), state.base_ang_vel.tolist()
+                yaw_rate_sum += r20 * wx + r21 * wy + r22 * wz
                 tau_sum += sim.last_tau
                 contact_any |= state.foot_contact
                 self.air_time = np.where(state.foot_contact, 0.0, self.air_time + self.control_dt)

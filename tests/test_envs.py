@@ -59,6 +59,26 @@ def test_torque_residual_adds_exactly_its_bounded_share_of_the_effort():
     np.testing.assert_array_equal(out.q_des, base.q_des)
 
 
+@pytest.mark.parametrize("kind", ["torques", "joint_targets"])
+def test_the_residual_follows_a_new_action_and_one_changed_in_place(kind):
+    """residual() keeps the correction of the action it last saw: a new action, or the same
+    array written in place (as a controller's reset does), must give that action's correction."""
+    spec = load_robot("littledog").spec
+    amap = ActionMap(ActionConfig(mode="residual", kind=kind, scale=0.2), spec)
+    n = len(spec.home)
+    base = JointCommand(np.zeros(n), np.zeros(n), np.zeros(n), np.ones(n), np.ones(n))
+
+    def correction(a):
+        out = amap.residual(base, a)
+        return out.tau_ff if kind == "torques" else out.q_des
+    scale = np.asarray(spec.effort) * 0.2 if kind == "torques" else 0.2
+    a = np.full(n, 0.5)
+    np.testing.assert_allclose(correction(a), 0.5 * scale)
+    np.testing.assert_allclose(correction(np.full(n, -0.25)), -0.25 * scale)
+    a[:] = 0.0
+    np.testing.assert_array_equal(correction(a), np.zeros(n))
+
+
 def test_reference_residual_shifts_the_command_the_mpc_plans_for():
     spec = load_robot("littledog").spec
     amap = ActionMap(ActionConfig(mode="residual", kind="reference"), spec)
