@@ -118,7 +118,9 @@ class Simulator:
             return
         kp, kd = command.kp, command.kd
         ctrl = command.tau_ff + kp * command.q_des + kd * command.dq_des
-        if not math.isfinite(sum(ctrl.tolist() + kp.tolist() + kd.tolist())):   # NaN and inf propagate
+        # NaN and inf propagate through the products and the sum, so this one check covers every
+        # field: an infinite gain times a zero target is NaN, times any other target inf
+        if not math.isfinite(sum(ctrl.tolist())):
             raise FloatingPointError(f"t={self.t:.3f}s: the joint command is not finite")
         self._command = command
         self._servo_law(ctrl, kp, kd, n, check_every=n)
@@ -176,8 +178,12 @@ class Simulator:
             m.actuator_forcelimited[:] = 1
             m.actuator_forcerange[:] = np.c_[-self._effort, self._effort]
             self._servo = True
-        m.actuator_biasprm[:, 1] = -kp
-        m.actuator_biasprm[:, 2] = -kd
+            self._servo_gains = None
+        gains = kp.tobytes() + kd.tobytes()   # a controller's gains change with its contact pattern only
+        if gains != self._servo_gains:
+            m.actuator_biasprm[:, 1] = -kp
+            m.actuator_biasprm[:, 2] = -kd
+            self._servo_gains = gains
         d.ctrl[:] = ctrl
         check_every = max(1, int(check_every))
         k = n if self._impulse_until < 0 else 1     # an impulse ends on its own physics step

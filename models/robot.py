@@ -35,6 +35,14 @@ class Robot:
     foot_frame_ids: list[int]  # Pinocchio frame id per foot
     base_body_id: int
 
+    def __post_init__(self) -> None:
+        n = len(self.mj_qpos_adr)
+        # the joints right after the free joint, in order (every built-in robot): the state's
+        # arrays are joined in one call instead of scattered (state_to_pin, every control tick)
+        self._joints_follow_base = bool(np.array_equal(self.mj_qpos_adr, np.arange(7, 7 + n))
+                                        and np.array_equal(self.mj_dof_adr, np.arange(6, 6 + n))
+                                        and self.mj_model.nq == 7 + n and self.mj_model.nv == 6 + n)
+
     @property
     def name(self) -> str:
         return self.spec.name
@@ -67,9 +75,12 @@ class Robot:
     def state_to_pin(self, state) -> tuple[np.ndarray, np.ndarray]:
         """RobotState -> Pinocchio (q, v): mj_to_pin of the state's qpos and qvel, written straight
         into fresh arrays (every control tick; the state's rotation is computed once per state)."""
+        w, x, y, z = state.base_quat.tolist()
+        if self._joints_follow_base:
+            return (np.concatenate((state.base_pos, (x, y, z, w), state.q)),
+                    np.concatenate((state.rotation.T @ state.base_lin_vel, state.base_ang_vel, state.dq)))
         q, v = np.empty(self.nq), np.empty(self.nv)
         q[0:3] = state.base_pos
-        w, x, y, z = state.base_quat.tolist()
         q[3:7] = (x, y, z, w)
         q[self.mj_qpos_adr] = state.q
         v[0:3] = state.rotation.T @ state.base_lin_vel

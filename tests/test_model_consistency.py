@@ -89,13 +89,18 @@ def test_state_to_pin_is_mj_to_pin_of_the_state(robot_variant):
     """Robot.state_to_pin (the control tick's path) gives exactly mj_to_pin of the same qpos, qvel."""
     from stridelab.envs import Simulator
     robot = load_robot(*robot_variant)
+    assert robot._joints_follow_base       # every built-in robot: its joints follow the free joint
     sim = Simulator(robot)
     rng = np.random.default_rng(3)
     for _ in range(5):
         qpos, qvel = random_state(robot, rng)
         sim.data.qpos[:], sim.data.qvel[:] = qpos, qvel
         mujoco.mj_forward(sim.model, sim.data)
-        q, v = robot.state_to_pin(sim.state())
         q_ref, v_ref = robot.mj_to_pin(sim.data.qpos, sim.data.qvel)
-        np.testing.assert_array_equal(q, q_ref)
-        np.testing.assert_allclose(v, v_ref, rtol=0, atol=1e-12)
+        # both paths: the joints right after the free joint (joined), and the general scatter
+        # (load_robot caches the robot: the flag is restored for the tests after this one)
+        for follows in (False, True):
+            robot._joints_follow_base = follows
+            q, v = robot.state_to_pin(sim.state())
+            np.testing.assert_array_equal(q, q_ref)
+            np.testing.assert_allclose(v, v_ref, rtol=0, atol=1e-12)

@@ -26,6 +26,38 @@ def test_joint_law_is_applied_and_clipped(dog):
     np.testing.assert_allclose(sim.data.actuator_force, dog.spec.effort)
 
 
+def test_each_command_acts_with_its_own_gains(dog):
+    """The servo gains are written to MuJoCo only when they change: a command after one with
+    other gains (and one back to the first) must act with its own."""
+    sim = Simulator(dog)
+    n = dog.spec.n_joints
+    rng = np.random.default_rng(1)
+    gains = [(np.full(n, 2.0), np.full(n, 0.05)), (np.full(n, 0.5), np.full(n, 0.2)), (np.full(n, 2.0), np.full(n, 0.05))]
+    for kp, kd in gains:
+        cmd = JointCommand(q_des=dog.spec.home + rng.uniform(-0.1, 0.1, n), dq_des=np.zeros(n),
+                           tau_ff=rng.uniform(-0.2, 0.2, n), kp=kp, kd=kd)
+        q, dq = sim.data.qpos[dog.mj_qpos_adr].copy(), sim.data.qvel[dog.mj_dof_adr].copy()
+        sim.step(cmd)
+        expected = cmd.tau_ff + kp * (cmd.q_des - q) - kd * dq
+        assert np.all(np.abs(expected) < dog.spec.effort)          # unclipped: the gains show
+        np.testing.assert_allclose(sim.data.actuator_force, expected, atol=1e-12)
+
+
+@pytest.mark.parametrize("field,value", [("tau_ff", np.nan), ("q_des", np.inf), ("dq_des", np.nan),
+                                         ("kp", np.nan), ("kp", np.inf), ("kd", -np.inf)])
+def test_a_command_that_is_not_finite_is_refused_before_any_step(dog, field, value):
+    sim = Simulator(dog)
+    n = dog.spec.n_joints
+    fields = {"q_des": dog.spec.home.copy(), "dq_des": np.zeros(n), "tau_ff": np.zeros(n),
+              "kp": np.full(n, 2.0), "kd": np.full(n, 0.1)}
+    fields[field][3] = value
+    qpos = sim.data.qpos.copy()
+    with pytest.raises(FloatingPointError, match="not finite"):
+        sim.step(JointCommand(**fields), 2)
+    assert sim.t == 0.0
+    np.testing.assert_array_equal(sim.data.qpos, qpos)
+
+
 def test_command_delay_holds_the_old_command(dog):
     sim = Simulator(dog, command_delay=0.005)
     n = dog.spec.n_joints
