@@ -104,3 +104,35 @@ def test_state_to_pin_is_mj_to_pin_of_the_state(robot_variant):
             q, v = robot.state_to_pin(sim.state())
             np.testing.assert_array_equal(q, q_ref)
             np.testing.assert_allclose(v, v_ref, rtol=0, atol=1e-12)
+
+
+def test_the_feet_drift_terms_are_the_time_derivative_of_their_velocity(robot_variant):
+    """RobotDynamics' Jdot v (each foot's acceleration at qdd = 0, as the stance constraint
+    J qdd + Jdot v = 0 uses it) against a central difference of the foot's world velocity
+    J(q(t)) v along q(t) = q + v t, which holds v constant, for both backends."""
+    from stridelab.wbc.dynamics import make_robot_dynamics
+    from stridelab.envs import Simulator
+    robot = load_robot(*robot_variant)
+    pm, pd = robot.pin_model, robot.pin_model.createData()
+    sim = Simulator(robot)
+    rng = np.random.default_rng(11)
+    qpos, qvel = random_state(robot, rng)
+    sim.data.qpos[:], sim.data.qvel[:] = qpos, qvel
+    mujoco.mj_forward(sim.model, sim.data)
+    state = sim.state()
+    q, v = robot.state_to_pin(state)
+    h = 1e-6
+
+    def foot_velocities(t):
+        qt = pin.integrate(pm, q, v * t)
+        pin.computeJointJacobians(pm, pd, qt)
+        pin.updateFramePlacements(pm, pd)
+        return [pin.getFrameJacobian(pm, pd, f, pin.LOCAL_WORLD_ALIGNED)[:3] @ v for f in robot.foot_frame_ids]
+    ahead, behind = foot_velocities(h), foot_velocities(-h)
+    for backend in ("python", "native"):
+        dyn = make_robot_dynamics(robot, backend)
+        dyn.update(state)
+        for i, (va, vb) in enumerate(zip(ahead, behind)):
+            expected = (va - vb) / (2 * h)
+            got = dyn.Jdot_v[i][:3]
+            assert np.max(np.abs(got - expected)) <= 1e-5 * max(np.max(np.abs(expected)), 1.0), (backend, i, got, expected)

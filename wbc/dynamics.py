@@ -21,7 +21,6 @@ class RobotDynamics:
         self.nv = self.model.nv
         self.flat = [f.type == "flat" for f in robot.spec.feet]
         self.foot_frames = robot.foot_frame_ids
-        self._zero = np.zeros(self.nv)
         self._upper = np.triu(np.ones((self.nv, self.nv), dtype=bool))
         # rows of each foot in the stacked Jacobian J_all: 6 for a flat sole, 3 for a point foot
         sizes = [6 if flat else 3 for flat in self.flat]
@@ -31,8 +30,9 @@ class RobotDynamics:
     def update(self, state: RobotState) -> None:
         self.q, self.v = self.robot.state_to_pin(state)
         m, d = self.model, self.data
+        # computeAllTerms' RNEA pass leaves data.a at qdd = 0, what the feet's drift terms need
+        # (the same numbers as forwardKinematics(q, v, 0), checked to the bit; a test holds it)
         pin.computeAllTerms(m, d, self.q, self.v)
-        pin.forwardKinematics(m, d, self.q, self.v, self._zero)   # accelerations with qdd = 0
         pin.updateFramePlacements(m, d)
         self.M = np.where(self._upper, d.M, d.M.T)  # Pinocchio fills the upper triangle only
         self.h = d.nle.copy()

@@ -100,8 +100,7 @@ class WBCCore {
   py::tuple update(const Vec& q, const Vec& v) {
     q_ = q;
     v_ = v;
-    pin::computeAllTerms(model_, data_, q_, v_);
-    pin::forwardKinematics(model_, data_, q_, v_, Vec::Zero(nv_));  // accelerations with qdd = 0
+    pin::computeAllTerms(model_, data_, q_, v_);  // leaves data_.a at qdd = 0 (dynamics.py)
     pin::updateFramePlacements(model_, data_);
     M_ = data_.M;  // Pinocchio fills the upper triangle only
     M_.triangularView<Eigen::StrictlyLower>() = M_.transpose().triangularView<Eigen::StrictlyLower>();
