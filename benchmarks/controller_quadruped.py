@@ -57,6 +57,12 @@ RUNS = [
     ("jidog8_trot", "jidog8", "trot", 0.3, 0.0, 20.0, None, None),
     ("jidog4_trot", "jidog4", "trot", 0.3, 0.0, 20.0, None, None),
 ]
+# The real-time factor moves by +-25% from one minute to the next on this project's 2-core
+# machines (the README's speed notes): the LittleDog trot is timed three more times, spread over
+# the benchmark, and the target counts as held only if every one of the four runs meets it.
+SPEED_REPEATS = ["littledog_trot_speed_2", "littledog_trot_speed_3", "littledog_trot_speed_4"]
+for i, name in enumerate(SPEED_REPEATS):
+    RUNS.insert(2 + 3 * i, (name, "littledog", "trot", 0.3, 0.0, 20.0, None, None))
 
 
 def run(name, robot_name, gait, vx, yaw_rate, seconds, push, script):
@@ -125,8 +131,13 @@ def check(results: dict) -> list[dict]:
         trot["mpc_solve_ms_median"], trot["mpc_solve_ms_median"] <= 1.0)
     add("speed: wbc_solve_ms_median <= 0.2", "littledog_trot", "wbc_solve_ms_median", trot["wbc_solve_ms_median"],
         trot["wbc_solve_ms_median"] <= 0.2)
-    add("speed: real_time_factor >= 5", "littledog_trot", "real_time_factor", trot["real_time_factor"],
-        trot["real_time_factor"] >= 5)
+    timed = ["littledog_trot"] + [n for n in SPEED_REPEATS if n in r]
+    rtfs = [r[n]["real_time_factor"] for n in timed]
+    add(f"speed: real_time_factor >= 5 in every one of the {len(timed)} LittleDog trot runs (the lowest; all: "
+        f"{', '.join(str(x) for x in rtfs)})", "littledog_trot", "real_time_factor", min(rtfs), min(rtfs) >= 5)
+    # the repeats walk the same walk: the same distance to the bit, or the timing is not all that moved
+    add("the timed trot runs walk bit-identically", "littledog_trot", "distance_m",
+        [r[n]["distance_m"] for n in timed], len({r[n]["distance_m"] for n in timed}) == 1)
     return t
 
 

@@ -7,7 +7,9 @@ processes, each stepping `--envs-per-worker` envs, for `--seconds` of wall time 
 residual envs get a zero action (the reference walking), direct envs uniform random actions (they
 fall and auto-reset, as in early training). For comparison, "async_one_env_per_worker" holds
 gymnasium's AsyncVectorEnv with one env per worker process (what this benchmark measured first).
-Breakdown: one env in this process, the same actions, each policy step split into MPC (whole
+"side_by_side_littledog_residual": one LittleDog residual env per process, a process alone on one
+core and then two at once on the two cores (each one's steps per second, and their sum over the
+one alone): the limit two workers meet on a machine whose cores share caches. Breakdown: one env in this process, the same actions, each policy step split into MPC (whole
 updates), WBC (whole ticks), physics (Simulator stepping) and the rest (Python: env, observations,
 rewards, gait, footholds, the controller's glue), and `physics_only_ceiling_steps_per_s`: the
 throughput of `--workers` cores doing nothing but that step's physics (what no Python work can
@@ -60,6 +62,50 @@ def throughput(robot, variant, mode, workers, seconds, per_worker: int = 0) -> f
         return n / (time.perf_counter() - t0)
     finally:
         envs.close()
+
+
+def _steps_per_s_on_core(robot, variant, mode, seconds, core, start, out) -> None:
+    """One env stepped on one core from `start` (a shared wall-clock time) for `seconds`."""
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {core})
+    env = make(robot, mode, variant=variant)
+    rng = np.random.default_rng(core)
+    env.reset(seed=core)
+    for _ in range(5):
+        env.step(actions(rng, 1, env.act_dim, mode)[0])
+    time.sleep(max(0.0, start - time.time()))
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        _, _, term, trunc, _ = env.step(actions(rng, 1, env.act_dim, mode)[0])
+        n += 1
+        if term or trunc:
+            env.reset()
+    out.put((core, n / (time.perf_counter() - t0)))
+
+
+def side_by_side(robot, variant, mode, seconds: float = 6.0) -> dict | None:
+    """One env in one process on one core, alone and then with a second one on the other core at
+    the same time: how much two workers can add on this machine (they share its caches)."""
+    import multiprocessing as mp
+    if not hasattr(os, "sched_setaffinity") or len(os.sched_getaffinity(0)) < 2:
+        return None
+    cores = sorted(os.sched_getaffinity(0))[:2]
+    ctx = mp.get_context("spawn")
+    rates = {}
+    for label, used in (("alone", cores[:1]), ("together", cores)):
+        out = ctx.Queue()
+        start = time.time() + 8.0          # after every process has imported and built its env
+        procs = [ctx.Process(target=_steps_per_s_on_core, args=(robot, variant, mode, seconds, c, start, out))
+                 for c in used]
+        for p in procs:
+            p.start()
+        rates[label] = sorted(out.get() for _ in procs)
+        for p in procs:
+            p.join()
+    alone = rates["alone"][0][1]
+    together = [round(r, 1) for _, r in rates["together"]]
+    return {"alone_steps_per_s": round(alone, 1), "together_steps_per_s": together,
+            "two_process_scaling": round(sum(together) / alone, 2)}
 
 
 def breakdown(robot, variant, mode, steps, workers: int = 2) -> dict:
@@ -126,6 +172,10 @@ def main() -> int:
                                                   workers=args.workers)
             print(name, result[name], "async:", result["async_one_env_per_worker"][name],
                   result["breakdown"][name], flush=True)
+    if not args.only or "littledog" in args.only:
+        # why two workers give less than twice one: the two cores slow each other down
+        result["side_by_side_littledog_residual"] = side_by_side("littledog", None, "residual")
+        print("side by side:", result["side_by_side_littledog_residual"], flush=True)
     for name, target in TARGETS.items():
         if name in result:
             result["targets"].append({"target": f"{name} >= {target} policy steps/s with {args.workers} workers "
