@@ -237,6 +237,7 @@ class ReferenceController(Controller):
         self.scheduler = GaitScheduler(make_gait(gait, self.spec), self.roles,
                                        settle_before_first_lift=self.spec.kind == "biped")
         self.biped = self.spec.kind == "biped"
+        self.any_flat = any(f.type == "flat" for f in self.spec.feet)
         self.footholds = FootholdPlanner(self.foothold_nominal, self.h_nominal, cfg.reach_share * self.h_nominal,
                                          k_velocity=cfg.foothold_gain)
         # Bipeds place feet by the LIPM's DCM (capture point) for a periodic gait
@@ -477,7 +478,8 @@ class ReferenceController(Controller):
             self.yaw_des = state.yaw + np.sign(yaw_err) * 0.3
         c_yaw, s_yaw = math.cos(self.yaw_des), math.sin(self.yaw_des)
         Rz = np.array(((c_yaw, -s_yaw, 0.0), (s_yaw, c_yaw, 0.0), (0.0, 0.0, 1.0)))     # _rz(yaw_des)
-        v_cmd = np.array((c_yaw * command.vx - s_yaw * command.vy, s_yaw * command.vx + c_yaw * command.vy, 0.0))
+        vcx, vcy = c_yaw * command.vx - s_yaw * command.vy, s_yaw * command.vx + c_yaw * command.vy
+        v_cmd = np.array((vcx, vcy, 0.0))
         com = dyn.com
         height = command.body_height
         if height is None:
@@ -492,7 +494,8 @@ class ReferenceController(Controller):
             p_xy, v_xy = self._crawl_reference(state, contact, v_cmd)
             self.p_des[:2], self.v_des[:2] = p_xy, v_xy
         else:
-            self.p_des[:2] += v_cmd[:2] * dt
+            self.p_des[0] += vcx * dt          # v_cmd's x and y, as floats
+            self.p_des[1] += vcy * dt
             self.v_des = v_cmd.copy()
         self.dcm_walk = self.biped and gait.duty < 1.0 and not settling
         if self.dcm_walk:
@@ -530,7 +533,8 @@ class ReferenceController(Controller):
             if self.biped:
                 targets = self._biped_footholds(contact, time_to_td, command, ground)
             else:
-                targets = self.footholds.plan(com + self.com_offset * np.array([1, 1, 0]), state.yaw, v_world,
+                (cx, cy, _), (ox, oy, _) = com.tolist(), self.com_offset.tolist()
+                targets = self.footholds.plan((cx + ox, cy + oy, 0.0), state.yaw, v_world,
                                               v_cmd, command.yaw_rate, time_to_td, gait.stance_time,
                                               self._terrain_fn(), static=gait.static,
                                               width_share=gait.stance_width,
@@ -598,8 +602,8 @@ class ReferenceController(Controller):
             "sole_rotation": Rz,       # flat soles swing level, heading with the body
             "posture": self.spec.home,
             # flat soles get the MPC's moment too (their QP block is a 6-D wrench)
-            "wrenches": {i: (np.concatenate((f_ref[i], m_ref[i])) if self.dyn.flat[i] else f_ref[i])
-                         for i in range(self.n_feet)},
+            "wrenches": ({i: (np.concatenate((f_ref[i], m_ref[i])) if self.dyn.flat[i] else f_ref[i])
+                          for i in range(self.n_feet)} if self.any_flat else dict(enumerate(f_ref))),
         }
         # Early touchdown: a swinging foot late in its swing that already touches the ground is
         # a stance foot for the QP (otherwise the swing task keeps pushing it into the ground).
