@@ -476,11 +476,12 @@ class ReferenceController(Controller):
         yaw_err = (self.yaw_des - state.yaw + np.pi) % (2 * np.pi) - np.pi
         if abs(yaw_err) > 0.3:
             self.yaw_des = state.yaw + np.sign(yaw_err) * 0.3
-        c_yaw, s_yaw = math.cos(self.yaw_des), math.sin(self.yaw_des)
-        Rz = np.array(((c_yaw, -s_yaw, 0.0), (s_yaw, c_yaw, 0.0), (0.0, 0.0, 1.0)))     # _rz(yaw_des)
+        Rz = _rz(self.yaw_des)
+        c_yaw, s_yaw = math.cos(self.yaw_des), math.sin(self.yaw_des)     # Rz's entries, as floats
         vcx, vcy = c_yaw * command.vx - s_yaw * command.vy, s_yaw * command.vx + c_yaw * command.vy
         v_cmd = np.array((vcx, vcy, 0.0))
         com = dyn.com
+        ox, oy, oz = self.com_offset.tolist()      # base minus CoM, fixed at reset
         height = command.body_height
         if height is None:
             height = self.gait_body_height()
@@ -533,7 +534,7 @@ class ReferenceController(Controller):
             if self.biped:
                 targets = self._biped_footholds(contact, time_to_td, command, ground)
             else:
-                (cx, cy, _), (ox, oy, _) = com.tolist(), self.com_offset.tolist()
+                cx, cy, _ = com.tolist()
                 targets = self.footholds.plan((cx + ox, cy + oy, 0.0), state.yaw, v_world,
                                               v_cmd, command.yaw_rate, time_to_td, gait.stance_time,
                                               self._terrain_fn(), static=gait.static,
@@ -589,7 +590,7 @@ class ReferenceController(Controller):
         a_max = 2 * GRAVITY
 
         # --- WBC every tick --------------------------------------------------------------------
-        (px, py, pz), (ox, oy, oz), (sx, sy) = self.p_des.tolist(), self.com_offset.tolist(), self.sway.tolist()
+        (px, py, pz), (sx, sy) = self.p_des.tolist(), self.sway.tolist()
         (vx, vy, vz), (wx, wy) = self.v_des.tolist(), self.sway_rate.tolist()
         references = {
             "base_rotation": Rz @ self.R_home_tilt,      # Rz: the heading reference of this tick
