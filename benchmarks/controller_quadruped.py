@@ -44,25 +44,28 @@ vx = 0.0
 yaw_rate = 0.0
 """
 
+# The real-time factor moves by +-25% from one minute to the next on this project's 2-core
+# machines (the README's speed notes): the LittleDog trot is timed three more times, spread over
+# the benchmark, and the target counts as held only if every one of the four runs meets it.
+SPEED_REPEATS = ["littledog_trot_speed_2", "littledog_trot_speed_3", "littledog_trot_speed_4"]
+TROT = ("littledog", "trot", 0.3, 0.0, 20.0, None, None)
+
 # name, robot, gait, vx, yaw_rate, seconds, push (t, (vx, vy)) or None, script or None
 RUNS = [
     ("littledog_crawl", "littledog", "crawl", 0.08, 0.0, 30.0, None, None),
-    ("littledog_trot", "littledog", "trot", 0.3, 0.0, 20.0, None, None),
+    ("littledog_trot", *TROT),
+    (SPEED_REPEATS[0], *TROT),
     ("littledog_trot_turn", "littledog", "trot", 0.2, 0.5, 20.0, None, None),
     ("littledog_walk", "littledog", "walk", 0.15, 0.0, 20.0, None, None),
+    (SPEED_REPEATS[1], *TROT),
     ("littledog_pace", "littledog", "pace", 0.15, 0.0, 20.0, None, None),
     ("littledog_bound", "littledog", "bound", 0.3, 0.0, 20.0, None, None),
+    (SPEED_REPEATS[2], *TROT),
     ("littledog_trot_push", "littledog", "trot", 0.2, 0.0, 10.0, (5.0, (0.0, 0.3)), None),
     ("littledog_script", "littledog", "stand", 0.0, 0.0, 28.0, None, SCRIPT),
     ("jidog8_trot", "jidog8", "trot", 0.3, 0.0, 20.0, None, None),
     ("jidog4_trot", "jidog4", "trot", 0.3, 0.0, 20.0, None, None),
 ]
-# The real-time factor moves by +-25% from one minute to the next on this project's 2-core
-# machines (the README's speed notes): the LittleDog trot is timed three more times, spread over
-# the benchmark, and the target counts as held only if every one of the four runs meets it.
-SPEED_REPEATS = ["littledog_trot_speed_2", "littledog_trot_speed_3", "littledog_trot_speed_4"]
-for i, name in enumerate(SPEED_REPEATS):
-    RUNS.insert(2 + 3 * i, (name, "littledog", "trot", 0.3, 0.0, 20.0, None, None))
 
 
 def run(name, robot_name, gait, vx, yaw_rate, seconds, push, script):
