@@ -9,7 +9,8 @@ fall and auto-reset, as in early training). For comparison, "async_one_env_per_w
 gymnasium's AsyncVectorEnv with one env per worker process (what this benchmark measured first).
 "side_by_side_littledog_residual": one LittleDog residual env per process, a process alone on one
 core and then two at once on the two cores (each one's steps per second, and their sum over the
-one alone): the limit two workers meet on a machine whose cores share caches. Breakdown: one env in this process, the same actions, each policy step split into MPC (whole
+one alone): the limit two workers meet on a machine whose two cores slow each other down.
+Breakdown: one env in this process, the same actions, each policy step split into MPC (whole
 updates), WBC (whole ticks), physics (Simulator stepping) and the rest (Python: env, observations,
 rewards, gait, footholds, the controller's glue), and `physics_only_ceiling_steps_per_s`: the
 throughput of `--workers` cores doing nothing but that step's physics (what no Python work can
@@ -85,7 +86,7 @@ def _steps_per_s_on_core(robot, variant, mode, seconds, core, start, out) -> Non
 
 def side_by_side(robot, variant, mode, seconds: float = 6.0) -> dict | None:
     """One env in one process on one core, alone and then with a second one on the other core at
-    the same time: how much two workers can add on this machine (they share its caches)."""
+    the same time: how much a second worker can add on this machine."""
     import multiprocessing as mp
     if not hasattr(os, "sched_setaffinity") or len(os.sched_getaffinity(0)) < 2:
         return None
