@@ -38,15 +38,30 @@ def actor_names(joint_names: list[str], action_dim: int, base_velocity: bool = F
 def actor_observation(state: RobotState, home_q: np.ndarray, command_vec: np.ndarray, phase: float,
                       last_action: np.ndarray, base_velocity: bool = False) -> np.ndarray:
     """Float32 vector in the order of `actor_names`."""
-    two_pi_phase = 2.0 * np.pi * phase
-    parts = [state.gravity_body, state.imu_gyro if state.imu_gyro.any() else state.base_ang_vel,
-             command_vec, (np.cos(two_pi_phase), np.sin(two_pi_phase)),
-             state.q - home_q, state.dq, last_action]
-    if base_velocity:
-        c, s = np.cos(state.yaw), np.sin(state.yaw)
-        v = state.base_lin_vel
-        parts.append((c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]))
-    return np.concatenate(parts).astype(np.float32)
+    return actor_features(state.gravity_body, state.imu_gyro, state.base_ang_vel, command_vec, phase,
+                          state.q - home_q, state.dq, last_action, state.yaw if base_velocity else None,
+                          state.base_lin_vel)
+
+
+def actor_features(gravity_body, imu_gyro, base_ang_vel, command_vec, phase, q_rel, dq, last_action,
+                   yaw=None, base_lin_vel=None) -> np.ndarray:
+    """`actor_observation` from its parts: one robot's vectors, or a batch's (a leading env axis
+    on every argument, `phase` and `yaw` then 1-D): float32, in the order of `actor_names`.
+    The gyro where the IMU reports one, else the base's angular velocity; the heading-frame base
+    velocity only where `yaw` is given."""
+    has_gyro = np.any(imu_gyro, axis=-1, keepdims=True)
+    two_pi_phase = 2.0 * np.pi * np.asarray(phase)
+    parts = [gravity_body, np.where(has_gyro, imu_gyro, base_ang_vel), command_vec,
+             np.stack([np.cos(two_pi_phase), np.sin(two_pi_phase)], axis=-1), q_rel, dq, last_action]
+    if yaw is not None:
+        parts.append(heading_velocity(yaw, base_lin_vel))
+    return np.concatenate(parts, axis=-1).astype(np.float32)
+
+
+def heading_velocity(yaw, v) -> np.ndarray:
+    """World linear velocity (..., 3) in the heading frame (yaw-only rotation)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1], v[..., 2]], axis=-1)
 
 
 def controller_phase(controller) -> float | None:

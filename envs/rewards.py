@@ -2,8 +2,9 @@
 
     total, terms = compute_reward(weights, info)      # weights: {"tracking_vx": 1.0, ...}
 
-Each term returns an unweighted value per policy step; `terms` holds weight * value per name, so the
-training log can show which term drives the return. Three ready sets (`REWARD_SETS`):
+Each term returns an unweighted value per policy step, for one env or, with every StepInfo array
+given a leading env axis, for a batch of envs (numpy over the last axes); `terms` holds
+weight * value per name, so the training log can show which term drives the return. Three ready sets (`REWARD_SETS`):
 - "t1_thesis": the seed thesis's table A.2 for the T1 (weights as published);
 - "jidog_proposal": the Ji-Dog proposal's list (goal, progress, mass-centre height, velocity,
   stability, energy, fall, contact pattern; its k1..k6 are unpublished, chosen here);
@@ -20,7 +21,8 @@ TRACKING_SIGMA = 0.25     # exp(-err^2 / sigma), as legged_gym's tracking_sigma 
 
 @dataclass
 class StepInfo:
-    """What the reward terms read, filled once per policy step by the environment."""
+    """What the reward terms read, filled once per policy step by the environment: the shapes
+    below for one env, each with a leading env axis for a batch (scalars become arrays)."""
 
     vel: np.ndarray            # heading-frame (vx, vy, yaw_rate)
     cmd: np.ndarray            # commanded (vx, vy, yaw_rate)
@@ -55,144 +57,150 @@ class StepInfo:
     goal_reached: bool = False
 
 
-def survival(i: StepInfo) -> float:
-    return 0.0 if i.fell else 1.0
+def _sq(a: np.ndarray) -> np.ndarray:
+    """a . a over the last axis (one env's vector, or each row of a batch)."""
+    return np.einsum("...i,...i->...", a, a)
 
 
-def tracking_vx(i: StepInfo) -> float:
-    return float(np.exp(-(i.cmd[0] - i.vel[0]) ** 2 / TRACKING_SIGMA))
+def survival(i: StepInfo):
+    return np.where(i.fell, 0.0, 1.0)
 
 
-def tracking_vy(i: StepInfo) -> float:
-    return float(np.exp(-(i.cmd[1] - i.vel[1]) ** 2 / TRACKING_SIGMA))
+def tracking_vx(i: StepInfo):
+    return np.exp(-(i.cmd[..., 0] - i.vel[..., 0]) ** 2 / TRACKING_SIGMA)
 
 
-def tracking_yaw(i: StepInfo) -> float:
-    return float(np.exp(-(i.cmd[2] - i.vel[2]) ** 2 / TRACKING_SIGMA))
+def tracking_vy(i: StepInfo):
+    return np.exp(-(i.cmd[..., 1] - i.vel[..., 1]) ** 2 / TRACKING_SIGMA)
 
 
-def tracking_error_sq(i: StepInfo) -> float:
+def tracking_yaw(i: StepInfo):
+    return np.exp(-(i.cmd[..., 2] - i.vel[..., 2]) ** 2 / TRACKING_SIGMA)
+
+
+def tracking_error_sq(i: StepInfo):
     """Squared velocity-tracking error (the quantity velocity_rmse averages): a dense penalty,
     capped at 1 (m/s)^2 so the flailing of a fall does not swamp the critic."""
-    return float(min(np.sum((i.cmd - i.vel) ** 2), 1.0))
+    return np.minimum(_sq(i.cmd - i.vel), 1.0)
 
 
-def base_height(i: StepInfo) -> float:
-    return float((i.height - i.height_target) ** 2)
+def base_height(i: StepInfo):
+    return (np.asarray(i.height) - i.height_target) ** 2
 
 
-def orientation(i: StepInfo) -> float:
-    return float(i.gravity_xy @ i.gravity_xy)
+def orientation(i: StepInfo):
+    return _sq(i.gravity_xy)
 
 
-def torque(i: StepInfo) -> float:
-    return float(i.tau @ i.tau)
+def torque(i: StepInfo):
+    return _sq(i.tau)
 
 
-def torque_tiredness(i: StepInfo) -> float:
-    r = i.tau / i.tau_max
-    return float(r @ r)
+def torque_tiredness(i: StepInfo):
+    return _sq(i.tau / i.tau_max)
 
 
-def power(i: StepInfo) -> float:
-    return float(max(i.tau @ i.dq, 0.0))
+def power(i: StepInfo):
+    return np.maximum(np.einsum("...i,...i->...", i.tau, i.dq), 0.0)
 
 
-def lin_vel_z(i: StepInfo) -> float:
-    return float(i.lin_vel_z ** 2)
+def lin_vel_z(i: StepInfo):
+    return np.asarray(i.lin_vel_z) ** 2
 
 
-def ang_vel_xy(i: StepInfo) -> float:
-    return float(i.ang_vel_xy @ i.ang_vel_xy)
+def ang_vel_xy(i: StepInfo):
+    return _sq(i.ang_vel_xy)
 
 
-def joint_velocity(i: StepInfo) -> float:
-    return float(i.dq @ i.dq)
+def joint_velocity(i: StepInfo):
+    return _sq(i.dq)
 
 
-def joint_acceleration(i: StepInfo) -> float:
-    return float(i.ddq @ i.ddq)
+def joint_acceleration(i: StepInfo):
+    return _sq(i.ddq)
 
 
-def base_acceleration(i: StepInfo) -> float:
-    return float(i.base_acc @ i.base_acc)
+def base_acceleration(i: StepInfo):
+    return _sq(i.base_acc)
 
 
-def action_rate(i: StepInfo) -> float:
-    d = i.action - i.last_action
-    return float(d @ d)
+def action_rate(i: StepInfo):
+    return _sq(i.action - i.last_action)
 
 
-def joint_position_limit(i: StepInfo) -> float:
-    return float(np.sum(i.q > i.q_high) + np.sum(i.q < i.q_low))
+def joint_position_limit(i: StepInfo):
+    return (np.sum(i.q > i.q_high, axis=-1) + np.sum(i.q < i.q_low, axis=-1)).astype(float)
 
 
-def collision(i: StepInfo) -> float:
-    return float(i.collisions)
+def collision(i: StepInfo):
+    return np.asarray(i.collisions, dtype=float)
 
 
-def feet_swing(i: StepInfo) -> float:
+def feet_swing(i: StepInfo):
     """1 for each foot that is off the ground while the gait says it swings (table A.2)."""
-    return float(np.mean(i.swing_planned & ~i.contact)) if len(i.contact) else 0.0
+    if i.contact.shape[-1] == 0:
+        return np.zeros(i.contact.shape[:-1])
+    return np.mean(i.swing_planned & ~i.contact, axis=-1)
 
 
-def feet_slip(i: StepInfo) -> float:
-    v = i.feet_vel[i.contact]
-    return float(np.sum(v * v))
+def feet_slip(i: StepInfo):
+    v = i.feet_vel * i.contact[..., None]         # the feet on the ground
+    return np.sum(v * v, axis=(-2, -1))
 
 
-def feet_yaw(i: StepInfo) -> float:
-    return float(i.feet_yaw_err @ i.feet_yaw_err)
+def feet_yaw(i: StepInfo):
+    return _sq(i.feet_yaw_err)
 
 
-def feet_roll(i: StepInfo) -> float:
-    return float(i.feet_roll @ i.feet_roll)
+def feet_roll(i: StepInfo):
+    return _sq(i.feet_roll)
 
 
-def feet_distance(i: StepInfo) -> float:
-    return float(max(i.feet_distance_ref - i.feet_distance, 0.0))
+def feet_distance(i: StepInfo):
+    return np.maximum(i.feet_distance_ref - np.asarray(i.feet_distance), 0.0)
 
 
-def energy(i: StepInfo) -> float:
-    return float(np.sum(np.abs(i.tau * i.dq)))
+def energy(i: StepInfo):
+    return np.sum(np.abs(i.tau * i.dq), axis=-1)
 
 
-def stability(i: StepInfo, threshold: float = 0.25) -> float:
+def stability(i: StepInfo, threshold: float = 0.25):
     """How far roll and pitch exceed the allowed range (rad), the proposal's stability penalty."""
-    return float(max(abs(i.rpy[0]) - threshold, 0.0) + max(abs(i.rpy[1]) - threshold, 0.0))
+    return np.maximum(np.abs(i.rpy[..., 0]) - threshold, 0.0) + np.maximum(np.abs(i.rpy[..., 1]) - threshold, 0.0)
 
 
-def mass_centre(i: StepInfo) -> float:
-    return float(np.exp(-abs(i.height - i.height_target)))
+def mass_centre(i: StepInfo):
+    return np.exp(-np.abs(np.asarray(i.height) - i.height_target))
 
 
-def velocity(i: StepInfo) -> float:
-    return float(np.exp(-(abs(i.vel[0] - i.cmd[0]) + abs(i.vel[1] - i.cmd[1]))))
+def velocity(i: StepInfo):
+    return np.exp(-(np.abs(i.vel[..., 0] - i.cmd[..., 0]) + np.abs(i.vel[..., 1] - i.cmd[..., 1])))
 
 
-def fall(i: StepInfo) -> float:
-    return 1.0 if i.fell else 0.0
+def fall(i: StepInfo):
+    return np.where(i.fell, 1.0, 0.0)
 
 
-def contact_pattern(i: StepInfo) -> float:
+def contact_pattern(i: StepInfo):
     """The proposal's contact penalty: all four feet up or all down, or both feet of a side up."""
     c = i.contact
-    if len(c) != 4:
-        return 0.0
-    side_up = (not c[0] and not c[2]) or (not c[1] and not c[3])   # FL, FR, HL, HR order
-    return 1.0 if (c.all() or not c.any() or side_up) else 0.0
+    if c.shape[-1] != 4:
+        return np.zeros(c.shape[:-1])
+    up = ~c
+    side_up = (up[..., 0] & up[..., 2]) | (up[..., 1] & up[..., 3])   # FL, FR, HL, HR order
+    return np.where(c.all(axis=-1) | up.all(axis=-1) | side_up, 1.0, 0.0)
 
 
-def progress(i: StepInfo) -> float:
-    return 0.0 if i.goal_dist is None else float(np.exp(-i.goal_dist))
+def progress(i: StepInfo):
+    return 0.0 if i.goal_dist is None else np.exp(-np.asarray(i.goal_dist))
 
 
-def goal_progress(i: StepInfo) -> float:
-    return float(i.goal_progress / i.dt) if i.goal_dist is not None else 0.0
+def goal_progress(i: StepInfo):
+    return np.asarray(i.goal_progress) / i.dt if i.goal_dist is not None else 0.0
 
 
-def goal(i: StepInfo) -> float:
-    return 1.0 if i.goal_reached else 0.0
+def goal(i: StepInfo):
+    return np.where(i.goal_reached, 1.0, 0.0)
 
 
 TERMS = {f.__name__: f for f in (
@@ -221,9 +229,17 @@ REWARD_SETS = {
 }
 
 
-def compute_reward(weights: dict[str, float], info: StepInfo) -> tuple[float, dict[str, float]]:
+def compute_reward(weights: dict[str, float], info: StepInfo) -> tuple:
+    """(total, {name: weight * term}). One env's StepInfo gives floats; a batch's (every field with
+    a leading env axis, envs/locomotion_env.py's finish_steps) gives arrays, one value per env."""
     terms = {name: w * TERMS[name](info) for name, w in weights.items() if w != 0.0}
-    return float(sum(terms.values())), terms
+    if np.ndim(info.vel) == 1:
+        terms = {name: float(v) for name, v in terms.items()}
+        return float(sum(terms.values())), terms
+    shape = np.shape(info.vel)[:-1]
+    # a term that does not depend on the env (no goal in a velocity task) is a scalar: one per env
+    terms = {name: v if np.shape(v) == shape else np.full(shape, v, dtype=float) for name, v in terms.items()}
+    return sum(terms.values()) if terms else np.zeros(shape), terms
 
 
 def check_weights(weights: dict[str, float]) -> None:

@@ -99,11 +99,13 @@ def quat_to_rotmat(quat_wxyz: np.ndarray) -> np.ndarray:
 
 
 def rotmat_to_rpy(R: np.ndarray) -> np.ndarray:
-    """Roll, pitch, yaw (Z-Y-X intrinsic, as IMUs and the Booster SDK report them)."""
-    pitch = -np.arcsin(min(max(float(R[2, 0]), -1.0), 1.0))
-    roll = np.arctan2(R[2, 1], R[2, 2])
-    yaw = np.arctan2(R[1, 0], R[0, 0])
-    return np.array([roll, pitch, yaw])
+    """Roll, pitch, yaw (Z-Y-X intrinsic, as IMUs and the Booster SDK report them), of one
+    rotation (3 x 3) or a stack of them (... x 3 x 3)."""
+    R = np.asarray(R)
+    pitch = -np.arcsin(np.clip(R[..., 2, 0], -1.0, 1.0))
+    roll = np.arctan2(R[..., 2, 1], R[..., 2, 2])
+    yaw = np.arctan2(R[..., 1, 0], R[..., 0, 0])
+    return np.stack([roll, pitch, yaw], axis=-1)
 
 
 @dataclass
