@@ -160,7 +160,7 @@ class _LearnedController(Controller):
 
     def set_action(self, action: np.ndarray) -> None:
         self.last_action = self.action.copy()
-        self.action = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+        self.action = np.minimum(np.maximum(np.asarray(action, dtype=float), -1.0), 1.0)   # np.clip, without its overhead
 
     def _run_policy_if_due(self, state: RobotState, command: Command) -> None:
         if self.clock is not None and self.clock.due():

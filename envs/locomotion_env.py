@@ -20,21 +20,25 @@ action; no base linear velocity) with noise, "critic" = the noise-free actor gro
 terms (accelerometer, base linear velocity, base height, push velocity, feet air time, contacts, feet
 velocities, and for residual the reference's own joint targets and torques). Names: `obs_names`.
 
+A step is `advance` (the physics, env by env) and then `finish_steps` (velocities, rewards, the
+task, observations: numpy over a batch of envs of one config). `step` runs both for this env;
+envs/vector_env.py runs them for all of a process's envs at once, with the same results.
+
 Faults: a ControllerFault or a NaN state ends the episode (terminated, info["fault"]); a fall
 (METRICS.md) ends it with info["fell"] = True.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field, fields, replace
 
 import gymnasium as gym
 import numpy as np
 
 from stridelab.control import ControllerFault, make_reference_controller
-from stridelab.control.observation import actor_names, actor_observation, controller_phase
+from stridelab.control.observation import actor_features, actor_names, controller_phase, heading_velocity
 from stridelab.control.policy import ActionConfig, PolicyController, ResidualController
 from stridelab.models import Command, JointCommand, UserError, load_robot
+from stridelab.models.types import rotmat_to_rpy
 
 from .randomization import DomainRandomization, Perturbation, restore_nominal
 from .rewards import REWARD_SETS, StepInfo, check_weights, compute_reward
@@ -222,6 +226,12 @@ class LocomotionEnv(gym.Env):
             noise[slices[k]] = v
         return noise
 
+    @property
+    def vector_env_class(self):
+        """The vector env that steps many of these at once (rl/vector.py's sync_vector_env)."""
+        from .vector_env import LocomotionVectorEnv
+        return LocomotionVectorEnv
+
     def layout_metadata(self) -> dict:
         """What a checkpoint records about this env, so deploy and eval rebuild the same thing."""
         return {"robot": self.spec_.name, "variant": self.spec_.variant, "env": self.config.to_dict(),
@@ -256,101 +266,57 @@ class LocomotionEnv(gym.Env):
         self.fault = None
         self._sample_task(rng, first=True)
         self.episode_return = 0.0
-        return self._observe(), {"command": self.command_vec.copy()}
+        return {k: v[0] for k, v in observe([self]).items()}, {"command": self.command_vec.copy()}
 
     def step(self, action):
-        c, sim = self.config, self.sim
         a = np.clip(np.asarray(action, dtype=float).reshape(self.act_dim), -1.0, 1.0)
         if not np.all(np.isfinite(a)):
             raise ValueError("the action contains NaN or inf")
+        advance([self], a[None])
+        obs, rewards, terminated, truncated, out = finish_steps([self], a[None])
+        return {k: v[0] for k, v in obs.items()}, float(rewards[0]), bool(terminated[0]), bool(truncated[0]), \
+            _one_info(out, 0)
+
+    def _advance(self, a: np.ndarray) -> None:
+        """The physics of one policy step under the (clipped) action `a`: the controller at its
+        rate and the simulator between its ticks. Leaves the new state and what the step's ticks
+        add up (yaw rate, torques) for finish_steps. (A direct position policy: advance_servo.)"""
+        c, sim = self.config, self.sim
         self.controller.set_action(a)
-        start_xy, start_yaw = self.state.base_pos[:2].copy(), self.state.yaw
+        self._start_xy, self._start_yaw = self.state.base_pos[:2].copy(), self.state.yaw
         tau_sum = np.zeros(self.n)
-        contact_any = np.zeros(self.nf, dtype=bool)
         ticks = 0
         yaw_rate_sum = 0.0
-        if self.fast_physics and self.tick_callback is None:
-            # direct position policy: one held PD command, the law inside MuJoCo (Simulator.step_servo)
+        goal = c.task == "goal"           # a velocity task's command is held for the policy step
+        command = None if goal else self._reference_command()
+        for _ in range(self.n_control):
             self._maybe_push(sim.t)
-            jc = self.controller.act(self.state, self._reference_command())
-            ctl = self.controller          # act() advanced the phase clock by one tick; the step is n
-            ctl.phase = (ctl.phase + (self.n_control - 1) * self.control_dt / ctl.phase_period) % 1.0
-            kp, kd = jc.kp * self.dr_sample.kp_scale, jc.kd * self.dr_sample.kd_scale
-            # falls checked once per policy step: the episode can only end here anyway, and a
-            # tilt past 57 degrees or a drop below fall height does not come and go within 20 ms
-            # (the body-contact clock counts 20 ms steps of its 0.2 s)
-            n_steps = self.n_sub * self.n_control
-            sim.step_servo(jc.q_des, kp, kd, n_steps, check_every=n_steps)
+            if goal:
+                command = self._reference_command()
+            try:
+                jc = self.controller.act(self.state, command)
+            except ControllerFault as exc:
+                self.fault = str(exc)
+                break
+            if self.dr.kp_scale is not None or self.dr.kd_scale is not None:
+                jc = JointCommand(jc.q_des, jc.dq_des, jc.tau_ff, jc.kp * self.dr_sample.kp_scale,
+                                  jc.kd * self.dr_sample.kd_scale)
+            sim.step(jc, self.n_sub)
             self.state = state = sim.state()
-            ticks = self.n_control
-            yaw_rate_sum = ticks * float((state.rotation @ state.base_ang_vel)[2])
-            tau_sum = sim.last_tau * ticks
-            contact_any = state.foot_contact.copy()
-            self.air_time = np.where(state.foot_contact, 0.0, self.air_time + c.policy_dt)
             if not state.is_finite():
                 self.fault = f"t={sim.t:.3f} s: the simulated state became NaN"
-        else:
-            goal = c.task == "goal"           # a velocity task's command is held for the policy step
-            command = None if goal else self._reference_command()
-            for _ in range(self.n_control):
-                self._maybe_push(sim.t)
-                if goal:
-                    command = self._reference_command()
-                try:
-                    jc = self.controller.act(self.state, command)
-                except ControllerFault as exc:
-                    self.fault = str(exc)
-                    break
-                if self.dr.kp_scale is not None or self.dr.kd_scale is not None:
-                    jc = JointCommand(jc.q_des, jc.dq_des, jc.tau_ff, jc.kp * self.dr_sample.kp_scale,
-                                      jc.kd * self.dr_sample.kd_scale)
-                sim.step(jc, self.n_sub)
-                self.state = state = sim.state()
-                if not state.is_finite():
-                    self.fault = f"t={sim.t:.3f} s: the simulated state became NaN"
-                    break
-                ticks += 1
-                # the world yaw rate, (R w)[2], in floats
-                (r20, r21, r22), (wx, wy, wz) = state.rotation[2].tolist(), state.base_ang_vel.tolist()
-                yaw_rate_sum += r20 * wx + r21 * wy + r22 * wz
-                tau_sum += sim.last_tau
-                contact_any |= state.foot_contact
-                self.air_time = np.where(state.foot_contact, 0.0, self.air_time + self.control_dt)
-                if self.tick_callback is not None:
-                    self.tick_callback(self, command)
-                if sim.fell() is not None:
-                    break
-        vel = self._mean_velocity(start_xy, start_yaw, max(ticks, 1) * self.control_dt, yaw_rate_sum / max(ticks, 1))
-        self.steps += 1
-        self.push_vel *= 0.5    # the critic sees a kick for a few policy steps
-        state = self.state
-        fell = sim.fell() is not None
-        faulted = self.fault is not None
-        feet = self._feet_pos()
-        self.feet_vel = (feet - self.prev_feet) / c.policy_dt
-        self.prev_feet = feet
-        info = self._step_info(a, vel, tau_sum / max(ticks, 1), fell or faulted, contact_any)
-        reward, terms = compute_reward(self.weights, info)
-        self.prev_dq = state.dq.copy()
-        self.prev_lin_vel = state.base_lin_vel.copy()
-        if c.task == "goal" and info.goal_reached:
-            self._sample_goal(self.np_random)
-        elif c.task == "velocity" and c.command is None and self.steps * c.policy_dt >= self.t_resample:
-            self._sample_command(self.np_random)
-        terminated = bool(fell or faulted)
-        truncated = bool(self.steps >= self.max_steps and not terminated)
-        self.episode_return += reward
-        out = {"vel": vel, "command": info.cmd.copy(), "reward_terms": terms, "fell": fell}
-        if faulted:
-            out["fault"] = self.fault
-        obs = self._observe()
-        # the critic holds the clean actor group, and the actor adds finite noise to it: one sum
-        # (NaN and inf propagate through it) tells both
-        if not math.isfinite(float(obs["critic"].sum())):
-            obs = {k: np.nan_to_num(v, nan=0.0, posinf=0.0, neginf=0.0) for k, v in obs.items()}
-            terminated = True
-            out.setdefault("fault", "non-finite observation")
-        return obs, float(reward), terminated, truncated, out
+                break
+            ticks += 1
+            # the world yaw rate, (R w)[2], in floats
+            (r20, r21, r22), (wx, wy, wz) = state.rotation[2].tolist(), state.base_ang_vel.tolist()
+            yaw_rate_sum += r20 * wx + r21 * wy + r22 * wz
+            tau_sum += sim.last_tau
+            self.air_time = np.where(state.foot_contact, 0.0, self.air_time + self.control_dt)
+            if self.tick_callback is not None:
+                self.tick_callback(self, command)
+            if sim.fell() is not None:
+                break
+        self._ticks, self._yaw_rate_sum, self._tau_sum = ticks, yaw_rate_sum, tau_sum
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -407,17 +373,6 @@ class LocomotionEnv(gym.Env):
         v = self.command_vec
         return Command(vx=float(v[0]), vy=float(v[1]), yaw_rate=float(v[2]), gait=self.gait_name)
 
-    def _mean_velocity(self, start_xy, start_yaw, duration: float, yaw_rate: float) -> np.ndarray:
-        """Heading-frame (vx, vy) averaged over the policy step (displacement / time) and the world
-        yaw rate averaged over its control ticks: the 20 ms samples of METRICS.md's velocity_rmse.
-        (Not the Euler yaw's derivative: with the trot's roll and pitch rocking it differs.)"""
-        state = self.state
-        dyaw = (state.yaw - start_yaw + np.pi) % (2 * np.pi) - np.pi
-        mid = start_yaw + 0.5 * dyaw
-        d = (state.base_pos[:2] - start_xy) / duration
-        c, s = np.cos(mid), np.sin(mid)
-        return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], yaw_rate])
-
     # --- pushes ------------------------------------------------------------------------------
     def _maybe_push(self, t: float) -> None:
         if self.t_next_push is not None and t >= self.t_next_push:
@@ -447,61 +402,193 @@ class LocomotionEnv(gym.Env):
         p = controller_phase(self.controller.reference) if self.config.mode == "residual" else self.controller.phase
         return p or 0.0
 
-    def _observe(self) -> dict:
-        state = self.state
-        clean = actor_observation(state, self.home, self._command_obs(), self._phase(), self.controller.action,
-                                  self.actor_base_velocity)
-        noisy = clean + self._noise * self.np_random.standard_normal(len(clean)).astype(np.float32)
-        c, s = np.cos(state.yaw), np.sin(state.yaw)
-        v = state.base_lin_vel
-        priv = [state.imu_acc, (c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]), (self.sim.base_height(),),
-                self.push_vel, self.air_time, state.foot_contact.astype(float), self.feet_vel.ravel()]
-        if self.config.mode == "residual":
-            ref = self.controller.last_reference
-            if ref is None:
-                priv += [np.zeros(self.n), np.zeros(self.n)]
-            else:
-                priv += [ref.q_des - self.home, ref.tau_ff / self.tau_max]
-        critic = np.concatenate([clean, np.concatenate([np.ravel(p) for p in priv]).astype(np.float32)])
-        return {"actor": noisy.astype(np.float32), "critic": critic.astype(np.float32)}
 
-    def _step_info(self, a, vel, tau_mean, fell, contact_any) -> StepInfo:
-        state, c, sim = self.state, self.config, self.sim
-        gb = state.gravity_body
-        ddq = (state.dq - self.prev_dq) / c.policy_dt
-        base_acc = (state.base_lin_vel - self.prev_lin_vel) / c.policy_dt
-        ids = self.robot.foot_site_ids
-        if self.biped:
-            rots = sim.data.site_xmat[ids].reshape(-1, 3, 3)
-            feet_yaw = np.arctan2(rots[:, 1, 0], rots[:, 0, 0]) - state.yaw
-            feet_yaw = (feet_yaw + np.pi) % (2 * np.pi) - np.pi
-            feet_roll = np.arctan2(rots[:, 2, 1], rots[:, 2, 2])
-            d = self.prev_feet[0] - self.prev_feet[1]
-            cy, sy = np.cos(state.yaw), np.sin(state.yaw)
-            feet_distance = abs(-sy * d[0] + cy * d[1])
-            feet_distance_ref = 0.8 * abs(float(self._nominal_foot_y[0] - self._nominal_foot_y[1]))
-        else:
-            feet_yaw = feet_roll = np.zeros(self.nf)
-            feet_distance = feet_distance_ref = 0.0
-        if c.mode == "residual":
-            swing = ~self.controller.reference.scheduler.contact() if hasattr(self.controller.reference, "scheduler") \
-                else np.zeros(self.nf, dtype=bool)
-        else:
-            swing = np.zeros(self.nf, dtype=bool)
-        goal_dist, goal_progress, reached = None, 0.0, False
-        if c.task == "goal":
-            goal_dist = float(np.linalg.norm(self.goal - state.base_pos[:2]))
-            goal_progress = self.goal_dist_prev - goal_dist
-            self.goal_dist_prev = goal_dist
-            reached = goal_dist < c.goal_radius
-        cmd = self.command_vec_ref if c.task == "goal" else self.command_vec
-        return StepInfo(
-            vel=vel, cmd=np.asarray(cmd, dtype=float), lin_vel_z=float(state.base_lin_vel[2]),
-            ang_vel_xy=state.base_ang_vel[:2], gravity_xy=gb[:2], rpy=state.rpy, height=sim.base_height(),
-            height_target=self.spec_.nominal_base_height, tau=tau_mean, tau_max=self.tau_max, dq=state.dq,
-            ddq=ddq, base_acc=base_acc, action=a, last_action=self.controller.last_action, q=state.q,
-            q_low=self.q_low, q_high=self.q_high, collisions=sim.bad_contact_count(),
-            contact=state.foot_contact, swing_planned=swing, feet_vel=self.feet_vel, feet_yaw_err=feet_yaw,
-            feet_roll=feet_roll, feet_distance=feet_distance, feet_distance_ref=feet_distance_ref, fell=fell,
-            dt=c.policy_dt, goal_dist=goal_dist, goal_progress=goal_progress, goal_reached=reached)
+# --- the rest of a policy step, for one env or a batch ------------------------------------------
+# LocomotionEnv.step runs these with one env; envs/vector_env.py with all of a process's envs at
+# once, where the numpy work over the batch costs about what it costs for one env.
 
+def _rows(values: list) -> np.ndarray:
+    """One row per env (float64). One env's row is a view of its value (nothing here writes to
+    it): that env's step is the common case and a copy costs more than the row's arithmetic."""
+    if len(values) == 1:
+        return np.asarray(values[0], dtype=float)[None]
+    return np.array(values, dtype=float)
+
+
+def advance(envs: list[LocomotionEnv], actions: np.ndarray) -> None:
+    """The physics of a policy step for envs of one config (`actions`: K x dim, clipped)."""
+    if envs[0].fast_physics and envs[0].tick_callback is None:
+        advance_servo(envs, actions)
+    else:
+        for env, a in zip(envs, actions):
+            env._advance(a)
+
+
+def advance_servo(envs: list[LocomotionEnv], actions: np.ndarray) -> None:
+    """`LocomotionEnv._advance` for a direct position policy: one PD command held for the policy
+    step, the law inside MuJoCo (Simulator.step_servo). The action map (PolicyController.act:
+    ActionMap.direct's q* = home + scale a with the spec's gains, times the env's randomised
+    gain scales) in numpy over the batch; then each env's physics."""
+    e0 = envs[0]
+    amap = e0.controller.map
+    q_des = amap.home + amap.config.scale * actions
+    kp = amap.kp * np.array([e.dr_sample.kp_scale for e in envs])
+    kd = amap.kd * np.array([e.dr_sample.kd_scale for e in envs])
+    n_steps = e0.n_sub * e0.n_control
+    goal = e0.config.task == "goal"
+    for k, e in enumerate(envs):
+        ctl, sim, state = e.controller, e.sim, e.state
+        ctl.set_action(actions[k])
+        e._start_xy, e._start_yaw = state.base_pos[:2].copy(), state.yaw
+        e._maybe_push(sim.t)
+        if goal:
+            e._reference_command()          # keeps the goal-directed command the reward compares with
+        # the policy's phase clock, as PolicyController.act advances it: one tick, then the rest
+        ctl.phase = (ctl.phase + e.control_dt / ctl.phase_period) % 1.0
+        ctl.phase = (ctl.phase + (e.n_control - 1) * e.control_dt / ctl.phase_period) % 1.0
+        # falls checked once per policy step: the episode can only end here anyway, and a tilt
+        # past 57 degrees or a drop below fall height does not come and go within 20 ms (the
+        # body-contact clock counts 20 ms steps of its 0.2 s)
+        sim.step_servo(q_des[k], kp[k], kd[k], n_steps, check_every=n_steps)
+        e.state = state = sim.state()
+        ticks = e.n_control
+        e._ticks, e._yaw_rate_sum, e._tau_sum = ticks, ticks * float((state.rotation @ state.base_ang_vel)[2]), \
+            sim.last_tau * ticks
+        e.air_time = np.where(state.foot_contact, 0.0, e.air_time + e.config.policy_dt)
+        if not state.is_finite():
+            e.fault = f"t={sim.t:.3f} s: the simulated state became NaN"
+
+
+def finish_steps(envs: list[LocomotionEnv], actions: np.ndarray):
+    """Everything of a policy step after its physics (`LocomotionEnv._advance`) for envs of one
+    config: the mean velocity, the reward, the task's bookkeeping and the next observation, in
+    numpy over the batch. Returns (obs, rewards, terminated, truncated, out): obs a dict of
+    (K, dim) arrays, out the per-env info as arrays (`_one_info` makes one env's dict)."""
+    e0 = envs[0]
+    c = e0.config
+    states = [e.state for e in envs]
+    for e in envs:
+        e.steps += 1
+        e.push_vel *= 0.5    # the critic sees a kick for a few policy steps
+    fell = np.array([e.sim.fell() is not None for e in envs])
+    faults = [e.fault for e in envs]
+    faulted = np.array([f is not None for f in faults])
+    pos = _rows([s.base_pos for s in states])
+    lin = _rows([s.base_lin_vel for s in states])
+    ang = _rows([s.base_ang_vel for s in states])
+    q = _rows([s.q for s in states])
+    dq = _rows([s.dq for s in states])
+    contact = np.array([s.foot_contact for s in states], dtype=bool)
+    rot = _rows([s.rotation for s in states])
+    yaw = _rows([s.yaw for s in states])
+
+    # heading-frame (vx, vy) averaged over the policy step (displacement / time) and the world yaw
+    # rate averaged over its control ticks: the 20 ms samples of METRICS.md's velocity_rmse. (Not
+    # the Euler yaw's derivative: with the trot's roll and pitch rocking it differs.)
+    ticks = _rows([max(e._ticks, 1) for e in envs])
+    start_yaw = _rows([e._start_yaw for e in envs])
+    dyaw = (yaw - start_yaw + np.pi) % (2 * np.pi) - np.pi
+    d = (pos[:, :2] - _rows([e._start_xy for e in envs])) / (ticks * e0.control_dt)[:, None]
+    mid = start_yaw + 0.5 * dyaw
+    cm, sm = np.cos(mid), np.sin(mid)
+    vel = np.stack([cm * d[:, 0] + sm * d[:, 1], -sm * d[:, 0] + cm * d[:, 1],
+                    _rows([e._yaw_rate_sum for e in envs]) / ticks], axis=-1)
+
+    feet = np.array([e._feet_pos() for e in envs])
+    feet_vel = (feet - np.array([e.prev_feet for e in envs])) / c.policy_dt
+    for k, e in enumerate(envs):
+        e.feet_vel, e.prev_feet = feet_vel[k], feet[k]
+
+    if e0.biped:
+        ids = e0.robot.foot_site_ids
+        rots = np.array([e.sim.data.site_xmat[ids] for e in envs]).reshape(len(envs), -1, 3, 3)
+        feet_yaw = np.arctan2(rots[..., 1, 0], rots[..., 0, 0]) - yaw[:, None]
+        feet_yaw = (feet_yaw + np.pi) % (2 * np.pi) - np.pi
+        feet_roll = np.arctan2(rots[..., 2, 1], rots[..., 2, 2])
+        between = feet[:, 0] - feet[:, 1]
+        feet_distance = np.abs(-np.sin(yaw) * between[:, 0] + np.cos(yaw) * between[:, 1])
+        feet_distance_ref = 0.8 * abs(float(e0._nominal_foot_y[0] - e0._nominal_foot_y[1]))
+    else:
+        feet_yaw = feet_roll = np.zeros((len(envs), e0.nf))
+        feet_distance, feet_distance_ref = np.zeros(len(envs)), 0.0
+    if c.mode == "residual" and hasattr(e0.controller.reference, "scheduler"):
+        swing = ~np.array([e.controller.reference.scheduler.contact() for e in envs], dtype=bool)
+    else:
+        swing = np.zeros((len(envs), e0.nf), dtype=bool)
+    goal_dist, goal_progress, reached = None, 0.0, np.zeros(len(envs), dtype=bool)
+    if c.task == "goal":
+        goal_dist = _rows([np.linalg.norm(e.goal - e.state.base_pos[:2]) for e in envs])
+        goal_progress = _rows([e.goal_dist_prev for e in envs]) - goal_dist
+        for k, e in enumerate(envs):
+            e.goal_dist_prev = float(goal_dist[k])
+        reached = goal_dist < c.goal_radius
+    cmd = _rows([e.command_vec_ref if c.task == "goal" else e.command_vec for e in envs])
+    info = StepInfo(
+        vel=vel, cmd=cmd, lin_vel_z=lin[:, 2], ang_vel_xy=ang[:, :2], gravity_xy=-rot[:, 2, :2],
+        rpy=rotmat_to_rpy(rot), height=_rows([e.sim.base_height() for e in envs]),
+        height_target=e0.spec_.nominal_base_height, tau=_rows([e._tau_sum for e in envs]) / ticks[:, None],
+        tau_max=e0.tau_max, dq=dq, ddq=(dq - _rows([e.prev_dq for e in envs])) / c.policy_dt,
+        base_acc=(lin - _rows([e.prev_lin_vel for e in envs])) / c.policy_dt, action=actions,
+        last_action=_rows([e.controller.last_action for e in envs]), q=q, q_low=e0.q_low, q_high=e0.q_high,
+        collisions=_rows([e.sim.bad_contact_count() for e in envs]), contact=contact, swing_planned=swing,
+        feet_vel=feet_vel, feet_yaw_err=feet_yaw, feet_roll=feet_roll, feet_distance=feet_distance,
+        feet_distance_ref=feet_distance_ref, fell=fell | faulted, dt=c.policy_dt, goal_dist=goal_dist,
+        goal_progress=goal_progress, goal_reached=reached)
+    rewards, terms = compute_reward(e0.weights, info)
+
+    terminated = fell | faulted
+    truncated = np.zeros(len(envs), dtype=bool)
+    for k, e in enumerate(envs):
+        e.prev_dq, e.prev_lin_vel = dq[k], lin[k]
+        if c.task == "goal" and reached[k]:
+            e._sample_goal(e.np_random)
+        elif c.task == "velocity" and c.command is None and e.steps * c.policy_dt >= e.t_resample:
+            e._sample_command(e.np_random)
+        truncated[k] = e.steps >= e.max_steps and not terminated[k]
+        e.episode_return += float(rewards[k])
+    obs = observe(envs)
+    # the critic holds the clean actor group, and the actor adds finite noise to it: one sum per
+    # env (NaN and inf propagate through it) tells both
+    bad = ~np.isfinite(obs["critic"].sum(axis=-1))
+    for k in np.flatnonzero(bad):
+        for v in obs.values():
+            v[k] = np.nan_to_num(v[k], nan=0.0, posinf=0.0, neginf=0.0)
+        terminated[k] = True
+        faults[k] = faults[k] or "non-finite observation"
+    return obs, np.asarray(rewards, dtype=float), terminated, truncated, \
+        {"vel": vel, "command": cmd, "reward_terms": terms, "fell": fell, "fault": faults}
+
+
+def observe(envs: list[LocomotionEnv]) -> dict:
+    """The observation groups of envs of one config, as (K, dim) float32 arrays: the actor's
+    (control/observation.py, plus noise) and the critic's (the clean actor group, privileged terms)."""
+    e0 = envs[0]
+    states = [e.state for e in envs]
+    rot = _rows([s.rotation for s in states])
+    yaw = _rows([s.yaw for s in states])
+    lin = _rows([s.base_lin_vel for s in states])
+    clean = actor_features(-rot[:, 2, :], _rows([s.imu_gyro for s in states]), _rows([s.base_ang_vel for s in states]),
+                           _rows([e._command_obs() for e in envs]), _rows([e._phase() for e in envs]),
+                           _rows([s.q for s in states]) - e0.home, _rows([s.dq for s in states]),
+                           _rows([e.controller.action for e in envs]), yaw if e0.actor_base_velocity else None, lin)
+    noise = np.array([e.np_random.standard_normal(clean.shape[1]) for e in envs]).astype(np.float32)
+    noisy = clean + e0._noise * noise
+    priv = [_rows([s.imu_acc for s in states]), heading_velocity(yaw, lin), _rows([[e.sim.base_height()] for e in envs]),
+            _rows([e.push_vel for e in envs]), _rows([e.air_time for e in envs]),
+            np.array([s.foot_contact for s in states], dtype=float), _rows([e.feet_vel.ravel() for e in envs])]
+    if e0.config.mode == "residual":
+        refs = [e.controller.last_reference for e in envs]
+        priv.append(_rows([np.zeros(e0.n) if r is None else r.q_des - e0.home for r in refs]))
+        priv.append(_rows([np.zeros(e0.n) if r is None else r.tau_ff / e0.tau_max for r in refs]))
+    critic = np.concatenate([clean, np.concatenate(priv, axis=-1).astype(np.float32)], axis=-1)
+    return {"actor": noisy.astype(np.float32), "critic": critic}
+
+
+def _one_info(out: dict, k: int) -> dict:
+    """Env k's info dict from finish_steps' arrays (what LocomotionEnv.step returns)."""
+    info = {"vel": out["vel"][k], "command": out["command"][k].copy(),
+            "reward_terms": {name: float(v[k]) for name, v in out["reward_terms"].items()},
+            "fell": bool(out["fell"][k])}
+    if out["fault"][k] is not None:
+        info["fault"] = out["fault"][k]
+    return info

@@ -46,8 +46,10 @@ def register_all() -> None:
 
 
 def make_vector(robot: str, mode: str, num_envs: int = 2, vectorization: str = "sync", **config) -> gym.vector.VectorEnv:
-    """`num_envs` copies in one process ("sync") or one worker process each ("async")."""
+    """`num_envs` copies in one process ("sync": stepped together, envs/vector_env.py) or one
+    worker process each ("async")."""
     fns = [lambda: make(robot, mode, **config) for _ in range(num_envs)]
     if vectorization == "async":
         return gym.vector.AsyncVectorEnv(fns, context="fork")
-    return gym.vector.SyncVectorEnv(fns)
+    from .vector_env import LocomotionVectorEnv
+    return LocomotionVectorEnv(fns)

@@ -72,6 +72,15 @@ class Simulator:
         self._fall_height = float(robot.spec.fall_height)
         self._gyro_adr = m.sensor_adr[m.sensor("imu_gyro").id]
         self._acc_adr = m.sensor_adr[m.sensor("imu_acc").id]
+        # state(): one copy of qpos | qvel | sensordata and views of it, where the joints' addresses
+        # are contiguous (every spec here); else a copy per field
+        self._state_slices = None
+        if isinstance(self._qadr, slice) and isinstance(self._dadr, slice):
+            nq, nv = m.nq, m.nv
+            self._state_slices = (slice(0, 3), slice(3, 7), slice(nq, nq + 3), slice(nq + 3, nq + 6),
+                                  self._qadr, slice(nq + self._dadr.start, nq + self._dadr.stop),
+                                  slice(nq + nv + self._gyro_adr, nq + nv + self._gyro_adr + 3),
+                                  slice(nq + nv + self._acc_adr, nq + nv + self._acc_adr + 3))
         self._force6 = np.zeros(6)
         self._pyramidal = m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
         self._nfeet = len(self._foot_geoms)
@@ -221,6 +230,12 @@ class Simulator:
     def state(self) -> RobotState:
         d = self.data
         contact, force = self.foot_contacts()
+        if self._state_slices is not None:
+            buf = np.concatenate((d.qpos, d.qvel, d.sensordata))
+            pos, quat, lin, ang, q, dq, gyro, acc = self._state_slices
+            return RobotState(t=self.t, base_pos=buf[pos], base_quat=buf[quat], base_lin_vel=buf[lin],
+                              base_ang_vel=buf[ang], q=buf[q], dq=buf[dq], imu_gyro=buf[gyro], imu_acc=buf[acc],
+                              foot_contact=contact, foot_force=force, tau=self.last_tau.copy())
         return RobotState(
             t=self.t,
             base_pos=d.qpos[0:3].copy(), base_quat=d.qpos[3:7].copy(),

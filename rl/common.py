@@ -41,7 +41,7 @@ def seed_everything(seed: int) -> np.random.Generator:
 def make_vector_env(env: Any, num_envs: int, vectorization: str = "sync", workers: int | None = None) -> VectorEnv:
     """`env` may be a VectorEnv (used as is), a list of env factories, one env factory or a
     registered gymnasium id (each repeated `num_envs` times). vectorization: "sync" (this
-    process), "async" (gymnasium's, a process per env) or "batched" (`workers` processes, default
+    process: rl/vector.py's sync_vector_env), "async" (gymnasium's, a process per env) or "batched" (`workers` processes, default
     one per core, each stepping its share of the envs: rl/vector.py)."""
     if isinstance(env, VectorEnv):
         return env
@@ -52,7 +52,8 @@ def make_vector_env(env: Any, num_envs: int, vectorization: str = "sync", worker
     if vectorization == "async":
         return gym.vector.AsyncVectorEnv(list(fns))
     if vectorization == "sync":
-        return gym.vector.SyncVectorEnv(list(fns))
+        from .vector import sync_vector_env
+        return sync_vector_env(list(fns))
     if vectorization == "batched":
         from .vector import BatchedVectorEnv
         return BatchedVectorEnv(list(fns), workers=workers)

@@ -1,5 +1,5 @@
 """Many environments per worker process: gymnasium's vector API over `workers` processes, each
-stepping its share of the envs as a SyncVectorEnv.
+stepping its share of the envs as a SyncVectorEnv (or the env's own batched class: `sync_vector_env`).
 
 gymnasium's AsyncVectorEnv gives every env its own process, so every env step pays a round trip
 through a pipe (measured here: two async workers stepped the LittleDog direct env at 1226 steps/s,
@@ -25,9 +25,18 @@ from gymnasium.vector import SyncVectorEnv, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 
+def sync_vector_env(env_fns: Sequence[Callable[[], gym.Env]]) -> VectorEnv:
+    """The envs of `env_fns` stepped in this process: a SyncVectorEnv, or the env's own vector
+    class where it names one (`vector_env_class`: a class that steps many of it at once with the
+    same results, e.g. envs/vector_env.py's)."""
+    envs = [fn() for fn in env_fns]
+    cls = getattr(envs[0], "vector_env_class", SyncVectorEnv) if envs else SyncVectorEnv
+    return cls([lambda e=e: e for e in envs])
+
+
 def _worker(conn, fns) -> None:
     try:
-        envs = SyncVectorEnv(list(fns))
+        envs = sync_vector_env(list(fns))
         conn.send(("ok", (envs.single_observation_space, envs.single_action_space, dict(envs.metadata))))
     except Exception:  # noqa: BLE001  (reported to the parent, which raises it)
         conn.send(("error", traceback.format_exc()))
