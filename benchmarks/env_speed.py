@@ -3,15 +3,18 @@
     python benchmarks/env_speed.py [--seconds 15] [--workers 2]
 
 Throughput (the `<robot>_<mode>` keys): rl/vector.py's BatchedVectorEnv with `--workers` worker
-processes, each stepping `--envs-per-worker` envs, for `--seconds` of wall time after a warm-up;
+processes, each stepping `--envs-per-worker` envs together (envs/vector_env.py), for `--seconds`
+of wall time after a warm-up;
 residual envs get a zero action (the reference walking), direct envs uniform random actions (they
 fall and auto-reset, as in early training). For comparison, "async_one_env_per_worker" holds
 gymnasium's AsyncVectorEnv with one env per worker process (what this benchmark measured first).
+"littledog_direct_physics_2ms": the LittleDog direct env with its physics step at the 2 ms control
+period (config physics_dt=0.002) instead of the MJCF's 1 ms; every other key runs the default.
 "side_by_side_littledog_residual": one LittleDog residual env per process, a process alone on one
 core and then two at once on the two cores (each one's steps per second, and their sum over the
 one alone): the limit two workers meet on a machine whose two cores slow each other down.
-Breakdown: one env in this process, the same actions, each policy step split into MPC (whole
-updates), WBC (whole ticks), physics (Simulator stepping) and the rest (Python: env, observations,
+Breakdown: one worker's batch of envs in this process, the same actions, the time split into MPC
+(whole updates), WBC (whole ticks), physics (Simulator stepping) and the rest (Python: env, observations,
 rewards, gait, footholds, the controller's glue), and `physics_only_ceiling_steps_per_s`: the
 throughput of `--workers` cores doing nothing but that step's physics (what no Python work can
 beat). Writes benchmarks/results/env_speed.json: the
@@ -31,22 +34,23 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import machine_info, write_results  # noqa: E402
 
 from stridelab.envs import make, make_vector  # noqa: E402
+from stridelab.envs.vector_env import LocomotionVectorEnv  # noqa: E402
 from stridelab.rl.vector import BatchedVectorEnv  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 ROBOTS = {"littledog": ("littledog", None), "jidog4": ("jidog4", None), "jidog8": ("jidog8", None),
           "t1": ("t1", "retracted"), "t1_rested": ("t1", "rested"), "t1_manip": ("t1_manip", None)}
-TARGETS = {"littledog_residual": 500, "littledog_direct": 10_000}
+TARGETS = {"littledog_residual": 500, "littledog_direct": 10_000, "littledog_direct_physics_2ms": 10_000}
 
 
 def actions(rng, n, dim, mode):
     return np.zeros((n, dim), np.float32) if mode == "residual" else rng.uniform(-1, 1, (n, dim)).astype(np.float32)
 
 
-def throughput(robot, variant, mode, workers, seconds, per_worker: int = 0) -> float:
+def throughput(robot, variant, mode, workers, seconds, per_worker: int = 0, **config) -> float:
     if per_worker:
-        envs = BatchedVectorEnv([lambda: make(robot, mode, variant=variant) for _ in range(workers * per_worker)],
-                                workers=workers)
+        envs = BatchedVectorEnv([lambda: make(robot, mode, variant=variant, **config)
+                                 for _ in range(workers * per_worker)], workers=workers)
     else:
         envs = make_vector(robot, mode, num_envs=workers, vectorization="async", variant=variant)
     try:
@@ -109,39 +113,41 @@ def side_by_side(robot, variant, mode, seconds: float = 6.0) -> dict | None:
             "two_process_scaling": round(sum(together) / alone, 2)}
 
 
-def breakdown(robot, variant, mode, steps, workers: int = 2) -> dict:
-    env = make(robot, mode, variant=variant)
-    sim = env.sim
+def breakdown(robot, variant, mode, steps, per_worker: int, workers: int = 2, **config) -> dict:
+    """One worker's batch (`per_worker` envs stepped together, envs/vector_env.py) in this process
+    for `steps` policy steps: where the time goes."""
+    envs = LocomotionVectorEnv([lambda: make(robot, mode, variant=variant, **config) for _ in range(per_worker)])
     physics = [0.0]
-    for name in ("step", "step_servo"):
-        inner = getattr(sim, name)
+    for env in envs.envs:
+        for name in ("step", "step_servo"):
+            inner = getattr(env.sim, name)
 
-        def timed(*a, _inner=inner, **k):
-            t = time.perf_counter()
-            _inner(*a, **k)
-            physics[0] += time.perf_counter() - t
-        setattr(sim, name, timed)
+            def timed(*a, _inner=inner, **k):
+                t = time.perf_counter()
+                _inner(*a, **k)
+                physics[0] += time.perf_counter() - t
+            setattr(env.sim, name, timed)
     rng = np.random.default_rng(0)
-    env.reset(seed=0)
-    ref = getattr(env.controller, "reference", None)
-    mpc0 = len(getattr(ref, "mpc_times", []))
-    wbc0 = len(getattr(ref, "wbc_times", []))
+    envs.reset(seed=0)
+    refs = [getattr(env.controller, "reference", None) for env in envs.envs]
+    mpc0 = [len(getattr(ref, "mpc_times", [])) for ref in refs]
+    wbc0 = [len(getattr(ref, "wbc_times", [])) for ref in refs]
     t0 = time.perf_counter()
     for _ in range(steps):
-        _, _, term, trunc, _ = env.step(actions(rng, 1, env.act_dim, mode)[0])
-        if term or trunc:
-            env.reset()
+        envs.step(actions(rng, per_worker, envs.single_action_space.shape[0], mode))
     total = time.perf_counter() - t0
-    mpc = sum(getattr(ref, "mpc_times", [])[mpc0:]) / 1000 if ref is not None else 0.0
-    wbc = sum(getattr(ref, "wbc_times", [])[wbc0:]) / 1000 if ref is not None else 0.0
+    envs.close()
+    mpc = sum(sum(getattr(ref, "mpc_times", [])[i:]) for ref, i in zip(refs, mpc0)) / 1000
+    wbc = sum(sum(getattr(ref, "wbc_times", [])[i:]) for ref, i in zip(refs, wbc0)) / 1000
     # the WBC tick's time includes the dynamics terms; physics excludes both controller parts
     other = max(total - mpc - wbc - physics[0], 0.0)
     share = {k: round(v / total, 3) for k, v in (("mpc", mpc), ("wbc", wbc), ("physics", physics[0]),
                                                   ("python", other))}
+    env_steps = steps * per_worker
     # what the workers could reach if each policy step cost its physics alone (one core each)
-    ceiling = workers * steps / physics[0] if physics[0] > 0 else None
-    return {"steps_per_s_one_process": round(steps / total, 1), "share": share,
-            "physics_ms_per_step": round(physics[0] / steps * 1e3, 3),
+    ceiling = workers * env_steps / physics[0] if physics[0] > 0 else None
+    return {"steps_per_s_one_process": round(env_steps / total, 1), "envs": per_worker, "share": share,
+            "physics_ms_per_step": round(physics[0] / env_steps * 1e3, 3),
             "physics_only_ceiling_steps_per_s": None if ceiling is None else round(ceiling, 1)}
 
 
@@ -168,12 +174,22 @@ def main() -> int:
             result["envs_per_worker"][name] = per
             result["async_one_env_per_worker"][name] = round(throughput(robot, variant, mode, args.workers,
                                                                          args.seconds / 3), 1)
-            steps = 100 if mode == "residual" else 1000
+            steps = 50 if mode == "residual" else 100
             result["breakdown"][name] = breakdown(robot, variant, mode, steps if "t1" not in key else steps // 5,
-                                                  workers=args.workers)
+                                                  per, workers=args.workers)
             print(name, result[name], "async:", result["async_one_env_per_worker"][name],
                   result["breakdown"][name], flush=True)
     if not args.only or "littledog" in args.only:
+        # the direct env with its physics at the 500 Hz control rate (physics_dt 2 ms, the robot's
+        # MJCF says 1 ms): the PD law then runs once per control tick, as the issue's "policy at
+        # 50 Hz over the 500 Hz controller" reads; the default stays 1 ms, like the residual env's
+        name, per = "littledog_direct_physics_2ms", args.envs_per_worker or 32
+        result[name] = round(throughput("littledog", None, "direct", args.workers, args.seconds, per_worker=per,
+                                        physics_dt=0.002), 1)
+        result["envs_per_worker"][name] = per
+        result["breakdown"][name] = breakdown("littledog", None, "direct", 100, per, workers=args.workers,
+                                              physics_dt=0.002)
+        print(name, result[name], result["breakdown"][name], flush=True)
         # why two workers give less than twice one: the two cores slow each other down
         result["side_by_side_littledog_residual"] = side_by_side("littledog", None, "residual")
         print("side by side:", result["side_by_side_littledog_residual"], flush=True)
