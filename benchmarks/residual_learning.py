@@ -79,6 +79,10 @@ METHODS = {   # name -> (mode, algo, env overrides, algorithm overrides)
                                          "checkpoint_every": 20000}),
     "direct_ppo": ("direct", "ppo", {}, {"rollout_steps": 256, "hidden": (128, 128)}),
 }
+# envs per learner where it differs from --envs: a direct PPO step is cheap, and 32 envs stepped
+# together (envs/vector_env.py) give it 3.4x the env steps per second of 4 (measured: 2640 against
+# 780); the residual envs' reference controller is the cost there, so more envs add nothing
+TRAIN_ENVS = {"direct_ppo": 32}
 KEYS = ("velocity_rmse", "fall_rate", "return_mean", "mean_vx", "mean_vy", "mean_yaw_rate", "vx_tracking_error")
 
 
@@ -97,7 +101,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--budget-s", type=float, default=900.0, help="training wall time per learner (s)")
     ap.add_argument("--episodes", type=int, default=20)
-    ap.add_argument("--envs", type=int, default=4, help="env worker processes per learner")
+    ap.add_argument("--envs", type=int, default=4, help="envs per learner (over 2 worker processes; TRAIN_ENVS "
+                                                        "overrides it per learner)")
     ap.add_argument("--only", nargs="*", default=None, help="subset of: reference " + " ".join(METHODS))
     ap.add_argument("--robot", default="littledog", choices=sorted(SCENARIOS))
     ap.add_argument("--out", default=None, help="default benchmarks/results/residual_learning[_ROBOT].json")
@@ -117,10 +122,12 @@ def main() -> int:
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() and args.only else {}
     sc = SCENARIOS[args.robot]
+    info = machine_info()
+    commit = _commit()
     result.update({"robot": args.robot, "scenario": sc["scenario"], "perturbation": sc["perturbation"],
                    "budget_s": args.budget_s,
                    "eval_episodes": args.episodes, "eval_seeds": f"100000..{100000 + args.episodes - 1}",
-                   "train_envs": args.envs, "machine": machine_info(), "load_before": os.getloadavg()})
+                   "train_envs": args.envs, "machine": info, "load_before": os.getloadavg()})
     curves = result.setdefault("curves", {})
 
     for name in names:
@@ -143,14 +150,17 @@ def main() -> int:
                 if len(log) % 10 == 0:
                     print(f"  {name}: {step} steps, {wall:.0f} s, return {scalars.get('return')}", flush=True)
 
-            history = train_policy(args.robot, mode, algo, steps=10**8, envs=args.envs, config=table,
+            n_envs = TRAIN_ENVS.get(name, args.envs)
+            history = train_policy(args.robot, mode, algo, steps=10**8, envs=n_envs, config=table,
                                    out=run_dir, budget_s=args.budget_s, seed=1, on_log=on_log)
             curves[name] = {"steps": history["steps"], "wall_s": history["wall_s"], "return": history["return"]}
             ev = evaluate(env_config(args.robot, mode, env_extra), policy_from_checkpoint(run_dir),
                           episodes=args.episodes)
-            entry = {"env_steps": int(history.final_step), "wall_s": float(history["wall_s"][-1])}
+            entry = {"env_steps": int(history.final_step), "wall_s": float(history["wall_s"][-1]), "train_envs": n_envs}
         entry.update({k: ev.get(k) for k in KEYS})
         entry["eval_wall_s"] = round(time.perf_counter() - t0 - entry["wall_s"], 1)
+        # each learner's own run: with --only, the rows of one JSON come from different runs
+        entry["run"] = {"date": info["date"], "python_loop_10M_s": info["python_loop_10M_s"], "commit": commit}
         result[name] = entry
         print(name, json.dumps(entry), flush=True)
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -171,13 +181,17 @@ def main() -> int:
     return 0
 
 
+def _commit() -> str:
+    import subprocess
+    return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                          cwd=REPO).stdout.strip()
+
+
 def reevaluate(args, names) -> int:
     """Evaluate without training: did the code since the training run change the result?"""
-    import subprocess
     out = Path(args.out)
     result = json.loads(out.read_text()) if out.exists() else {}
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                            cwd=REPO).stdout.strip()
+    commit = _commit()
     table = result.setdefault("reevaluated", {})
     table.update({"note": "kept checkpoints evaluated on later code, no training; same scenario and seeds",
                   "machine": machine_info(), "commit": commit})
