@@ -417,7 +417,7 @@ def _rows(values: list) -> np.ndarray:
 
 def advance(envs: list[LocomotionEnv], actions: np.ndarray) -> None:
     """The physics of a policy step for envs of one config (`actions`: K x dim, clipped)."""
-    if envs[0].fast_physics and envs[0].tick_callback is None:
+    if envs[0].fast_physics and all(e.tick_callback is None for e in envs):
         advance_servo(envs, actions)
     else:
         for env, a in zip(envs, actions):
