@@ -38,7 +38,6 @@ from stridelab.control import ControllerFault, make_reference_controller
 from stridelab.control.observation import actor_features, actor_names, controller_phase, heading_velocity
 from stridelab.control.policy import ActionConfig, PolicyController, ResidualController
 from stridelab.models import Command, JointCommand, UserError, load_robot
-from stridelab.models.types import rotmat_to_rpy
 
 from .randomization import DomainRandomization, Perturbation, restore_nominal
 from .rewards import REWARD_SETS, StepInfo, check_weights, compute_reward
@@ -525,7 +524,7 @@ def finish_steps(envs: list[LocomotionEnv], actions: np.ndarray):
     cmd = _rows([e.command_vec_ref if c.task == "goal" else e.command_vec for e in envs])
     info = StepInfo(
         vel=vel, cmd=cmd, lin_vel_z=lin[:, 2], ang_vel_xy=ang[:, :2], gravity_xy=-rot[:, 2, :2],
-        rpy=rotmat_to_rpy(rot), height=_rows([e.sim.base_height() for e in envs]),
+        rotation=rot, height=_rows([e.sim.base_height() for e in envs]),
         height_target=e0.spec_.nominal_base_height, tau=_rows([e._tau_sum for e in envs]) / ticks[:, None],
         tau_max=e0.tau_max, dq=dq, ddq=(dq - _rows([e.prev_dq for e in envs])) / c.policy_dt,
         base_acc=(lin - _rows([e.prev_lin_vel for e in envs])) / c.policy_dt, action=actions,

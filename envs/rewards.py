@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stridelab.models.types import rotmat_to_rpy
+
 TRACKING_SIGMA = 0.25     # exp(-err^2 / sigma), as legged_gym's tracking_sigma (m/s)^2
 
 
@@ -29,7 +31,7 @@ class StepInfo:
     lin_vel_z: float
     ang_vel_xy: np.ndarray
     gravity_xy: np.ndarray     # body-frame gravity direction, x and y
-    rpy: np.ndarray
+    rotation: np.ndarray       # base rotation, world <- body (3 x 3)
     height: float
     height_target: float
     tau: np.ndarray
@@ -55,6 +57,11 @@ class StepInfo:
     goal_dist: float | None = None          # goal task: distance to the goal (m)
     goal_progress: float = 0.0              # goal task: distance gained this step (m)
     goal_reached: bool = False
+
+    @property
+    def rpy(self) -> np.ndarray:
+        """Base roll, pitch, yaw: computed only for the terms that ask (one set of the three does)."""
+        return rotmat_to_rpy(self.rotation)
 
 
 def _sq(a: np.ndarray) -> np.ndarray:
