@@ -371,7 +371,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", choices=("residual", "direct"), required=True)
     p.add_argument("--algo", choices=("td3", "ppo"), required=True)
     p.add_argument("--steps", type=positive_int, required=True, help="env steps, all envs together")
-    p.add_argument("--envs", type=positive_int, default=2, help="parallel envs (worker processes), default 2")
+    p.add_argument("--envs", type=positive_int, default=2, help="parallel envs, default 2 (stepped over one "
+                   "worker process per core; a direct policy's step is cheap: 32 or more use the cores better)")
     p.add_argument("--config", default=None, metavar="FILE.toml", help="[env] and [td3]/[ppo] settings")
     p.add_argument("--out", default=None, metavar="DIR", help="checkpoint + scalars.csv + tensorboard/ folder")
     p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
