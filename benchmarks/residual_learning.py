@@ -82,7 +82,7 @@ METHODS = {   # name -> (mode, algo, env overrides, algorithm overrides)
 # envs per learner where it differs from --envs: a direct PPO step is cheap, and 32 envs stepped
 # together (envs/vector_env.py) give it 3.4x the env steps per second of 4 (measured: 2640 against
 # 780); the residual envs' reference controller is the cost there, so more envs add nothing
-TRAIN_ENVS = {"direct_ppo": 32}
+TRAIN_ENVS = {"direct_ppo": 32, "direct_td3": 32}
 KEYS = ("velocity_rmse", "fall_rate", "return_mean", "mean_vx", "mean_vy", "mean_yaw_rate", "vx_tracking_error")
 
 
