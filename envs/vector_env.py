@@ -22,6 +22,7 @@ from .locomotion_env import LocomotionEnv, advance, finish_steps
 
 
 class LocomotionVectorEnv(SyncVectorEnv):
+    """SyncVectorEnv over LocomotionEnvs; `batched` tells whether steps go through the batch."""
 
     def __init__(self, env_fns, **kwargs):
         super().__init__(env_fns, **kwargs)
@@ -34,11 +35,11 @@ class LocomotionVectorEnv(SyncVectorEnv):
         if not self.batched:
             return super().step(actions)
         actions = np.clip(np.asarray(actions, dtype=float).reshape(self.num_envs, -1), -1.0, 1.0)
-        if not np.all(np.isfinite(actions)):
-            raise ValueError("the actions contain NaN or inf")
         infos: dict = {}
         reset = np.flatnonzero(self._autoreset_envs)
         stepped = np.flatnonzero(~self._autoreset_envs)
+        if not np.all(np.isfinite(actions[stepped])):     # a resetting env's action is not used
+            raise ValueError("the action contains NaN or inf")
         obs = self._observations
         for i in reset:                      # NEXT_STEP autoreset: this step only resets
             env_obs, env_info = self.envs[i].reset()

@@ -113,3 +113,14 @@ def test_envs_pick_the_batched_class_and_wrapped_envs_keep_gymnasiums():
     assert not mixed.batched          # configs differ: stepped one at a time
     for envs in (wrapped, mixed):
         envs.close()
+
+
+def test_a_non_finite_action_is_refused_as_one_at_a_time():
+    for cls in (LocomotionVectorEnv, SyncVectorEnv):
+        envs = cls([lambda: make("littledog", "direct") for _ in range(2)])
+        envs.reset(seed=0)
+        bad = np.zeros((2, 12))
+        bad[1, 3] = np.nan
+        with pytest.raises(ValueError, match="NaN or inf"):
+            envs.step(bad)
+        envs.close()
