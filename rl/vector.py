@@ -34,7 +34,9 @@ def sync_vector_env(env_fns: Sequence[Callable[[], gym.Env]]) -> VectorEnv:
     return cls([lambda e=e: e for e in envs])
 
 
-def _worker(conn, fns) -> None:
+def _worker(conn, fns, core: int | None = None) -> None:
+    if core is not None:
+        os.sched_setaffinity(0, {core})
     try:
         envs = sync_vector_env(list(fns))
         conn.send(("ok", (envs.single_observation_space, envs.single_action_space, dict(envs.metadata))))
@@ -97,10 +99,11 @@ def _merge_infos(infos: list[dict], sizes: list[int]) -> dict:
 
 class BatchedVectorEnv(VectorEnv):
     """`len(env_fns)` envs over `workers` processes (default: one per CPU core, at most one per
-    env), each worker a SyncVectorEnv over a contiguous share of the factories."""
+    env), each worker a SyncVectorEnv over a contiguous share of the factories, and pinned to a
+    core of its own where there are as many cores as workers (`pin_workers=False`: not)."""
 
     def __init__(self, env_fns: Sequence[Callable[[], gym.Env]], workers: int | None = None,
-                 context: str | None = None):
+                 context: str | None = None, pin_workers: bool = True):
         fns = list(env_fns)
         if not fns:
             raise ValueError("BatchedVectorEnv needs at least one env factory")
@@ -113,9 +116,14 @@ class BatchedVectorEnv(VectorEnv):
         self._sizes = [s.stop - s.start for s in self._slices]
         ctx = mp.get_context(context or ("fork" if "fork" in mp.get_all_start_methods() else None))
         self._conns, self._procs = [], []
-        for s in self._slices:
+        # Each worker pinned to a core of its own where there are enough: on this 2-core machine,
+        # in seven interleaved pairs of runs (LittleDog residual and direct envs), 2 pinned
+        # workers stepped 1-27% more than 2 the scheduler moves around, in all seven
+        cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+        pin = pin_workers and len(cores) >= len(self._slices)
+        for w, s in enumerate(self._slices):
             parent, child = ctx.Pipe()
-            proc = ctx.Process(target=_worker, args=(child, fns[s]), daemon=True)
+            proc = ctx.Process(target=_worker, args=(child, fns[s], cores[w] if pin else None), daemon=True)
             proc.start()
             child.close()
             self._conns.append(parent)

@@ -342,3 +342,22 @@ def test_batched_worker_errors_reach_the_parent():
         raise RuntimeError("no such robot here")
     with pytest.raises(RuntimeError, match="no such robot here"):
         BatchedVectorEnv([broken, broken], workers=2)
+
+
+def test_batched_workers_are_pinned_one_to_a_core_where_there_are_enough():
+    import os
+    from stridelab.rl.vector import BatchedVectorEnv
+    cores = sorted(os.sched_getaffinity(0))
+    if len(cores) < 2:
+        pytest.skip("needs two cores")
+    fns = [lambda: make("littledog", "direct", episode_s=0.2) for _ in range(2)]
+    envs = BatchedVectorEnv(fns, workers=2)
+    try:
+        assert [os.sched_getaffinity(p.pid) for p in envs._procs] == [{cores[0]}, {cores[1]}]
+    finally:
+        envs.close()
+    free = BatchedVectorEnv(fns, workers=2, pin_workers=False)
+    try:
+        assert all(os.sched_getaffinity(p.pid) == set(cores) for p in free._procs)
+    finally:
+        free.close()
