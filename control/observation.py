@@ -54,12 +54,12 @@ def actor_features(gravity_body, imu_gyro, base_ang_vel, command_vec, phase, q_r
     parts = [gravity_body, np.where(has_gyro, imu_gyro, base_ang_vel), command_vec,
              np.stack([np.cos(two_pi_phase), np.sin(two_pi_phase)], axis=-1), q_rel, dq, last_action]
     if yaw is not None:
-        parts.append(heading_velocity(yaw, base_lin_vel))
+        parts.append(to_heading_frame(yaw, base_lin_vel))
     return np.concatenate(parts, axis=-1).astype(np.float32)
 
 
-def heading_velocity(yaw, v) -> np.ndarray:
-    """World linear velocity (..., 3) in the heading frame (yaw-only rotation)."""
+def to_heading_frame(yaw, v) -> np.ndarray:
+    """A world vector (..., 3) in the heading frame: x and y turned by -yaw, z as it is."""
     c, s = np.cos(yaw), np.sin(yaw)
     return np.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1], v[..., 2]], axis=-1)
 

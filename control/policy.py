@@ -73,10 +73,14 @@ class ActionMap:
         self.dim = self.config.dim(len(self.home))
         self._residual_key, self._residual = None, None     # residual(): the last action's correction
 
+    def position_targets(self, action: np.ndarray) -> np.ndarray:
+        """The position kind's q* = home + scale a, for one action or a batch (K x n)."""
+        return self.home + self.config.scale * np.clip(action, -1.0, 1.0)
+
     def direct(self, action: np.ndarray) -> JointCommand:
         c, a, n = self.config, np.clip(action, -1.0, 1.0), len(self.home)
         if c.kind == "position":
-            return JointCommand(self.home + c.scale * a, np.zeros(n), np.zeros(n), self.kp.copy(), self.kd.copy())
+            return JointCommand(self.position_targets(a), np.zeros(n), np.zeros(n), self.kp.copy(), self.kd.copy())
         if c.kind == "velocity":
             return JointCommand(self.home.copy(), c.scale * a, np.zeros(n), np.zeros(n), self.kd.copy())
         return JointCommand(self.home.copy(), np.zeros(n), c.scale * a * self.effort, np.zeros(n), np.zeros(n))
@@ -190,8 +194,12 @@ class PolicyController(_LearnedController):
 
     def act(self, state: RobotState, command: Command) -> JointCommand:
         self._run_policy_if_due(state, command)
-        self.phase = (self.phase + self.control_dt / self.phase_period) % 1.0
+        self.advance_phase(1)
         return self.map.direct(self.action)
+
+    def advance_phase(self, ticks: int) -> None:
+        """The phase clock moved on by `ticks` control ticks."""
+        self.phase = (self.phase + ticks * self.control_dt / self.phase_period) % 1.0
 
     def stats(self) -> dict:
         """walk's controller keys: a policy solves no QP (so it never fails one)."""

@@ -35,7 +35,7 @@ import gymnasium as gym
 import numpy as np
 
 from stridelab.control import ControllerFault, make_reference_controller
-from stridelab.control.observation import actor_features, actor_names, controller_phase, heading_velocity
+from stridelab.control.observation import actor_features, actor_names, controller_phase, to_heading_frame
 from stridelab.control.policy import ActionConfig, PolicyController, ResidualController
 from stridelab.models import Command, JointCommand, UserError, load_robot
 
@@ -414,6 +414,34 @@ def _rows(values: list) -> np.ndarray:
     return np.array(values, dtype=float)
 
 
+@dataclass
+class _StateRows:
+    """The envs' states as rows (K x ...), gathered once a step for the reward and the observation."""
+
+    pos: np.ndarray
+    lin: np.ndarray
+    ang: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    gyro: np.ndarray
+    acc: np.ndarray
+    contact: np.ndarray
+    rot: np.ndarray
+    yaw: np.ndarray
+    height: np.ndarray
+
+    @classmethod
+    def of(cls, envs: list[LocomotionEnv]) -> "_StateRows":
+        states = [e.state for e in envs]
+        return cls(pos=_rows([s.base_pos for s in states]), lin=_rows([s.base_lin_vel for s in states]),
+                   ang=_rows([s.base_ang_vel for s in states]), q=_rows([s.q for s in states]),
+                   dq=_rows([s.dq for s in states]), gyro=_rows([s.imu_gyro for s in states]),
+                   acc=_rows([s.imu_acc for s in states]),
+                   contact=np.array([s.foot_contact for s in states], dtype=bool),
+                   rot=_rows([s.rotation for s in states]), yaw=_rows([s.yaw for s in states]),
+                   height=_rows([e.sim.base_height() for e in envs]))
+
+
 def advance(envs: list[LocomotionEnv], actions: np.ndarray) -> None:
     """The physics of a policy step for envs of one config (`actions`: K x dim, clipped)."""
     if envs[0].fast_physics and all(e.tick_callback is None for e in envs):
@@ -430,7 +458,7 @@ def advance_servo(envs: list[LocomotionEnv], actions: np.ndarray) -> None:
     gain scales) in numpy over the batch; then each env's physics."""
     e0 = envs[0]
     amap = e0.controller.map
-    q_des = amap.home + amap.config.scale * actions
+    q_des = amap.position_targets(actions)
     kp = amap.kp * np.array([e.dr_sample.kp_scale for e in envs])
     kd = amap.kd * np.array([e.dr_sample.kd_scale for e in envs])
     n_steps = e0.n_sub * e0.n_control
@@ -442,9 +470,9 @@ def advance_servo(envs: list[LocomotionEnv], actions: np.ndarray) -> None:
         e._maybe_push(sim.t)
         if goal:
             e._reference_command()          # keeps the goal-directed command the reward compares with
-        # the policy's phase clock, as PolicyController.act advances it: one tick, then the rest
-        ctl.phase = (ctl.phase + e.control_dt / ctl.phase_period) % 1.0
-        ctl.phase = (ctl.phase + (e.n_control - 1) * e.control_dt / ctl.phase_period) % 1.0
+        # the policy's phase clock: the tick PolicyController.act would advance, then the rest
+        ctl.advance_phase(1)
+        ctl.advance_phase(e.n_control - 1)
         # falls checked once per policy step: the episode can only end here anyway, and a tilt
         # past 57 degrees or a drop below fall height does not come and go within 20 ms (the
         # body-contact clock counts 20 ms steps of its 0.2 s)
@@ -465,21 +493,14 @@ def finish_steps(envs: list[LocomotionEnv], actions: np.ndarray):
     (K, dim) arrays, out the per-env info as arrays (`_one_info` makes one env's dict)."""
     e0 = envs[0]
     c = e0.config
-    states = [e.state for e in envs]
     for e in envs:
         e.steps += 1
         e.push_vel *= 0.5    # the critic sees a kick for a few policy steps
     fell = np.array([e.sim.fell() is not None for e in envs])
     faults = [e.fault for e in envs]
     faulted = np.array([f is not None for f in faults])
-    pos = _rows([s.base_pos for s in states])
-    lin = _rows([s.base_lin_vel for s in states])
-    ang = _rows([s.base_ang_vel for s in states])
-    q = _rows([s.q for s in states])
-    dq = _rows([s.dq for s in states])
-    contact = np.array([s.foot_contact for s in states], dtype=bool)
-    rot = _rows([s.rotation for s in states])
-    yaw = _rows([s.yaw for s in states])
+    rows = _StateRows.of(envs)
+    lin, dq, rot, yaw = rows.lin, rows.dq, rows.rot, rows.yaw
 
     # heading-frame (vx, vy) averaged over the policy step (displacement / time) and the world yaw
     # rate averaged over its control ticks: the 20 ms samples of METRICS.md's velocity_rmse. (Not
@@ -487,11 +508,10 @@ def finish_steps(envs: list[LocomotionEnv], actions: np.ndarray):
     ticks = _rows([max(e._ticks, 1) for e in envs])
     start_yaw = _rows([e._start_yaw for e in envs])
     dyaw = (yaw - start_yaw + np.pi) % (2 * np.pi) - np.pi
-    d = (pos[:, :2] - _rows([e._start_xy for e in envs])) / (ticks * e0.control_dt)[:, None]
-    mid = start_yaw + 0.5 * dyaw
-    cm, sm = np.cos(mid), np.sin(mid)
-    vel = np.stack([cm * d[:, 0] + sm * d[:, 1], -sm * d[:, 0] + cm * d[:, 1],
-                    _rows([e._yaw_rate_sum for e in envs]) / ticks], axis=-1)
+    d = (rows.pos[:, :2] - _rows([e._start_xy for e in envs])) / (ticks * e0.control_dt)[:, None]
+    yaw_rate = _rows([e._yaw_rate_sum for e in envs]) / ticks
+    # (dx, dy, yaw rate) turned to the step's mid heading: the third entry passes through
+    vel = to_heading_frame(start_yaw + 0.5 * dyaw, np.concatenate([d, yaw_rate[:, None]], axis=1))
 
     feet = np.array([e._feet_pos() for e in envs])
     feet_vel = (feet - np.array([e.prev_feet for e in envs])) / c.policy_dt
@@ -523,13 +543,13 @@ def finish_steps(envs: list[LocomotionEnv], actions: np.ndarray):
         reached = goal_dist < c.goal_radius
     cmd = _rows([e.command_vec_ref if c.task == "goal" else e.command_vec for e in envs])
     info = StepInfo(
-        vel=vel, cmd=cmd, lin_vel_z=lin[:, 2], ang_vel_xy=ang[:, :2], gravity_xy=-rot[:, 2, :2],
-        rotation=rot, height=_rows([e.sim.base_height() for e in envs]),
+        vel=vel, cmd=cmd, lin_vel_z=lin[:, 2], ang_vel_xy=rows.ang[:, :2], gravity_xy=-rot[:, 2, :2],
+        rotation=rot, height=rows.height,
         height_target=e0.spec_.nominal_base_height, tau=_rows([e._tau_sum for e in envs]) / ticks[:, None],
         tau_max=e0.tau_max, dq=dq, ddq=(dq - _rows([e.prev_dq for e in envs])) / c.policy_dt,
         base_acc=(lin - _rows([e.prev_lin_vel for e in envs])) / c.policy_dt, action=actions,
-        last_action=_rows([e.controller.last_action for e in envs]), q=q, q_low=e0.q_low, q_high=e0.q_high,
-        collisions=_rows([e.sim.bad_contact_count() for e in envs]), contact=contact, swing_planned=swing,
+        last_action=_rows([e.controller.last_action for e in envs]), q=rows.q, q_low=e0.q_low, q_high=e0.q_high,
+        collisions=_rows([e.sim.bad_contact_count() for e in envs]), contact=rows.contact, swing_planned=swing,
         feet_vel=feet_vel, feet_yaw_err=feet_yaw, feet_roll=feet_roll, feet_distance=feet_distance,
         feet_distance_ref=feet_distance_ref, fell=fell | faulted, dt=c.policy_dt, goal_dist=goal_dist,
         goal_progress=goal_progress, goal_reached=reached)
@@ -545,7 +565,7 @@ def finish_steps(envs: list[LocomotionEnv], actions: np.ndarray):
             e._sample_command(e.np_random)
         truncated[k] = e.steps >= e.max_steps and not terminated[k]
         e.episode_return += float(rewards[k])
-    obs = observe(envs)
+    obs = observe(envs, rows)
     # the critic holds the clean actor group, and the actor adds finite noise to it: one sum per
     # env (NaN and inf propagate through it) tells both
     bad = ~np.isfinite(obs["critic"].sum(axis=-1))
@@ -558,23 +578,20 @@ def finish_steps(envs: list[LocomotionEnv], actions: np.ndarray):
         {"vel": vel, "command": cmd, "reward_terms": terms, "fell": fell, "fault": faults}
 
 
-def observe(envs: list[LocomotionEnv]) -> dict:
+def observe(envs: list[LocomotionEnv], rows: _StateRows | None = None) -> dict:
     """The observation groups of envs of one config, as (K, dim) float32 arrays: the actor's
-    (control/observation.py, plus noise) and the critic's (the clean actor group, privileged terms)."""
+    (control/observation.py, plus noise) and the critic's (the clean actor group, privileged terms).
+    `rows`: the envs' states as finish_steps gathered them (else gathered here)."""
     e0 = envs[0]
-    states = [e.state for e in envs]
-    rot = _rows([s.rotation for s in states])
-    yaw = _rows([s.yaw for s in states])
-    lin = _rows([s.base_lin_vel for s in states])
-    clean = actor_features(-rot[:, 2, :], _rows([s.imu_gyro for s in states]), _rows([s.base_ang_vel for s in states]),
-                           _rows([e._command_obs() for e in envs]), _rows([e._phase() for e in envs]),
-                           _rows([s.q for s in states]) - e0.home, _rows([s.dq for s in states]),
+    rows = rows or _StateRows.of(envs)
+    yaw, lin = rows.yaw, rows.lin
+    clean = actor_features(-rows.rot[:, 2, :], rows.gyro, rows.ang, _rows([e._command_obs() for e in envs]),
+                           _rows([e._phase() for e in envs]), rows.q - e0.home, rows.dq,
                            _rows([e.controller.action for e in envs]), yaw if e0.actor_base_velocity else None, lin)
     noise = np.array([e.np_random.standard_normal(clean.shape[1]) for e in envs]).astype(np.float32)
     noisy = clean + e0._noise * noise
-    priv = [_rows([s.imu_acc for s in states]), heading_velocity(yaw, lin), _rows([[e.sim.base_height()] for e in envs]),
-            _rows([e.push_vel for e in envs]), _rows([e.air_time for e in envs]),
-            np.array([s.foot_contact for s in states], dtype=float), _rows([e.feet_vel.ravel() for e in envs])]
+    priv = [rows.acc, to_heading_frame(yaw, lin), rows.height[:, None], _rows([e.push_vel for e in envs]),
+            _rows([e.air_time for e in envs]), rows.contact.astype(float), _rows([e.feet_vel.ravel() for e in envs])]
     if e0.config.mode == "residual":
         refs = [e.controller.last_reference for e in envs]
         priv.append(_rows([np.zeros(e0.n) if r is None else r.q_des - e0.home for r in refs]))

@@ -237,12 +237,9 @@ REWARD_SETS = {
 
 
 def compute_reward(weights: dict[str, float], info: StepInfo) -> tuple:
-    """(total, {name: weight * term}). One env's StepInfo gives floats; a batch's (every field with
-    a leading env axis, envs/locomotion_env.py's finish_steps) gives arrays, one value per env."""
+    """(total, {name: weight * term}), one value per env (envs/locomotion_env.py's finish_steps
+    fills every field with a leading env axis; without one, 0-d arrays for a single env)."""
     terms = {name: w * TERMS[name](info) for name, w in weights.items() if w != 0.0}
-    if np.ndim(info.vel) == 1:
-        terms = {name: float(v) for name, v in terms.items()}
-        return float(sum(terms.values())), terms
     shape = np.shape(info.vel)[:-1]
     # a term that does not depend on the env (no goal in a velocity task) is a scalar: one per env
     terms = {name: v if np.shape(v) == shape else np.full(shape, v, dtype=float) for name, v in terms.items()}
