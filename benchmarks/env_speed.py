@@ -163,33 +163,30 @@ def main() -> int:
     result = {"machine": machine_info(), "workers": args.workers, "seconds_each": args.seconds,
               "load_before": os.getloadavg(), "envs_per_worker": {}, "async_one_env_per_worker": {},
               "breakdown": {}, "targets": []}
+
+    def measure(name, robot, variant, mode, with_async=True, **config) -> None:
+        per = args.envs_per_worker or (4 if mode == "residual" else 32)
+        result[name] = round(throughput(robot, variant, mode, args.workers, args.seconds, per_worker=per,
+                                        **config), 1)
+        result["envs_per_worker"][name] = per
+        if with_async:
+            result["async_one_env_per_worker"][name] = round(throughput(robot, variant, mode, args.workers,
+                                                                         args.seconds / 3), 1)
+        steps = (50 if mode == "residual" else 100) // (5 if robot.startswith("t1") else 1)
+        result["breakdown"][name] = breakdown(robot, variant, mode, steps, per, workers=args.workers, **config)
+        print(name, result[name], "async:", result["async_one_env_per_worker"].get(name),
+              result["breakdown"][name], flush=True)
+
     for key, (robot, variant) in ROBOTS.items():
         if args.only and key not in args.only:
             continue
         for mode in ("residual", "direct"):
-            name = f"{key}_{mode}"
-            per = args.envs_per_worker or (4 if mode == "residual" else 32)
-            sps = throughput(robot, variant, mode, args.workers, args.seconds, per_worker=per)
-            result[name] = round(sps, 1)
-            result["envs_per_worker"][name] = per
-            result["async_one_env_per_worker"][name] = round(throughput(robot, variant, mode, args.workers,
-                                                                         args.seconds / 3), 1)
-            steps = 50 if mode == "residual" else 100
-            result["breakdown"][name] = breakdown(robot, variant, mode, steps if "t1" not in key else steps // 5,
-                                                  per, workers=args.workers)
-            print(name, result[name], "async:", result["async_one_env_per_worker"][name],
-                  result["breakdown"][name], flush=True)
+            measure(f"{key}_{mode}", robot, variant, mode)
     if not args.only or "littledog" in args.only:
         # the direct env with its physics at the 500 Hz control rate (physics_dt 2 ms, the robot's
         # MJCF says 1 ms): the PD law then runs once per control tick, as the issue's "policy at
         # 50 Hz over the 500 Hz controller" reads; the default stays 1 ms, like the residual env's
-        name, per = "littledog_direct_physics_2ms", args.envs_per_worker or 32
-        result[name] = round(throughput("littledog", None, "direct", args.workers, args.seconds, per_worker=per,
-                                        physics_dt=0.002), 1)
-        result["envs_per_worker"][name] = per
-        result["breakdown"][name] = breakdown("littledog", None, "direct", 100, per, workers=args.workers,
-                                              physics_dt=0.002)
-        print(name, result[name], result["breakdown"][name], flush=True)
+        measure("littledog_direct_physics_2ms", "littledog", None, "direct", with_async=False, physics_dt=0.002)
         # why two workers give less than twice one: the two cores slow each other down
         result["side_by_side_littledog_residual"] = side_by_side("littledog", None, "residual")
         print("side by side:", result["side_by_side_littledog_residual"], flush=True)
