@@ -38,6 +38,7 @@ from stridelab.control import ControllerFault, make_reference_controller
 from stridelab.control.observation import actor_features, actor_names, controller_phase, to_heading_frame
 from stridelab.control.policy import ActionConfig, PolicyController, ResidualController
 from stridelab.models import Command, JointCommand, UserError, load_robot
+from stridelab.models.types import quat_rows_to_rotmat
 
 from .randomization import DomainRandomization, Perturbation, restore_nominal
 from .rewards import REWARD_SETS, StepInfo, check_weights, compute_reward
@@ -271,8 +272,8 @@ class LocomotionEnv(gym.Env):
         a = np.clip(np.asarray(action, dtype=float).reshape(self.act_dim), -1.0, 1.0)
         if not np.all(np.isfinite(a)):
             raise ValueError("the action contains NaN or inf")
-        advance([self], a[None])
-        obs, rewards, terminated, truncated, out = finish_steps([self], a[None])
+        rows = advance([self], a[None])
+        obs, rewards, terminated, truncated, out = finish_steps([self], a[None], rows)
         return {k: v[0] for k, v in obs.items()}, float(rewards[0]), bool(terminated[0]), bool(truncated[0]), \
             _one_info(out, 0)
 
@@ -315,7 +316,8 @@ class LocomotionEnv(gym.Env):
                 self.tick_callback(self, command)
             if sim.fell() is not None:
                 break
-        self._ticks, self._yaw_rate_sum, self._tau_sum = ticks, yaw_rate_sum, tau_sum
+        self._ticks = ticks
+        self._yaw_rate_mean, self._tau_mean = yaw_rate_sum / max(ticks, 1), tau_sum / max(ticks, 1)
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -426,6 +428,7 @@ class _StateRows:
     gyro: np.ndarray
     acc: np.ndarray
     contact: np.ndarray
+    quat: np.ndarray
     rot: np.ndarray
     yaw: np.ndarray
     height: np.ndarray
@@ -433,29 +436,40 @@ class _StateRows:
     @classmethod
     def of(cls, envs: list[LocomotionEnv]) -> "_StateRows":
         states = [e.state for e in envs]
+        quat = _rows([s.base_quat for s in states])
+        # many envs: the rotations at once (the same bits as each state's); one: its cached one
+        rot = quat_rows_to_rotmat(quat) if len(states) > 1 else states[0].rotation[None]
         return cls(pos=_rows([s.base_pos for s in states]), lin=_rows([s.base_lin_vel for s in states]),
                    ang=_rows([s.base_ang_vel for s in states]), q=_rows([s.q for s in states]),
                    dq=_rows([s.dq for s in states]), gyro=_rows([s.imu_gyro for s in states]),
                    acc=_rows([s.imu_acc for s in states]),
                    contact=np.array([s.foot_contact for s in states], dtype=bool),
-                   rot=_rows([s.rotation for s in states]), yaw=_rows([s.yaw for s in states]),
+                   quat=quat, rot=rot, yaw=_rows([s.yaw for s in states]),
                    height=_rows([e.sim.base_height() for e in envs]))
 
+    def finite(self) -> np.ndarray:
+        """Per env: RobotState.is_finite (base pose and velocity, joint positions and velocities)."""
+        return np.isfinite(self.pos.sum(1) + self.quat.sum(1) + self.lin.sum(1) + self.ang.sum(1)
+                           + self.q.sum(1) + self.dq.sum(1))
 
-def advance(envs: list[LocomotionEnv], actions: np.ndarray) -> None:
-    """The physics of a policy step for envs of one config (`actions`: K x dim, clipped)."""
+
+def advance(envs: list[LocomotionEnv], actions: np.ndarray) -> "_StateRows | None":
+    """The physics of a policy step for envs of one config (`actions`: K x dim, clipped).
+    Returns the new states as rows where it gathered them (advance_servo), else None."""
     if envs[0].fast_physics and all(e.tick_callback is None for e in envs):
-        advance_servo(envs, actions)
-    else:
-        for env, a in zip(envs, actions):
-            env._advance(a)
+        return advance_servo(envs, actions)
+    for env, a in zip(envs, actions):
+        env._advance(a)
+    return None
 
 
-def advance_servo(envs: list[LocomotionEnv], actions: np.ndarray) -> None:
+def advance_servo(envs: list[LocomotionEnv], actions: np.ndarray) -> _StateRows:
     """`LocomotionEnv._advance` for a direct position policy: one PD command held for the policy
     step, the law inside MuJoCo (Simulator.step_servo). The action map (PolicyController.act:
     ActionMap.direct's q* = home + scale a with the spec's gains, times the env's randomised
-    gain scales) in numpy over the batch; then each env's physics."""
+    gain scales) in numpy over the batch; then each env's physics; then what the step leaves for
+    finish_steps (the yaw rate and torques, sampled once at its end, feet air time, the NaN
+    check) over the batch again, from the states' rows, which it returns."""
     e0 = envs[0]
     amap = e0.controller.map
     q_des = amap.position_targets(actions)
@@ -477,20 +491,25 @@ def advance_servo(envs: list[LocomotionEnv], actions: np.ndarray) -> None:
         # past 57 degrees or a drop below fall height does not come and go within 20 ms (the
         # body-contact clock counts 20 ms steps of its 0.2 s)
         sim.step_servo(q_des[k], kp[k], kd[k], n_steps, check_every=n_steps)
-        e.state = state = sim.state()
-        ticks = e.n_control
-        e._ticks, e._yaw_rate_sum, e._tau_sum = ticks, ticks * float((state.rotation @ state.base_ang_vel)[2]), \
-            sim.last_tau * ticks
-        e.air_time = np.where(state.foot_contact, 0.0, e.air_time + e.config.policy_dt)
-        if not state.is_finite():
-            e.fault = f"t={sim.t:.3f} s: the simulated state became NaN"
+        e.state = sim.state()
+    rows = _StateRows.of(envs)
+    yaw_rate = np.einsum("ki,ki->k", rows.rot[:, 2, :], rows.ang)     # world yaw rate, (R w)[2]
+    air_time = np.where(rows.contact, 0.0, _rows([e.air_time for e in envs]) + e0.config.policy_dt)
+    finite = rows.finite()
+    for k, e in enumerate(envs):
+        e._ticks, e._yaw_rate_mean, e._tau_mean = e.n_control, yaw_rate[k], e.sim.last_tau
+        e.air_time = air_time[k]
+        if not finite[k]:
+            e.fault = f"t={e.sim.t:.3f} s: the simulated state became NaN"
+    return rows
 
 
-def finish_steps(envs: list[LocomotionEnv], actions: np.ndarray):
-    """Everything of a policy step after its physics (`LocomotionEnv._advance`) for envs of one
-    config: the mean velocity, the reward, the task's bookkeeping and the next observation, in
-    numpy over the batch. Returns (obs, rewards, terminated, truncated, out): obs a dict of
-    (K, dim) arrays, out the per-env info as arrays (`_one_info` makes one env's dict)."""
+def finish_steps(envs: list[LocomotionEnv], actions: np.ndarray, rows: _StateRows | None = None):
+    """Everything of a policy step after its physics (`advance`) for envs of one config: the mean
+    velocity, the reward, the task's bookkeeping and the next observation, in numpy over the
+    batch. `rows`: the new states as `advance` gathered them, if it did. Returns (obs, rewards,
+    terminated, truncated, out): obs a dict of (K, dim) arrays, out the per-env info as arrays
+    (`_one_info` makes one env's dict)."""
     e0 = envs[0]
     c = e0.config
     for e in envs:
@@ -499,7 +518,7 @@ def finish_steps(envs: list[LocomotionEnv], actions: np.ndarray):
     fell = np.array([e.sim.fell() is not None for e in envs])
     faults = [e.fault for e in envs]
     faulted = np.array([f is not None for f in faults])
-    rows = _StateRows.of(envs)
+    rows = rows or _StateRows.of(envs)
     lin, dq, rot, yaw = rows.lin, rows.dq, rows.rot, rows.yaw
 
     # heading-frame (vx, vy) averaged over the policy step (displacement / time) and the world yaw
@@ -509,7 +528,7 @@ def finish_steps(envs: list[LocomotionEnv], actions: np.ndarray):
     start_yaw = _rows([e._start_yaw for e in envs])
     dyaw = (yaw - start_yaw + np.pi) % (2 * np.pi) - np.pi
     d = (rows.pos[:, :2] - _rows([e._start_xy for e in envs])) / (ticks * e0.control_dt)[:, None]
-    yaw_rate = _rows([e._yaw_rate_sum for e in envs]) / ticks
+    yaw_rate = _rows([e._yaw_rate_mean for e in envs])
     # (dx, dy, yaw rate) turned to the step's mid heading: the third entry passes through
     vel = to_heading_frame(start_yaw + 0.5 * dyaw, np.concatenate([d, yaw_rate[:, None]], axis=1))
 
@@ -545,7 +564,7 @@ def finish_steps(envs: list[LocomotionEnv], actions: np.ndarray):
     info = StepInfo(
         vel=vel, cmd=cmd, lin_vel_z=lin[:, 2], ang_vel_xy=rows.ang[:, :2], gravity_xy=-rot[:, 2, :2],
         rotation=rot, height=rows.height,
-        height_target=e0.spec_.nominal_base_height, tau=_rows([e._tau_sum for e in envs]) / ticks[:, None],
+        height_target=e0.spec_.nominal_base_height, tau=_rows([e._tau_mean for e in envs]),
         tau_max=e0.tau_max, dq=dq, ddq=(dq - _rows([e.prev_dq for e in envs])) / c.policy_dt,
         base_acc=(lin - _rows([e.prev_lin_vel for e in envs])) / c.policy_dt, action=actions,
         last_action=_rows([e.controller.last_action for e in envs]), q=rows.q, q_low=e0.q_low, q_high=e0.q_high,

@@ -50,8 +50,8 @@ class LocomotionVectorEnv(SyncVectorEnv):
             infos = self._add_info(infos, env_info, i)
         if len(stepped):
             envs = [self.envs[i] for i in stepped]
-            advance(envs, actions[stepped])
-            batch_obs, rewards, terminated, truncated, out = finish_steps(envs, actions[stepped])
+            rows = advance(envs, actions[stepped])
+            batch_obs, rewards, terminated, truncated, out = finish_steps(envs, actions[stepped], rows)
             for key, value in batch_obs.items():
                 obs[key][stepped] = value
             self._rewards[stepped] = rewards

@@ -98,6 +98,15 @@ def quat_to_rotmat(quat_wxyz: np.ndarray) -> np.ndarray:
     )
 
 
+def quat_rows_to_rotmat(quats_wxyz: np.ndarray) -> np.ndarray:
+    """quat_to_rotmat of each row of a (K, 4) array, as a (K, 3, 3) array: the same arithmetic
+    element by element, so the same bits."""
+    w, x, y, z = np.asarray(quats_wxyz, dtype=float).T
+    return np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+                     2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+                     2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1).reshape(-1, 3, 3)
+
+
 def rotmat_to_rpy(R: np.ndarray) -> np.ndarray:
     """Roll, pitch, yaw (Z-Y-X intrinsic, as IMUs and the Booster SDK report them), of one
     rotation (3 x 3) or a stack of them (... x 3 x 3)."""
