@@ -10,6 +10,11 @@ autoreset), which the tests check.
 
     envs = BatchedVectorEnv([lambda: make("littledog", "direct")] * 16, workers=2)
 
+The calling process steps the first share itself (`caller_steps`, the default): of `workers`
+processes stepping envs, one is the caller and the others are forked children. A step then sends
+to and waits on one process fewer. On this 2-core machine (a virtual one) each wake-up of a
+process on the other core cost 30-100 us, and the caller, sleeping in its wait, was woken too.
+
 Workers are forked (Linux, the default here), so the factories need not be picklable.
 """
 from __future__ import annotations
@@ -99,11 +104,14 @@ def _merge_infos(infos: list[dict], sizes: list[int]) -> dict:
 
 class BatchedVectorEnv(VectorEnv):
     """`len(env_fns)` envs over `workers` processes (default: one per CPU core, at most one per
-    env), each worker a SyncVectorEnv over a contiguous share of the factories, and pinned to a
-    core of its own where there are as many cores as workers (`pin_workers=False`: not)."""
+    env), each a SyncVectorEnv (or the envs' batched class) over a contiguous share of the
+    factories. With `caller_steps` the calling process steps the first share and `workers - 1`
+    children the rest; without it, `workers` children step them all. Children are pinned to a
+    core of their own where there are as many cores as workers (`pin_workers=False`: not); the
+    caller is not pinned (its torch threads use every core), so it takes the core left free."""
 
     def __init__(self, env_fns: Sequence[Callable[[], gym.Env]], workers: int | None = None,
-                 context: str | None = None, pin_workers: bool = True):
+                 context: str | None = None, pin_workers: bool = True, caller_steps: bool = True):
         fns = list(env_fns)
         if not fns:
             raise ValueError("BatchedVectorEnv needs at least one env factory")
@@ -116,20 +124,34 @@ class BatchedVectorEnv(VectorEnv):
         self._sizes = [s.stop - s.start for s in self._slices]
         ctx = mp.get_context(context or ("fork" if "fork" in mp.get_all_start_methods() else None))
         self._conns, self._procs = [], []
-        # Each worker pinned to a core of its own where there are enough: on this 2-core machine,
+        # Each child pinned to a core of its own where there are enough: on this 2-core machine,
         # in seven interleaved pairs of runs (LittleDog residual and direct envs), 2 pinned
-        # workers stepped 1-27% more than 2 the scheduler moves around, in all seven
+        # workers stepped 1-27% more than 2 the scheduler moves around, in all seven. The
+        # children take the last cores, leaving the first to the caller's share.
         cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
         pin = pin_workers and len(cores) >= len(self._slices)
-        for w, s in enumerate(self._slices):
+        self._local = None
+        self._child_slices = self._slices[1:] if caller_steps else self._slices
+        self.closed = True       # until the children exist: close() then has nothing to stop
+        for w, s in enumerate(self._child_slices):
             parent, child = ctx.Pipe()
-            proc = ctx.Process(target=_worker, args=(child, fns[s], cores[w] if pin else None), daemon=True)
+            core = cores[len(cores) - len(self._child_slices) + w] if pin else None
+            proc = ctx.Process(target=_worker, args=(child, fns[s], core), daemon=True)
             proc.start()
             child.close()
             self._conns.append(parent)
             self._procs.append(proc)
         self.closed = False
+        if caller_steps:
+            try:
+                self._local = sync_vector_env(fns[self._slices[0]])
+            except Exception:
+                self.close(terminate=True)
+                raise
         spaces = self._gather()
+        if self._local is not None:
+            spaces.insert(0, (self._local.single_observation_space, self._local.single_action_space,
+                              dict(self._local.metadata)))
         obs_space, act_space, metadata = spaces[0]
         self.num_envs = len(fns)
         self.single_observation_space = obs_space
@@ -162,16 +184,19 @@ class BatchedVectorEnv(VectorEnv):
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise ValueError(f"{len(seeds)} seeds for {self.num_envs} envs")
-        for conn, s in zip(self._conns, self._slices):
+        for conn, s in zip(self._conns, self._child_slices):
             conn.send(("reset", (seeds[s], options)))
-        parts = self._gather()
+        local = [self._local.reset(seed=seeds[self._slices[0]], options=options)] if self._local else []
+        parts = local + self._gather()
         return _concat([p[0] for p in parts]), _merge_infos([p[1] for p in parts], self._sizes)
 
     def step(self, actions):
         actions = np.asarray(actions)
-        for conn, s in zip(self._conns, self._slices):
+        for conn, s in zip(self._conns, self._child_slices):
             conn.send(("step", actions[s]))
-        parts = self._gather()
+        # the caller's share while the children step theirs
+        local = [self._local.step(actions[self._slices[0]])] if self._local else []
+        parts = local + self._gather()
         obs = _concat([p[0] for p in parts])
         rewards, terminated, truncated = (np.concatenate([p[k] for p in parts]) for k in (1, 2, 3))
         return obs, rewards, terminated, truncated, _merge_infos([p[4] for p in parts], self._sizes)
@@ -180,6 +205,8 @@ class BatchedVectorEnv(VectorEnv):
         if getattr(self, "closed", True):
             return
         self.closed = True
+        if self._local is not None:
+            self._local.close()
         for conn, proc in zip(self._conns, self._procs):
             if not terminate and proc.is_alive():
                 try:

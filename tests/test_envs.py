@@ -305,14 +305,15 @@ def test_envs_run_on_every_terrain_kind(terrain):
     assert env.sim.terrain.kind == terrain.split(":")[0]
 
 
-def test_batched_workers_give_exactly_what_one_process_gives():
-    """rl/vector.py: 5 envs over 2 worker processes (3 + 2) step as a SyncVectorEnv over the same
-    factories: same observations, rewards, ends and autoresets (random actions make the direct
-    LittleDog fall, so resets happen inside the run)."""
+@pytest.mark.parametrize("caller_steps", [True, False])
+def test_batched_workers_give_exactly_what_one_process_gives(caller_steps):
+    """rl/vector.py: 5 envs over 2 worker processes (3 + 2; the caller stepping the 3, or two
+    children) step as a SyncVectorEnv over the same factories: same observations, rewards, ends
+    and autoresets (random actions make the direct LittleDog fall, so resets happen inside the run)."""
     from gymnasium.vector import SyncVectorEnv
     from stridelab.rl.vector import BatchedVectorEnv
     fns = [lambda: make("littledog", "direct", episode_s=0.3) for _ in range(5)]
-    batched, sync = BatchedVectorEnv(fns, workers=2), SyncVectorEnv(fns)
+    batched, sync = BatchedVectorEnv(fns, workers=2, caller_steps=caller_steps), SyncVectorEnv(fns)
     try:
         assert batched.num_envs == 5 and batched.metadata["autoreset_mode"] == sync.metadata["autoreset_mode"]
         ob, _ = batched.reset(seed=4)
@@ -351,9 +352,16 @@ def test_batched_workers_are_pinned_one_to_a_core_where_there_are_enough():
     if len(cores) < 2:
         pytest.skip("needs two cores")
     fns = [lambda: make("littledog", "direct", episode_s=0.2) for _ in range(2)]
-    envs = BatchedVectorEnv(fns, workers=2)
+    envs = BatchedVectorEnv(fns, workers=2, caller_steps=False)
     try:
         assert [os.sched_getaffinity(p.pid) for p in envs._procs] == [{cores[0]}, {cores[1]}]
+    finally:
+        envs.close()
+    # the caller steps the first share, unpinned; its one child takes the last core
+    envs = BatchedVectorEnv(fns, workers=2)
+    try:
+        assert [os.sched_getaffinity(p.pid) for p in envs._procs] == [{cores[-1]}]
+        assert os.sched_getaffinity(0) == set(cores)
     finally:
         envs.close()
     free = BatchedVectorEnv(fns, workers=2, pin_workers=False)
