@@ -8,8 +8,10 @@ of wall time after a warm-up;
 residual envs get a zero action (the reference walking), direct envs uniform random actions (they
 fall and auto-reset, as in early training). For comparison, "async_one_env_per_worker" holds
 gymnasium's AsyncVectorEnv with one env per worker process (what this benchmark measured first).
-"littledog_direct_physics_2ms": the LittleDog direct env with its physics step at the 2 ms control
-period (config physics_dt=0.002) instead of the MJCF's 1 ms; every other key runs the default.
+Direct envs step their physics at the 2 ms control period (envs/locomotion_env.py), residual envs
+at the MJCF's step (LittleDog's 1 ms, every other robot's 2 ms). "littledog_direct_physics_1ms":
+the LittleDog direct env at the MJCF's 1 ms instead (config physics_dt=0.001), what `littledog_direct`
+measured before the direct default became the control period; every other key runs the default.
 "side_by_side_littledog_residual": one LittleDog residual env per process, a process alone on one
 core and then two at once on the two cores (each one's steps per second, and their sum over the
 one alone): the limit two workers meet on a machine whose two cores slow each other down.
@@ -40,7 +42,7 @@ from stridelab.rl.vector import BatchedVectorEnv  # noqa: E402
 REPO = Path(__file__).resolve().parents[1]
 ROBOTS = {"littledog": ("littledog", None), "jidog4": ("jidog4", None), "jidog8": ("jidog8", None),
           "t1": ("t1", "retracted"), "t1_rested": ("t1", "rested"), "t1_manip": ("t1_manip", None)}
-TARGETS = {"littledog_residual": 500, "littledog_direct": 10_000, "littledog_direct_physics_2ms": 10_000}
+TARGETS = {"littledog_residual": 500, "littledog_direct": 10_000, "littledog_direct_physics_1ms": 10_000}
 
 
 def actions(rng, n, dim, mode):
@@ -183,10 +185,9 @@ def main() -> int:
         for mode in ("residual", "direct"):
             measure(f"{key}_{mode}", robot, variant, mode)
     if not args.only or "littledog" in args.only:
-        # the direct env with its physics at the 500 Hz control rate (physics_dt 2 ms, the robot's
-        # MJCF says 1 ms): the PD law then runs once per control tick, as the issue's "policy at
-        # 50 Hz over the 500 Hz controller" reads; the default stays 1 ms, like the residual env's
-        measure("littledog_direct_physics_2ms", "littledog", None, "direct", with_async=False, physics_dt=0.002)
+        # the direct env at the MJCF's 1 ms (the default is the 2 ms control period): twice the
+        # physics a policy step, and two cores doing only that physics stay below 10 000
+        measure("littledog_direct_physics_1ms", "littledog", None, "direct", with_async=False, physics_dt=0.001)
         # why two workers give less than twice one: the two cores slow each other down
         result["side_by_side_littledog_residual"] = side_by_side("littledog", None, "residual")
         print("side by side:", result["side_by_side_littledog_residual"], flush=True)

@@ -30,7 +30,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import machine_info  # noqa: E402
 
-from stridelab.envs import EnvConfig  # noqa: E402
+from stridelab.envs import EnvConfig, LocomotionEnv  # noqa: E402
 from stridelab.studies.training import evaluate, policy_from_checkpoint, train_policy  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -97,6 +97,14 @@ def env_config(robot: str, mode: str, extra: dict) -> EnvConfig:
     return EnvConfig.from_dict({"robot": robot, "mode": mode, **env_table(robot, extra)})
 
 
+def physics_step(config: EnvConfig) -> float:
+    """The physics step (s) an env of `config` runs at."""
+    env = LocomotionEnv(config)
+    dt = env.sim.dt
+    env.close()
+    return dt
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--budget-s", type=float, default=900.0, help="training wall time per learner (s)")
@@ -133,7 +141,8 @@ def main() -> int:
     for name in names:
         t0 = time.perf_counter()
         if name == "reference":
-            ev = evaluate(env_config(args.robot, "residual", {}), None, episodes=args.episodes)
+            mode, env_extra = "residual", {}
+            ev = evaluate(env_config(args.robot, mode, env_extra), None, episodes=args.episodes)
             entry = {"env_steps": 0, "wall_s": 0.0}
         else:
             mode, algo, env_extra, algo_extra = METHODS[name]
@@ -158,6 +167,7 @@ def main() -> int:
                           episodes=args.episodes)
             entry = {"env_steps": int(history.final_step), "wall_s": float(history["wall_s"][-1]), "train_envs": n_envs}
         entry.update({k: ev.get(k) for k in KEYS})
+        entry["physics_dt"] = physics_step(env_config(args.robot, mode, env_extra))   # direct and residual differ
         entry["eval_wall_s"] = round(time.perf_counter() - t0 - entry["wall_s"], 1)
         # each learner's own run: with --only, the rows of one JSON come from different runs
         entry["run"] = {"date": info["date"], "python_loop_10M_s": info["python_loop_10M_s"], "commit": commit}

@@ -60,7 +60,7 @@ class EnvConfig:
     gait: str | None = None                 # None: trot (quadrupeds), walk (bipeds)
     policy_dt: float = 0.02
     control_dt: float = 0.002               # direct mode; residual uses the reference's own rate
-    physics_dt: float | None = None         # None: the robot's MJCF step
+    physics_dt: float | None = None         # None: direct mode the control period, residual the MJCF's step
     episode_s: float = 10.0
     command: tuple[float, float, float] | None = None   # fixed (vx, vy, yaw_rate); None: resampled
     vx_range: tuple[float, float] | None = None         # None: +-the spec's limit (quadrupeds: its nominal)
@@ -117,7 +117,15 @@ class LocomotionEnv(gym.Env):
         self.robot = load_robot(c.robot, c.variant)
         spec = self.spec_ = self.robot.spec
         self.biped = spec.kind == "biped"
-        self.sim = Simulator(self.robot, terrain=c.terrain, dt=c.physics_dt)
+        physics_dt = c.physics_dt
+        if physics_dt is None and c.mode == "direct":
+            # A direct policy's PD law runs once per control tick (500 Hz), as FACTS.md's T1
+            # training does (physics 2 ms, 10 substeps a policy step). Every robot's MJCF says
+            # 2 ms but LittleDog's 1 ms, which its reference controller is tuned at (residual
+            # mode keeps it). At 2 ms the direct LittleDog follows its 1 ms dynamics to 0.2 mm
+            # of base height under a held or a trotting command (tests/test_envs.py).
+            physics_dt = c.control_dt
+        self.sim = Simulator(self.robot, terrain=c.terrain, dt=physics_dt)
         self.gait_name = c.gait or ("walk" if self.biped else "trot")
         self.perturbation = _from_table(Perturbation.from_dict, c.perturbation, "perturbation")
         self.dr = _from_table(DomainRandomization.from_dict, c.randomization, "randomization")

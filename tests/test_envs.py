@@ -152,6 +152,38 @@ def test_step_servo_with_check_every_below_one_still_steps():
     assert sim.t == pytest.approx(t0 + 5 * sim.dt)
 
 
+def _direct_run(physics_dt, actions):
+    env = make("littledog", "direct", physics_dt=physics_dt, command=(0.0, 0.0, 0.0))
+    env.reset(seed=0)
+    heights, qs = [], []
+    for a in actions:
+        _, _, terminated, _, _ = env.step(a)
+        assert not terminated
+        heights.append(env.sim.base_height())
+        qs.append(env.state.q.copy())
+    return env, np.array(heights), np.array(qs)
+
+
+def test_direct_littledog_steps_its_physics_at_the_control_period_and_follows_the_1ms_dynamics():
+    """The direct env's default physics step is the 2 ms control period (LittleDog's MJCF says
+    1 ms). Under the same actions, a held home pose and a 2 Hz trot-like joint wave (3 s each),
+    the base height and the joints at 2 ms follow the 1 ms run: a coarser step that changed the
+    contacts or the PD response (bouncing, sinking, lagging joints) would part them."""
+    t = np.arange(150) * 0.02
+    wave = np.zeros((150, 12), np.float32)
+    for leg, phase in enumerate((0.0, np.pi, np.pi, 0.0)):          # diagonal pairs in antiphase
+        wave[:, 3 * leg + 1] = 0.3 * np.sin(2 * np.pi * 2 * t + phase)
+        wave[:, 3 * leg + 2] = -0.4 * np.sin(2 * np.pi * 2 * t + phase)
+    for actions in (np.zeros((150, 12), np.float32), wave):
+        env, h_2ms, q_2ms = _direct_run(None, actions)
+        assert env.sim.dt == pytest.approx(0.002) and env.n_sub == 1
+        _, h_1ms, q_1ms = _direct_run(0.001, actions)
+        assert np.abs(h_2ms - h_1ms).max() < 1e-3                     # m
+        assert np.sqrt(((q_2ms - q_1ms) ** 2).mean()) < 5e-3             # rad
+        # and the wave moved the joints: the comparison is of motion, not of a robot at rest
+        assert np.ptp(q_1ms, axis=0).max() > (0.3 if actions.any() else 0.0)
+
+
 def test_same_seed_same_episode_other_seed_other_episode():
     def rollout(seed):
         env = make("littledog", "direct", episode_s=0.5)
