@@ -12,9 +12,12 @@ Direct envs step their physics at the 2 ms control period (envs/locomotion_env.p
 at the MJCF's step (LittleDog's 1 ms, every other robot's 2 ms). "littledog_direct_physics_1ms":
 the LittleDog direct env at the MJCF's 1 ms instead (config physics_dt=0.001), what `littledog_direct`
 measured before the direct default became the control period; every other key runs the default.
-"side_by_side_littledog_residual": one LittleDog residual env per process, a process alone on one
-core and then two at once on the two cores (each one's steps per second, and their sum over the
-one alone): the limit two workers meet on a machine whose two cores slow each other down.
+"littledog_direct_by_envs_per_worker": the LittleDog direct env's throughput for 8 to 128 envs a
+worker (a step's fixed costs, the pipe, the info merge and the wait for the slower worker, are
+shared by more envs). "side_by_side_littledog_residual": one LittleDog residual env per process,
+a process alone on one core and then two at once on the two cores (each one's steps per second,
+and their sum over the one alone): the limit two workers meet on a machine whose two cores slow
+each other down.
 Breakdown: one worker's batch of envs in this process, the same actions, the time split into MPC
 (whole updates), WBC (whole ticks), physics (Simulator stepping) and the rest (Python: env, observations,
 rewards, gait, footholds, the controller's glue), and `physics_only_ceiling_steps_per_s`: the
@@ -158,7 +161,7 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--envs-per-worker", type=int, default=None,
-                    help="envs each worker steps (default: 4 for residual, 32 for direct envs)")
+                    help="envs each worker steps (default: 4 for residual, 64 for direct envs)")
     ap.add_argument("--only", nargs="*", default=None, help="subset of robots: " + " ".join(ROBOTS))
     ap.add_argument("--out", default=str(REPO / "benchmarks/results/env_speed.json"))
     args = ap.parse_args()
@@ -167,7 +170,7 @@ def main() -> int:
               "breakdown": {}, "targets": []}
 
     def measure(name, robot, variant, mode, with_async=True, **config) -> None:
-        per = args.envs_per_worker or (4 if mode == "residual" else 32)
+        per = args.envs_per_worker or (4 if mode == "residual" else 64)
         result[name] = round(throughput(robot, variant, mode, args.workers, args.seconds, per_worker=per,
                                         **config), 1)
         result["envs_per_worker"][name] = per
@@ -188,6 +191,13 @@ def main() -> int:
         # the direct env at the MJCF's 1 ms (the default is the 2 ms control period): twice the
         # physics a policy step, and two cores doing only that physics stay below 10 000
         measure("littledog_direct_physics_1ms", "littledog", None, "direct", with_async=False, physics_dt=0.001)
+        # how the direct env's throughput depends on the envs a worker steps together: each
+        # step's fixed costs (the pipe, the info merge, the wait for the slower worker) are
+        # shared by more envs
+        result["littledog_direct_by_envs_per_worker"] = {
+            per: round(throughput("littledog", None, "direct", args.workers, args.seconds / 2, per_worker=per), 1)
+            for per in (8, 16, 32, 64, 128)}
+        print("by envs per worker:", result["littledog_direct_by_envs_per_worker"], flush=True)
         # why two workers give less than twice one: the two cores slow each other down
         result["side_by_side_littledog_residual"] = side_by_side("littledog", None, "residual")
         print("side by side:", result["side_by_side_littledog_residual"], flush=True)

@@ -80,11 +80,16 @@ def _concat(parts: list) -> Any:
 def _merge_infos(infos: list[dict], sizes: list[int]) -> dict:
     """SyncVectorEnv infos (key -> per-env array, '_key' -> mask) of several workers as one: a
     key one worker lacks is filled with zeros and a False mask for its envs."""
-    keys = []
+    keys: dict = {}
     for info in infos:
-        keys.extend(k for k in info if k not in keys)
+        keys.update(dict.fromkeys(info))
     merged = {}
     for key in keys:
+        if all(key in info for info in infos):      # the common case: every worker has the key
+            values = [info[key] for info in infos]
+            merged[key] = (_merge_infos(values, sizes) if isinstance(values[0], dict)
+                           else np.concatenate(values, axis=0))
+            continue
         example = next(info[key] for info in infos if key in info)
         parts = []
         for info, n in zip(infos, sizes):

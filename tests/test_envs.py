@@ -401,3 +401,17 @@ def test_batched_workers_are_pinned_one_to_a_core_where_there_are_enough():
         assert all(os.sched_getaffinity(p.pid) == set(cores) for p in free._procs)
     finally:
         free.close()
+
+
+def test_batched_infos_merge_keys_one_worker_lacks_with_zeros_and_false_masks():
+    """rl/vector.py's info merge: a key only some workers report (a fault, say) gets zeros and a
+    False mask for the others' envs; keys all report are joined in worker order, nested ones too."""
+    from stridelab.rl.vector import _merge_infos
+    a = {"vel": np.ones((2, 3)), "_vel": np.ones(2, bool), "fault": np.array(["nan", ""], object),
+         "_fault": np.array([True, False]), "reward_terms": {"x": np.array([1.0, 2.0])}}
+    b = {"vel": 2 * np.ones((1, 3)), "_vel": np.ones(1, bool), "reward_terms": {"x": np.array([3.0])}}
+    m = _merge_infos([a, b], [2, 1])
+    np.testing.assert_array_equal(m["vel"], [[1, 1, 1], [1, 1, 1], [2, 2, 2]])
+    np.testing.assert_array_equal(m["_fault"], [True, False, False])
+    assert list(m["fault"][:2]) == ["nan", ""] and m["fault"].shape == (3,)
+    np.testing.assert_array_equal(m["reward_terms"]["x"], [1.0, 2.0, 3.0])
