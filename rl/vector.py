@@ -137,7 +137,6 @@ class BatchedVectorEnv(VectorEnv):
         pin = pin_workers and len(cores) >= len(self._slices)
         self._local = None
         self._child_slices = self._slices[1:] if caller_steps else self._slices
-        self.closed = True       # until the children exist: close() then has nothing to stop
         for w, s in enumerate(self._child_slices):
             parent, child = ctx.Pipe()
             core = cores[len(cores) - len(self._child_slices) + w] if pin else None
