@@ -368,13 +368,19 @@ def test_batched_workers_give_exactly_what_one_process_gives(caller_steps):
         sync.close()
 
 
-def test_batched_worker_errors_reach_the_parent():
+@pytest.mark.parametrize("caller_steps", [True, False])
+def test_batched_worker_errors_reach_the_parent(caller_steps):
+    """A factory that raises in a child (its traceback sent back) or in the caller's own share."""
     from stridelab.rl.vector import BatchedVectorEnv
 
     def broken():
         raise RuntimeError("no such robot here")
     with pytest.raises(RuntimeError, match="no such robot here"):
-        BatchedVectorEnv([broken, broken], workers=2)
+        BatchedVectorEnv([broken, broken], workers=2, caller_steps=caller_steps)
+    # only the child's share broken: the caller's share built, then closed with the children
+    with pytest.raises(RuntimeError, match="worker failed"):
+        BatchedVectorEnv([lambda: make("littledog", "direct", episode_s=0.2), broken], workers=2,
+                         caller_steps=caller_steps)
 
 
 def test_batched_workers_are_pinned_one_to_a_core_where_there_are_enough():
