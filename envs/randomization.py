@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .simulator import sync_contact_pairs
+
 
 def _nominal(sim) -> dict:
     m = sim.model
@@ -33,6 +35,7 @@ def restore_nominal(sim) -> None:
     m.body_ipos[:] = nom["body_ipos"]
     m.body_sameframe[:] = nom["body_sameframe"]
     m.geom_friction[:] = nom["geom_friction"]
+    sync_contact_pairs(m)
 
 
 def _base_id(sim) -> int:
@@ -41,6 +44,7 @@ def _base_id(sim) -> int:
 
 def _set_friction(sim, mu: float) -> None:
     sim.model.geom_friction[:, 0] = mu
+    sync_contact_pairs(sim.model)       # the contacts read their pair's parameters
 
 
 def _scale_body(sim, body: int, scale: float) -> None:

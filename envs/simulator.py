@@ -40,7 +40,7 @@ class Simulator:
             spec.option.timestep = dt
         _add_scenery(spec, robot.spec.nominal_base_height)
         ground_names = self.terrain.add_to(spec)
-        self.model = spec.compile()
+        self.model = _with_ground_pairs(spec, spec.compile(), ground_names)
         self.data = mujoco.MjData(self.model)
         self.dt = float(self.model.opt.timestep)
         if command_delay < 0:
@@ -362,6 +362,74 @@ class Simulator:
             elif g2 in self._ground:
                 names.append(m.geom(g1).name)
         return names
+
+
+def _collide(m: mujoco.MjModel, i: int, j: int) -> bool:
+    """MuJoCo's contype/conaffinity filter for geoms i and j."""
+    return bool((m.geom_contype[i] & m.geom_conaffinity[j]) or (m.geom_contype[j] & m.geom_conaffinity[i]))
+
+
+def _with_ground_pairs(spec: mujoco.MjSpec, model: mujoco.MjModel, ground_names: list[str]) -> mujoco.MjModel:
+    """The model with its robot-ground contacts as explicit <pair>s, where every contact it can
+    make is one (as in every robot here), else the model as it is.
+
+    MuJoCo then skips its broad phase: 1.1 us of LittleDog's 11.3 us physics step. The pairs are
+    the ones the broad phase would find, in the order it gives them (by robot body, then geom),
+    and `sync_contact_pairs` gives them the parameters MuJoCo mixes from the two geoms, so the
+    contacts and the simulation are the same to the bit (tests/test_simulator.py). A model
+    whose robot geoms touch each other, with excludes or pairs of its own, keeps its broad phase."""
+    m = model
+    ground = [m.geom(n).id for n in ground_names]
+    robot = [g for g in range(m.ngeom) if g not in ground and (m.geom_contype[g] or m.geom_conaffinity[g])]
+    if (m.npair or m.nexclude or any(m.geom_bodyid[g] != 0 for g in ground)
+            or any(_collide(m, i, j) for i in robot for j in robot if i < j)
+            or any(_collide(m, i, j) for i in ground for j in ground if i < j)):
+        return model
+    # the broad phase's order: body pairs (world, body) by body, then geom by geom within them
+    pairs = [(g, r) for body in sorted({int(m.geom_bodyid[r]) for r in robot})
+             for g in ground for r in robot if m.geom_bodyid[r] == body and _collide(m, g, r)]
+    if not pairs or len(pairs) > 64:     # many pairs: the broad phase's pruning pays for itself
+        return model
+    for g, r in pairs:
+        spec.add_pair(geomname1=m.geom(g).name, geomname2=m.geom(r).name)
+    for geom in spec.geoms:
+        geom.contype = geom.conaffinity = 0
+    paired = spec.compile()
+    sync_contact_pairs(paired)
+    return paired
+
+
+def sync_contact_pairs(m: mujoco.MjModel) -> None:
+    """Give each explicit pair the contact parameters MuJoCo mixes for a dynamic contact of its
+    two geoms (engine_collision_driver.c, mj_contactParam): from the geom of higher priority, or
+    at equal priority the larger condim, gap, margin and frictions, and solref / solimp weighted
+    by solmix (solref's direct form, negative, takes the smaller). Call it after changing a
+    geom's contact parameters (envs/randomization.py does, for friction)."""
+    for k in range(m.npair):
+        g1, g2 = int(m.pair_geom1[k]), int(m.pair_geom2[k])
+        m.pair_margin[k] = max(m.geom_margin[g1], m.geom_margin[g2])
+        m.pair_gap[k] = max(m.geom_gap[g1], m.geom_gap[g2])
+        p1, p2 = m.geom_priority[g1], m.geom_priority[g2]
+        if p1 != p2:
+            g = g1 if p1 > p2 else g2
+            m.pair_dim[k] = m.geom_condim[g]
+            m.pair_solref[k] = m.geom_solref[g]
+            m.pair_solimp[k] = m.geom_solimp[g]
+            slide, spin, roll = m.geom_friction[g]
+        else:
+            m.pair_dim[k] = max(m.geom_condim[g1], m.geom_condim[g2])
+            s1, s2 = float(m.geom_solmix[g1]), float(m.geom_solmix[g2])
+            if s1 >= mujoco.mjMINVAL and s2 >= mujoco.mjMINVAL:
+                mix = s1 / (s1 + s2)
+            elif s1 < mujoco.mjMINVAL and s2 < mujoco.mjMINVAL:
+                mix = 0.5
+            else:
+                mix = 0.0 if s1 < mujoco.mjMINVAL else 1.0
+            r1, r2 = m.geom_solref[g1], m.geom_solref[g2]
+            m.pair_solref[k] = mix * r1 + (1 - mix) * r2 if r1[0] > 0 and r2[0] > 0 else np.minimum(r1, r2)
+            m.pair_solimp[k] = m.geom_solimp[g1] * mix + m.geom_solimp[g2] * (1 - mix)
+            slide, spin, roll = np.maximum(m.geom_friction[g1], m.geom_friction[g2])
+        m.pair_friction[k] = (slide, slide, spin, roll, roll)
 
 
 def _add_scenery(spec: mujoco.MjSpec, scale: float) -> None:

@@ -179,3 +179,41 @@ def test_bad_terrain_and_dt_are_user_errors(dog):
         Terrain.parse("rough:abc")
     with pytest.raises(UserError, match="dt"):
         Simulator(dog, dt=0.5)
+
+
+@pytest.mark.parametrize("robot, terrain", [("littledog", "rough:0.02"), ("t1", "flat")])
+def test_explicit_ground_pairs_simulate_exactly_what_the_broad_phase_does(robot, terrain, monkeypatch):
+    """envs/simulator.py turns the robot-ground contacts into explicit pairs (no broad phase).
+    Against the same model with its broad phase: the same contacts (geoms, frictions, solver
+    parameters, positions) and the same states to the bit, through a fall (random joint targets
+    and a kick put the body, shins and feet on the ground), on ground of changed friction."""
+    from stridelab.envs import simulator
+    from stridelab.envs.randomization import Perturbation
+
+    def rollout(sim):
+        Perturbation(friction=0.6).apply(sim)
+        spec, rng = sim.robot.spec, np.random.default_rng(0)
+        n, out = len(spec.home), []
+        for k in range(600):
+            if k % 20 == 0:
+                q = np.asarray(spec.home) + rng.uniform(-0.8, 0.8, n)
+            if k == 200:
+                sim.push(velocity=(1.0, 0.5))
+            sim.step(JointCommand(q, np.zeros(n), np.zeros(n), np.asarray(spec.kp), np.asarray(spec.kd)), 1)
+            d, c = sim.data, sim.data.contact
+            out.append((d.qpos.copy(), d.qvel.copy(), c.geom[:d.ncon].copy(), c.friction[:d.ncon].copy(),
+                        c.solref[:d.ncon].copy(), c.solimp[:d.ncon].copy(), c.pos[:d.ncon].copy()))
+        return out
+
+    paired = Simulator(load_robot(robot), terrain=terrain)
+    monkeypatch.setattr(simulator, "_with_ground_pairs", lambda spec, model, names: model)
+    broad = Simulator(load_robot(robot), terrain=terrain)
+    assert paired.model.npair > 0 and broad.model.npair == 0
+    a, b = rollout(paired), rollout(broad)
+    # the fall happened, and more of the robot than its feet touched the ground
+    touched = {int(g) for step in a for g in step[2][:, 1]}
+    assert paired.fell() is not None and len(touched) > len(paired.robot.spec.feet)
+    assert paired.model.pair_friction[0, 0] == 0.6
+    for step_a, step_b in zip(a, b):
+        for x, y in zip(step_a, step_b):
+            np.testing.assert_array_equal(x, y)
