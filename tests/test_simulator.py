@@ -217,3 +217,24 @@ def test_explicit_ground_pairs_simulate_exactly_what_the_broad_phase_does(robot,
     for step_a, step_b in zip(a, b):
         for x, y in zip(step_a, step_b):
             np.testing.assert_array_equal(x, y)
+
+
+@pytest.mark.parametrize("robot_affinity, pairs", [(0, 2), (1, 0)])
+def test_ground_pairs_only_where_the_robot_touches_nothing_but_the_ground(robot_affinity, pairs):
+    """Two robot geoms and a floor: pairs for both when they collide only with the floor; when
+    they may also touch each other, the model keeps its broad phase (and its own contacts)."""
+    import mujoco
+    from stridelab.envs.simulator import _with_ground_pairs
+    xml = f"""<mujoco><worldbody>
+      <geom name="floor" type="plane" size="0 0 0.05" contype="0" conaffinity="1"/>
+      <body name="a" pos="0 0 0.1"><freejoint/><geom name="ga" type="sphere" size="0.05" conaffinity="{robot_affinity}"/>
+        <body name="b" pos="0.2 0 0"><joint type="hinge"/><geom name="gb" type="sphere" size="0.05"
+          conaffinity="{robot_affinity}"/></body></body></worldbody></mujoco>"""
+    spec = mujoco.MjSpec.from_string(xml)
+    model = spec.compile()
+    out = _with_ground_pairs(spec, model, ["floor"])
+    assert out.npair == pairs
+    assert (out is model) == (pairs == 0)
+    if pairs:
+        assert [out.geom(int(g)).name for g in out.pair_geom2] == ["ga", "gb"]
+        assert not out.geom_contype.any() and not out.geom_conaffinity.any()
