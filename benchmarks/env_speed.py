@@ -18,6 +18,8 @@ shared by more envs). "side_by_side_littledog_residual": one LittleDog residual 
 a process alone on one core and then two at once on the two cores (each one's steps per second,
 and their sum over the one alone): the limit two workers meet on a machine whose two cores slow
 each other down.
+The target keys (`TARGETS`) are measured three times, at the start and twice at the end of the run,
+and hold the median ("target_runs": all three; a target row says whether every run passes).
 Breakdown: one worker's batch of envs in this process, the same actions, the time split into MPC
 (whole updates), WBC (whole ticks), physics (Simulator stepping) and the rest (Python: env, observations,
 rewards, gait, footholds, the controller's glue), and `physics_only_ceiling_steps_per_s`: the
@@ -167,10 +169,12 @@ def main() -> int:
     args = ap.parse_args()
     result = {"machine": machine_info(), "workers": args.workers, "seconds_each": args.seconds,
               "load_before": os.getloadavg(), "envs_per_worker": {}, "async_one_env_per_worker": {},
-              "breakdown": {}, "targets": []}
+              "breakdown": {}, "targets": [], "target_runs": {}}
+    setups = {}
 
     def measure(name, robot, variant, mode, with_async=True, **config) -> None:
         per = args.envs_per_worker or (4 if mode == "residual" else 64)
+        setups[name] = (robot, variant, mode, per, config)
         result[name] = round(throughput(robot, variant, mode, args.workers, args.seconds, per_worker=per,
                                         **config), 1)
         result["envs_per_worker"][name] = per
@@ -201,11 +205,26 @@ def main() -> int:
         # why two workers give less than twice one: the two cores slow each other down
         result["side_by_side_littledog_residual"] = side_by_side("littledog", None, "residual")
         print("side by side:", result["side_by_side_littledog_residual"], flush=True)
+    # The target keys twice more, at the end of the run, taking turns: this machine's speed moves
+    # within minutes (a run's physics-only ceiling has dropped by 40% from one key to the next),
+    # so a target key holds the median of its three runs, and "target_runs" all three
+    measured = [name for name in TARGETS if name in setups]
+    runs = {name: [result[name]] for name in measured}
+    for _ in range(2):
+        for name in measured:
+            robot, variant, mode, per, config = setups[name]
+            runs[name].append(round(throughput(robot, variant, mode, args.workers, args.seconds, per_worker=per,
+                                               **config), 1))
+    for name in measured:
+        result["target_runs"][name] = runs[name]
+        result[name] = float(np.median(runs[name]))
+        print(name, "runs:", runs[name], flush=True)
     for name, target in TARGETS.items():
         if name in result:
             result["targets"].append({"target": f"{name} >= {target} policy steps/s with {args.workers} workers "
-                                                f"({result['envs_per_worker'][name]} envs each)",
-                                      "measured": result[name], "pass": result[name] >= target,
+                                                f"({result['envs_per_worker'][name]} envs each), median of 3 runs",
+                                      "measured": result[name], "runs": runs[name], "pass": result[name] >= target,
+                                      "every_run_passes": min(runs[name]) >= target,
                                       "physics_only_ceiling": result["breakdown"][name]["physics_only_ceiling_steps_per_s"]})
     result["load_after"] = os.getloadavg()
     write_results(args.out, result)
