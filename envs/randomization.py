@@ -14,8 +14,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .simulator import sync_contact_pairs
-
 
 def _nominal(sim) -> dict:
     m = sim.model
@@ -23,7 +21,7 @@ def _nominal(sim) -> dict:
         sim._nominal_model = {
             "body_mass": m.body_mass.copy(), "body_inertia": m.body_inertia.copy(),
             "body_ipos": m.body_ipos.copy(), "body_sameframe": m.body_sameframe.copy(),
-            "geom_friction": m.geom_friction.copy(),
+            "geom_friction": m.geom_friction.copy(), "pair_friction": m.pair_friction.copy(),
         }
     return sim._nominal_model
 
@@ -35,7 +33,7 @@ def restore_nominal(sim) -> None:
     m.body_ipos[:] = nom["body_ipos"]
     m.body_sameframe[:] = nom["body_sameframe"]
     m.geom_friction[:] = nom["geom_friction"]
-    sync_contact_pairs(m)
+    m.pair_friction[:] = nom["pair_friction"]     # the contacts read their pair's (envs/simulator.py)
 
 
 def _base_id(sim) -> int:
@@ -43,8 +41,10 @@ def _base_id(sim) -> int:
 
 
 def _set_friction(sim, mu: float) -> None:
+    # every geom's sliding friction, and so every contact pair's two sliding entries: MuJoCo's mix
+    # (the larger of the two geoms', or the higher-priority geom's) of equal values is that value
     sim.model.geom_friction[:, 0] = mu
-    sync_contact_pairs(sim.model)       # the contacts read their pair's parameters
+    sim.model.pair_friction[:, :2] = mu
 
 
 def _scale_body(sim, body: int, scale: float) -> None:

@@ -403,33 +403,36 @@ def sync_contact_pairs(m: mujoco.MjModel) -> None:
     """Give each explicit pair the contact parameters MuJoCo mixes for a dynamic contact of its
     two geoms (engine_collision_driver.c, mj_contactParam): from the geom of higher priority, or
     at equal priority the larger condim, gap, margin and frictions, and solref / solimp weighted
-    by solmix (solref's direct form, negative, takes the smaller). Call it after changing a
-    geom's contact parameters (envs/randomization.py does, for friction)."""
-    for k in range(m.npair):
-        g1, g2 = int(m.pair_geom1[k]), int(m.pair_geom2[k])
-        m.pair_margin[k] = max(m.geom_margin[g1], m.geom_margin[g2])
-        m.pair_gap[k] = max(m.geom_gap[g1], m.geom_gap[g2])
-        p1, p2 = m.geom_priority[g1], m.geom_priority[g2]
-        if p1 != p2:
-            g = g1 if p1 > p2 else g2
-            m.pair_dim[k] = m.geom_condim[g]
-            m.pair_solref[k] = m.geom_solref[g]
-            m.pair_solimp[k] = m.geom_solimp[g]
-            slide, spin, roll = m.geom_friction[g]
-        else:
-            m.pair_dim[k] = max(m.geom_condim[g1], m.geom_condim[g2])
-            s1, s2 = float(m.geom_solmix[g1]), float(m.geom_solmix[g2])
-            if s1 >= mujoco.mjMINVAL and s2 >= mujoco.mjMINVAL:
-                mix = s1 / (s1 + s2)
-            elif s1 < mujoco.mjMINVAL and s2 < mujoco.mjMINVAL:
-                mix = 0.5
-            else:
-                mix = 0.0 if s1 < mujoco.mjMINVAL else 1.0
-            r1, r2 = m.geom_solref[g1], m.geom_solref[g2]
-            m.pair_solref[k] = mix * r1 + (1 - mix) * r2 if r1[0] > 0 and r2[0] > 0 else np.minimum(r1, r2)
-            m.pair_solimp[k] = m.geom_solimp[g1] * mix + m.geom_solimp[g2] * (1 - mix)
-            slide, spin, roll = np.maximum(m.geom_friction[g1], m.geom_friction[g2])
-        m.pair_friction[k] = (slide, slide, spin, roll, roll)
+    by solmix (solref's direct form, negative, takes the smaller), in numpy over the pairs with
+    MuJoCo's arithmetic per pair. Call it after changing a geom's contact parameters
+    (envs/randomization.py writes the pairs' friction itself, at every reset)."""
+    if not m.npair:
+        return
+    g1, g2 = m.pair_geom1, m.pair_geom2
+    m.pair_margin[:] = np.maximum(m.geom_margin[g1], m.geom_margin[g2])
+    m.pair_gap[:] = np.maximum(m.geom_gap[g1], m.geom_gap[g2])
+    s1, s2 = m.geom_solmix[g1], m.geom_solmix[g2]
+    ok1, ok2 = s1 >= mujoco.mjMINVAL, s2 >= mujoco.mjMINVAL
+    with np.errstate(divide="ignore", invalid="ignore"):
+        weighted = s1 / (s1 + s2)
+    mix = np.where(ok1 & ok2, weighted, np.where(~ok1 & ~ok2, 0.5, np.where(ok1, 1.0, 0.0)))[:, None]
+    r1, r2 = m.geom_solref[g1], m.geom_solref[g2]
+    standard = ((r1[:, 0] > 0) & (r2[:, 0] > 0))[:, None]
+    solref = np.where(standard, mix * r1 + (1 - mix) * r2, np.minimum(r1, r2))
+    solimp = m.geom_solimp[g1] * mix + m.geom_solimp[g2] * (1 - mix)
+    friction = np.maximum(m.geom_friction[g1], m.geom_friction[g2])
+    condim = np.maximum(m.geom_condim[g1], m.geom_condim[g2])
+    # at different priorities the higher one's geom gives everything but gap and margin
+    p1, p2 = m.geom_priority[g1], m.geom_priority[g2]
+    ranked = p1 != p2
+    if ranked.any():
+        top = np.where(p1 > p2, g1, g2)
+        solref[ranked], solimp[ranked] = m.geom_solref[top[ranked]], m.geom_solimp[top[ranked]]
+        friction[ranked], condim[ranked] = m.geom_friction[top[ranked]], m.geom_condim[top[ranked]]
+    m.pair_dim[:] = condim
+    m.pair_solref[:] = solref
+    m.pair_solimp[:] = solimp
+    m.pair_friction[:] = friction[:, [0, 0, 1, 2, 2]]     # slide, slide, spin, roll, roll
 
 
 def _add_scenery(spec: mujoco.MjSpec, scale: float) -> None:
