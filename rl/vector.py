@@ -190,7 +190,7 @@ class BatchedVectorEnv(VectorEnv):
                 raise ValueError(f"{len(seeds)} seeds for {self.num_envs} envs")
         for conn, s in zip(self._conns, self._child_slices):
             conn.send(("reset", (seeds[s], options)))
-        local = [self._local.reset(seed=seeds[self._slices[0]], options=options)] if self._local else []
+        local = [self._local.reset(seed=seeds[self._slices[0]], options=options)] if self._local is not None else []
         parts = local + self._gather()
         return _concat([p[0] for p in parts]), _merge_infos([p[1] for p in parts], self._sizes)
 
@@ -199,7 +199,7 @@ class BatchedVectorEnv(VectorEnv):
         for conn, s in zip(self._conns, self._child_slices):
             conn.send(("step", actions[s]))
         # the caller's share while the children step theirs
-        local = [self._local.step(actions[self._slices[0]])] if self._local else []
+        local = [self._local.step(actions[self._slices[0]])] if self._local is not None else []
         parts = local + self._gather()
         obs = _concat([p[0] for p in parts])
         rewards, terminated, truncated = (np.concatenate([p[k] for p in parts]) for k in (1, 2, 3))
