@@ -369,6 +369,12 @@ def _collide(m: mujoco.MjModel, i: int, j: int) -> bool:
     return bool((m.geom_contype[i] & m.geom_conaffinity[j]) or (m.geom_contype[j] & m.geom_conaffinity[i]))
 
 
+def _geom_mixing(m: mujoco.MjModel) -> bool:
+    """Whether contacts mix their parameters per geom as sync_contact_pairs does (MuJoCo 3.3-4.0:
+    solmix is a geom attribute; 4.1 moved it to the options)."""
+    return hasattr(m, "geom_solmix")
+
+
 def _with_ground_pairs(spec: mujoco.MjSpec, model: mujoco.MjModel, ground_names: list[str]) -> mujoco.MjModel:
     """The model with its robot-ground contacts as explicit <pair>s, where every contact it can
     make is one (as in every robot here), else the model as it is.
@@ -377,8 +383,11 @@ def _with_ground_pairs(spec: mujoco.MjSpec, model: mujoco.MjModel, ground_names:
     the ones the broad phase would find, in the order it gives them (by robot body, then geom),
     and `sync_contact_pairs` gives them the parameters MuJoCo mixes from the two geoms, so the
     contacts and the simulation are the same to the bit (tests/test_simulator.py). A model
-    whose robot geoms touch each other, with excludes or pairs of its own, keeps its broad phase."""
+    whose robot geoms touch each other, with excludes or pairs of its own, or a MuJoCo whose
+    mixing rule this does not know, keeps its broad phase."""
     m = model
+    if not _geom_mixing(m):
+        return model
     ground = [m.geom(n).id for n in ground_names]
     robot = [g for g in range(m.ngeom) if g not in ground and (m.geom_contype[g] or m.geom_conaffinity[g])]
     if (m.npair or m.nexclude or any(m.geom_bodyid[g] != 0 for g in ground)

@@ -238,3 +238,12 @@ def test_ground_pairs_only_where_the_robot_touches_nothing_but_the_ground(robot_
     if pairs:
         assert [out.geom(int(g)).name for g in out.pair_geom2] == ["ga", "gb"]
         assert not out.geom_contype.any() and not out.geom_conaffinity.any()
+
+
+def test_a_mujoco_with_another_contact_mixing_rule_keeps_the_broad_phase(monkeypatch):
+    """Where the pairs' parameters could not be mixed as MuJoCo mixes them (4.1 moved solmix to
+    the options), the Simulator keeps the model's own broad phase rather than guess."""
+    from stridelab.envs import simulator
+    monkeypatch.setattr(simulator, "_geom_mixing", lambda m: False)
+    sim = Simulator(load_robot("littledog"))
+    assert sim.model.npair == 0 and sim.model.geom_conaffinity.any()
