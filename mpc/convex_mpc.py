@@ -53,6 +53,10 @@ class MPCConfig:
     r_moment_factor: float = 10.0         # moment weight relative to the force weight (flat feet)
     solver: str = "daqp"                  # via qpsolvers; "proxqp" calls proxsuite dense directly
     eps_abs: float = 1e-5                 # proxqp's absolute tolerance (its default, as qpsolvers used)
+    # who builds the condensed QP: "native" (mpc_core.cpp, mpc/native.py), "python" (the numpy
+    # below, the reference) or "auto" (native where it can be built, else Python). The solver
+    # call is the same either way.
+    backend: str = "auto"
 
 
 @dataclass
@@ -97,10 +101,31 @@ class ConvexMPC:
         self._layouts: dict = {}
         self.solve_times: list[float] = []
         self.failures = 0
+        self._core = self._native_core(c)
+
+    def _native_core(self, c: MPCConfig):
+        if c.backend not in ("auto", "native", "python"):
+            raise ValueError(f"unknown MPC backend {c.backend!r}; use 'auto', 'native' or 'python'")
+        if c.backend == "python":
+            return None
+        from . import native
+        module = native.load()
+        if module is None:
+            if c.backend == "native":
+                raise RuntimeError(f"the native MPC core is not available: {native.why_unavailable()}")
+            return None
+        return module.MPCCore(self.mass, c.horizon, c.dt, np.r_[c.q_weights, 0.0], self.r_force, c.r_moment_factor)
+
+    @property
+    def native(self) -> bool:
+        """Is the condensed QP built by the compiled core?"""
+        return self._core is not None
 
     def reset(self) -> None:
         """Forget the warm start, so a new run does not depend on the one before."""
         self._warm = None
+        if self._core is not None:
+            self._core.reset()
 
     # --- model ---------------------------------------------------------------------------------
     def _continuous_A(self, yaw: float) -> np.ndarray:
@@ -125,6 +150,8 @@ class ConvexMPC:
         """x0: (13,) current state; x_ref: (horizon, 13) references for steps 1..N;
         schedule: (horizon, n_feet) bool, planned contact over the horizon; com: CoM position;
         inertia_world: 3x3 rotational inertia about the CoM in world axes."""
+        if self._core is not None:
+            return self._solve_native(x0, x_ref, contacts, schedule, com, inertia_world)
         t0 = time.perf_counter()
         c = self.config
         N, dt = c.horizon, c.dt
@@ -141,7 +168,7 @@ class ConvexMPC:
         lay = self._layout(schedule, contacts)
         blocks, nu = lay.blocks, lay.nu
         if nu == 0:  # nothing on the ground over the whole horizon: no force can be planned
-            return self._result(np.zeros((n_feet, 3)), np.zeros((n_feet, 3)), np.zeros((N, 13)), t0, True, "flight")
+            return self._no_plan(n_feet, t0, True, "flight")
 
         # The foot's lever arm is held over the horizon, so its input block is the same at every
         # step: its responses Ad^j Bd (j = 0..N-1) are computed once per foot and sliced per step.
@@ -166,27 +193,33 @@ class ConvexMPC:
         g -= lay.rdiag * lay.f_nominal
 
         G, h, lb, ub = self._constraints(lay, contacts)
-        init = self._warm_start(lay)
-        try:
-            U = self._solve_qp(H, g, G, h, lb, ub, init)
-        except Exception as exc:  # a solver error is a failed solve: the caller falls back
-            U, status = None, f"solver error: {exc}"
-        else:
-            status = "ok" if U is not None else "infeasible or not converged"
-        if U is None or not math.isfinite(float(U.sum())):    # NaN and inf propagate through the sum
-            self.failures += 1
-            return self._result(np.zeros((n_feet, 3)), np.zeros((n_feet, 3)), np.zeros((N, 13)), t0, False, status)
+        U, status = self._run_qp(H, g, G, h, lb, ub, self._warm_start(lay))
+        if U is None:
+            return self._no_plan(n_feet, t0, False, status)
 
         # the plan per (step, foot): forces in its first 3 entries, a sole's moment in the last 3
         full = np.zeros((N, n_feet, 6))
         full[lay.block_step[:, None], lay.block_foot[:, None], lay.block_entry] = U[lay.block_cols]
         self._warm = (full, schedule.copy())
         plan, moment_plan = np.ascontiguousarray(full[:, :, :3]), np.ascontiguousarray(full[:, :, 3:])
-        predicted = (free + Su @ U).reshape(N, 13)
-        sol = self._result(plan[0].copy(), moment_plan[0].copy(), predicted, t0, True, status)
-        sol.force_plan = plan
-        sol.moment_plan = moment_plan
-        return sol
+        return self._planned(plan, moment_plan, (free + Su @ U).reshape(N, 13), t0, status)
+
+    def _solve_native(self, x0, x_ref, contacts, schedule, com, inertia_world) -> MPCSolution:
+        """`solve` with the QP built, and the plan read back, by the compiled core."""
+        t0 = time.perf_counter()
+        c = self.config
+        N, n_feet, cc = c.horizon, len(contacts), c.contact
+        built = self._core.build(x0, x_ref, np.array([f.position for f in contacts]), [f.flat for f in contacts],
+                                 np.array([f.yaw for f in contacts]), schedule, com, inertia_world,
+                                 self.fz_min, self.fz_max, cc.mu, cc.toe, cc.heel, cc.half_width, cc.mu_z)
+        if built[0] == 0:
+            return self._no_plan(n_feet, t0, True, "flight")
+        _, H, g, G, lb, ub, init = built
+        U, status = self._run_qp(H, g, G, np.zeros(len(G)), lb, ub, init)
+        if U is None:
+            return self._no_plan(n_feet, t0, False, status)
+        forces, moments, predicted = self._core.finish(U)
+        return self._planned(forces.reshape(N, n_feet, 3), moments.reshape(N, n_feet, 3), predicted, t0, status)
 
     def _layout(self, schedule: np.ndarray, contacts: list[Contact]) -> "_Layout":
         """Everything that depends only on which feet are down at which step, which feet are
@@ -263,6 +296,20 @@ class ConvexMPC:
             lay.soles = (r, cols, feet[is_flat])
         return lay
 
+    def _run_qp(self, H, g, G, h, lb, ub, init) -> tuple[np.ndarray | None, str]:
+        """(U, status), U None (and the failure counted) when the solver raised, found nothing
+        or returned NaN or inf: the caller keeps its last plan."""
+        try:
+            U = self._solve_qp(H, g, G, h, lb, ub, init)
+        except Exception as exc:  # a solver error is a failed solve: the caller falls back
+            U, status = None, f"solver error: {exc}"
+        else:
+            status = "ok" if U is not None else "infeasible or not converged"
+        if U is None or not math.isfinite(float(U.sum())):    # NaN and inf propagate through the sum
+            self.failures += 1
+            return None, status
+        return U, status
+
     def _solve_qp(self, H, g, G, h, lb, ub, init):
         """The horizon's QP (min 1/2 U'HU + g'U, G U <= h, lb <= U <= ub) with the configured
         solver; None when it finds no solution."""
@@ -314,6 +361,17 @@ class ConvexMPC:
         ms = (time.perf_counter() - t0) * 1e3
         self.solve_times.append(ms)
         return MPCSolution(forces, moments, predicted, ms, ok, status)
+
+    def _no_plan(self, n_feet: int, t0: float, ok: bool, status: str) -> MPCSolution:
+        """No forces: a failed solve (the caller keeps its last plan), or a flight phase."""
+        return self._result(np.zeros((n_feet, 3)), np.zeros((n_feet, 3)), np.zeros((self.config.horizon, 13)),
+                            t0, ok, status)
+
+    def _planned(self, plan, moment_plan, predicted, t0, status) -> MPCSolution:
+        """A solve's result: plan and moment_plan (N, n_feet, 3), predicted (N, 13)."""
+        sol = self._result(plan[0].copy(), moment_plan[0].copy(), predicted, t0, True, status)
+        sol.force_plan, sol.moment_plan = plan, moment_plan
+        return sol
 
     def _warm_start(self, lay: "_Layout"):
         """The previous plan shifted by one step: block (k, foot) starts from the previous

@@ -5,6 +5,7 @@ import pytest
 
 from stridelab.models import UserError, load_spec
 from stridelab.mpc import Contact, ConvexMPC, FootholdPlanner, GaitScheduler, SwingTrajectory, make_gait
+from stridelab.mpc.convex_mpc import MPCConfig
 from stridelab.mpc.support import inset_polygon_projection, stability_margin
 
 ROLES = ["FL", "FR", "HL", "HR"]
@@ -203,14 +204,15 @@ def test_a_soles_centre_of_pressure_box_turns_with_its_heading():
 
 def test_mpc_pattern_cache_is_not_changed_by_solves():
     """The MPC keeps its constraint rows per contact pattern: solving other patterns in between
-    must leave them as built, and a kept MPC must plan what a fresh one plans."""
+    must leave them as built, and a kept MPC must plan what a fresh one plans. (The numpy path's
+    cache: the compiled core builds its rows at every solve.)"""
     x0, xref, com, inertia = _stand_problem()
     xref[:, 9] = 0.3
     trot = np.zeros((10, 4), bool)
     trot[:5, [0, 3]] = trot[5:, [1, 2]] = True
     stand = np.ones((10, 4), bool)
     feet = [Contact(f) for f in FEET]
-    kept = ConvexMPC(3.0)
+    kept = ConvexMPC(3.0, MPCConfig(backend="python"))
     kept.solve(x0, xref, feet, trot, com, inertia)
     layout = next(iter(kept._layouts.values()))
     G0, lb0, ub0 = layout.G.copy(), layout.lb.copy(), layout.ub.copy()
