@@ -28,6 +28,8 @@ BODY_CONTACT_FALL_S = 0.2   # a non-foot body on the ground this long counts as 
 TILT_FALL_RAD = 1.0
 
 
+_NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+
 class Simulator:
     def __init__(self, robot: Robot, terrain: "str | Terrain" = "flat", dt: float | None = None,
                  command_delay: float = 0.0, seed: int | None = None):
@@ -199,13 +201,27 @@ class Simulator:
         done = 0
         while done < n:
             steps = min(k, check_every, n - done)
-            mujoco.mj_step(m, d, steps)
+            self._mj_step(steps)
             done += steps
             self._update_fall(steps)
             if self._impulse_until >= 0:
                 self._end_impulse()
                 k = n if self._impulse_until < 0 else 1
         self.last_tau = d.actuator_force.copy()
+
+    def _mj_step(self, steps: int) -> None:
+        """`steps` physics steps, the sensors computed on the last one only. Nothing reads them
+        in between, and they do not feed the dynamics (same states, bit for bit; a test), but
+        the accelerometer asks MuJoCo for the body accelerations and forces, ~6% of a step."""
+        m, d = self.model, self.data
+        if steps > 1:
+            flags = m.opt.disableflags
+            m.opt.disableflags = flags | _NO_SENSORS
+            try:
+                mujoco.mj_step(m, d, steps - 1)
+            finally:
+                m.opt.disableflags = flags
+        mujoco.mj_step(m, d, 1)
 
     def _torque_mode(self) -> None:
         """Back to plain torque motors (the delayed path computes the law itself)."""

@@ -247,3 +247,31 @@ def test_a_mujoco_with_another_contact_mixing_rule_keeps_the_broad_phase(monkeyp
     monkeypatch.setattr(simulator, "_geom_mixing", lambda m: False)
     sim = Simulator(load_robot("littledog"))
     assert sim.model.npair == 0 and sim.model.geom_conaffinity.any()
+
+
+@pytest.mark.parametrize("robot", ["littledog", "t1"])
+def test_sensors_skipped_between_the_steps_of_a_command_change_no_state_or_reading(robot, monkeypatch):
+    """A command held for n steps computes the sensors on its last step only. Against MuJoCo
+    stepping with its sensors on all along: the same states and IMU readings to the bit, through
+    a kick and a fall, with the sensors on again for whoever steps the model next."""
+    import mujoco
+
+    def rollout(sim):
+        spec, rng = sim.robot.spec, np.random.default_rng(1)
+        n, out = len(spec.home), []
+        for k in range(150):
+            q = np.asarray(spec.home) + rng.uniform(-0.6, 0.6, n)
+            if k == 50:
+                sim.push(velocity=(1.0, 0.5))
+            sim.step_servo(q, np.asarray(spec.kp, float), np.asarray(spec.kd, float), n=5, check_every=5)
+            state = sim.state()
+            out.append(np.r_[sim.data.qpos, sim.data.qvel, state.imu_gyro, state.imu_acc])
+        return np.array(out)
+
+    skipping = Simulator(load_robot(robot))
+    a = rollout(skipping)
+    assert (skipping.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_SENSOR) == 0
+    monkeypatch.setattr(Simulator, "_mj_step", lambda self, steps: mujoco.mj_step(self.model, self.data, steps))
+    b = rollout(Simulator(load_robot(robot)))
+    assert skipping.fell() is not None and np.abs(a[:, -3:]).max() > 20.0   # the fall's impacts were read
+    np.testing.assert_array_equal(a, b)
