@@ -29,6 +29,7 @@ TILT_FALL_RAD = 1.0
 
 
 _NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+_NO_ISLANDS = int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
 
 class Simulator:
     def __init__(self, robot: Robot, terrain: "str | Terrain" = "flat", dt: float | None = None,
@@ -41,6 +42,10 @@ class Simulator:
                 raise UserError(f"physics dt {dt} s is outside [0.0001, 0.01]; use 0.001-0.002")
             spec.option.timestep = dt
         _add_scenery(spec, robot.spec.nominal_base_height)
+        # One robot is one kinematic tree, so all its constraints form one island: MuJoCo's
+        # island discovery (on by default) only costs time, ~8% of a LittleDog step. Same
+        # states to the bit (a test).
+        spec.option.disableflags |= _NO_ISLANDS
         ground_names = self.terrain.add_to(spec)
         self.model = _with_ground_pairs(spec, spec.compile(), ground_names)
         self.data = mujoco.MjData(self.model)

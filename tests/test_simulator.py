@@ -275,3 +275,32 @@ def test_sensors_skipped_between_the_steps_of_a_command_change_no_state_or_readi
     b = rollout(Simulator(load_robot(robot)))
     assert skipping.fell() is not None and np.abs(a[:, -3:]).max() > 20.0   # the fall's impacts were read
     np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("robot, terrain", [("littledog", "rough"), ("t1", "rough"), ("t1_manip", "flat")])
+def test_without_island_discovery_the_robot_moves_exactly_as_with_it(robot, terrain):
+    """The Simulator turns MuJoCo's constraint islands off (one robot is one island): the same
+    states to the bit as with them on, through a kick and a fall."""
+    import mujoco
+    no_islands = int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+
+    def rollout(islands):
+        sim = Simulator(load_robot(robot), terrain=terrain)
+        assert sim.model.opt.disableflags & no_islands
+        if islands:
+            sim.model.opt.disableflags &= ~no_islands
+        spec, rng = sim.robot.spec, np.random.default_rng(0)
+        n, out = len(spec.home), []
+        for k in range(400):
+            if k % 20 == 0:
+                q = np.asarray(spec.home) + rng.uniform(-0.8, 0.8, n)
+            if k == 100:
+                sim.push(velocity=(1.0, 0.5))
+            sim.step(JointCommand(q, np.zeros(n), np.zeros(n), np.asarray(spec.kp), np.asarray(spec.kd)), 2)
+            out.append(np.r_[sim.data.qpos, sim.data.qvel, sim.data.ncon])
+        return np.array(out), sim
+
+    a, sim = rollout(islands=False)
+    b, _ = rollout(islands=True)
+    assert sim.fell() is not None and a[:, -1].max() > len(sim.robot.spec.feet)   # more than the feet touched
+    np.testing.assert_array_equal(a, b)
