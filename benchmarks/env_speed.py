@@ -144,8 +144,8 @@ def breakdown(robot, variant, mode, steps, per_worker: int, workers: int = 2, **
         envs.step(actions(rng, per_worker, envs.single_action_space.shape[0], mode))
     total = time.perf_counter() - t0
     envs.close()
-    mpc = sum(sum(getattr(ref, "mpc_times", [])[i:]) for ref, i in zip(refs, mpc0)) / 1000
-    wbc = sum(sum(getattr(ref, "wbc_times", [])[i:]) for ref, i in zip(refs, wbc0)) / 1000
+    mpc = sum(sum(list(getattr(ref, "mpc_times", []))[i:]) for ref, i in zip(refs, mpc0)) / 1000
+    wbc = sum(sum(list(getattr(ref, "wbc_times", []))[i:]) for ref, i in zip(refs, wbc0)) / 1000
     # the WBC tick's time includes the dynamics terms; physics excludes both controller parts
     other = max(total - mpc - wbc - physics[0], 0.0)
     share = {k: round(v / total, 3) for k, v in (("mpc", mpc), ("wbc", wbc), ("physics", physics[0]),

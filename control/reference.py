@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from stridelab.models import Command, JointCommand, Robot, RobotState
+from stridelab.models import Command, JointCommand, Robot, RobotState, solve_time_log
 from stridelab.models.contact import ContactLimits
 from stridelab.mpc import (CapturePointPlanner, Contact, ConvexMPC, FootholdPlanner, GaitScheduler, MPCConfig,
                            SwingTrajectory, foot_roles, make_gait)
@@ -314,8 +314,8 @@ class ReferenceController(Controller):
         self.qp_failures = 0
         self.mpc_failures = 0
         self.wbc_failures = 0
-        self.mpc_times: list[float] = []
-        self.wbc_times: list[float] = []
+        self.mpc_times = solve_time_log()
+        self.wbc_times = solve_time_log()
 
     def reset(self, state: RobotState) -> None:
         self.mpc.reset()

@@ -7,7 +7,7 @@
 from .errors import UserError
 from .robot import Robot, list_robots, load_robot
 from .spec import FootSpec, JointSpec, RobotSpec, builtin_spec_paths, load_spec
-from .types import Command, JointCommand, RobotState, cross3, quat_to_rotmat, rotmat_to_rpy
+from .types import Command, JointCommand, RobotState, cross3, quat_to_rotmat, rotmat_to_rpy, solve_time_log
 
 __all__ = [
     "Command", "FootSpec", "JointCommand", "JointSpec", "Robot", "RobotSpec", "RobotState", "UserError",

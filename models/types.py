@@ -9,6 +9,7 @@ and every test apply:
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -177,3 +178,14 @@ class RobotState:
         # (in Python floats: a third of the time of six numpy sums)
         return math.isfinite(sum(self.base_pos.tolist() + self.base_quat.tolist() + self.base_lin_vel.tolist()
                                  + self.base_ang_vel.tolist() + self.q.tolist() + self.dq.tolist()))
+
+
+# Solve times are kept for the last this many solves: the medians and p99s of METRICS.md over a
+# run of up to 131 s of 500 Hz ticks, in bounded memory for a training run's millions of ticks
+# (a list per controller grew by ~50 MB an hour per env).
+SOLVE_TIME_WINDOW = 65_536
+
+
+def solve_time_log() -> deque:
+    """A log of solve times (ms) holding the last SOLVE_TIME_WINDOW of them."""
+    return deque(maxlen=SOLVE_TIME_WINDOW)

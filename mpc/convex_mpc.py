@@ -32,6 +32,7 @@ import numpy as np
 import proxsuite
 import qpsolvers
 
+from stridelab.models import solve_time_log
 from stridelab.models.contact import ContactLimits
 
 GRAVITY = 9.81
@@ -99,7 +100,7 @@ class ConvexMPC:
         self.q_diag = np.tile(np.r_[c.q_weights, 0.0], c.horizon)
         self._warm = None            # (plan (N, feet, 6), schedule) of the last solve
         self._layouts: dict = {}
-        self.solve_times: list[float] = []
+        self.solve_times = solve_time_log()
         self.failures = 0
         self._core = self._native_core(c)
 

@@ -266,3 +266,20 @@ def test_a_deferred_mpc_makes_the_same_plan_from_the_same_state_one_tick_later()
         sim.step(cmd, 2)
         state = sim.state()
     assert compared == 5
+
+
+def test_solve_time_logs_stay_bounded_over_a_long_run(monkeypatch):
+    """A training run ticks a controller millions of times: its solve-time logs keep the last
+    SOLVE_TIME_WINDOW entries (window shrunk here), and the stats come from them."""
+    import stridelab.models.types as types
+    monkeypatch.setattr(types, "SOLVE_TIME_WINDOW", 50)
+    robot = load_robot("littledog")
+    sim = Simulator(robot)
+    controller = ReferenceController(robot, "trot")
+    controller.reset(sim.state())
+    for _ in range(300):
+        sim.step(controller.act(sim.state(), Command(vx=0.2, gait="trot")), 2)
+    for log in (controller.wbc_times, controller.wbc.solve_times):
+        assert len(log) == 50
+    assert len(controller.mpc_times) == len(controller.mpc.solve_times) == 300 // controller.config.mpc_every
+    assert controller.stats()["wbc_solve_ms_median"] > 0

@@ -36,6 +36,7 @@ import daqp
 import numpy as np
 import proxsuite
 
+from stridelab.models import solve_time_log
 from stridelab.models.contact import ContactLimits
 
 from .active_set import solve_active_set
@@ -99,7 +100,7 @@ class WholeBodyQP:
         self.cold_retries = 0      # warm solves that failed and a cold solve rescued (not failures)
         self.fallbacks = 0         # active-set solves handed to DAQP (not failures)
         self.failures = 0
-        self.solve_times: list[float] = []
+        self.solve_times = solve_time_log()
 
     def reset(self) -> None:
         """Forget the warm starts (DAQP's last solutions, proxqp's solver objects), so a new run
