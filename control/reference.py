@@ -603,8 +603,9 @@ class ReferenceController(Controller):
             "sole_rotation": Rz,       # flat soles swing level, heading with the body
             "posture": self.spec.home,
             # flat soles get the MPC's moment too (their QP block is a 6-D wrench)
+            # (point feet only: the plan's rows themselves, foot i's wrench at row i)
             "wrenches": ({i: (np.concatenate((f_ref[i], m_ref[i])) if self.dyn.flat[i] else f_ref[i])
-                          for i in range(self.n_feet)} if self.any_flat else dict(enumerate(f_ref))),
+                          for i in range(self.n_feet)} if self.any_flat else f_ref),
         }
         # Early touchdown: a swinging foot late in its swing that already touches the ground is
         # a stance foot for the QP (otherwise the swing task keeps pushing it into the ground).

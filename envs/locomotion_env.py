@@ -297,6 +297,7 @@ class LocomotionEnv(gym.Env):
         yaw_rate_sum = 0.0
         goal = c.task == "goal"           # a velocity task's command is held for the policy step
         command = None if goal else self._reference_command()
+        air_time, dt = self.air_time.tolist(), self.control_dt      # per tick in floats, kept below
         for _ in range(self.n_control):
             self._maybe_push(sim.t)
             if goal:
@@ -319,12 +320,13 @@ class LocomotionEnv(gym.Env):
             (r20, r21, r22), (wx, wy, wz) = state.rotation[2].tolist(), state.base_ang_vel.tolist()
             yaw_rate_sum += r20 * wx + r21 * wy + r22 * wz
             tau_sum += sim.last_tau
-            self.air_time = np.where(state.foot_contact, 0.0, self.air_time + self.control_dt)
+            air_time = [0.0 if down else t + dt for down, t in zip(state.foot_contact.tolist(), air_time)]
             if self.tick_callback is not None:
                 self.tick_callback(self, command)
             if sim.fell() is not None:
                 break
         self._ticks = ticks
+        self.air_time = np.array(air_time)
         self._yaw_rate_mean, self._tau_mean = yaw_rate_sum / max(ticks, 1), tau_sum / max(ticks, 1)
 
     def render(self):

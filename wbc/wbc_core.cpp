@@ -191,7 +191,8 @@ class WBCCore {
   }
 
   // tasks/force_tracking.py; planned: foot -> wrench (3 or 6)
-  void add_force(double weight, double tangential_weight, py::dict planned) {
+  // planned: foot -> wrench (3 or 6 entries), a dict or, for point feet, the rows of an array
+  void add_force(double weight, double tangential_weight, py::object planned) {
     const int nw = n_ - nv_;
     if (nw == 0) return;
     Vec b = Vec::Zero(nw);

@@ -32,7 +32,7 @@ class ForceTrackingTask(Task):
             core.add_force(self.weight, self.tangential_weight, planned)
 
     def objective(self, ctx: TaskContext) -> Objective | None:
-        planned = ctx.references.get("wrenches")    # foot -> wrench (3 or 6)
+        planned = ctx.references.get("wrenches")    # foot -> wrench (3 or 6): a dict, or an array's rows
         if not ctx.force_offsets or planned is None:
             return None
         # the wrench blocks are contiguous after qdd: one identity block over all of them
