@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 
@@ -118,6 +117,21 @@ def rotmat_to_rpy(R: np.ndarray) -> np.ndarray:
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
+class _computed_once:
+    """functools.cached_property without its lock (Python 3.11's takes one on every first read;
+    a state's rotation and yaw are first read every control tick, and a state belongs to one
+    thread): computed on the first read, then read from the instance's dict."""
+
+    def __init__(self, func):
+        self.func, self.name, self.__doc__ = func, func.__name__, func.__doc__
+
+    def __get__(self, instance, owner=None):
+        if instance is None:
+            return self
+        value = instance.__dict__[self.name] = self.func(instance)
+        return value
+
+
 @dataclass
 class RobotState:
     """A snapshot of the robot, in the frames the simulator and an SDK report.
@@ -139,16 +153,16 @@ class RobotState:
     foot_force: np.ndarray = field(default_factory=lambda: np.zeros(0))
     tau: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
-    @cached_property
+    @_computed_once
     def rotation(self) -> np.ndarray:
         """Base rotation (world <- body). Computed once per state: treat states as read-only."""
         return quat_to_rotmat(self.base_quat)
 
-    @cached_property
+    @_computed_once
     def rpy(self) -> np.ndarray:
         return rotmat_to_rpy(self.rotation)
 
-    @cached_property
+    @_computed_once
     def yaw(self) -> float:
         # rotmat_to_rpy's yaw, atan2(R[1, 0], R[0, 0]), from the quaternion's floats: asked every
         # tick, and the rotation matrix and rpy round trip cost 25 us
