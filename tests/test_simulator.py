@@ -181,6 +181,21 @@ def test_bad_terrain_and_dt_are_user_errors(dog):
         Simulator(dog, dt=0.5)
 
 
+def _flail(sim, steps, kick_at, n_sub, record):
+    """Random joint targets every 20 steps and a kick at step `kick_at`: enough to throw a robot
+    down and put more of it than its feet on the ground. `record(sim)` of every step."""
+    spec, rng = sim.robot.spec, np.random.default_rng(0)
+    n, out = len(spec.home), []
+    for k in range(steps):
+        if k % 20 == 0:
+            q = np.asarray(spec.home) + rng.uniform(-0.8, 0.8, n)
+        if k == kick_at:
+            sim.push(velocity=(1.0, 0.5))
+        sim.step(JointCommand(q, np.zeros(n), np.zeros(n), np.asarray(spec.kp), np.asarray(spec.kd)), n_sub)
+        out.append(record(sim))
+    return out
+
+
 @pytest.mark.parametrize("robot, terrain", [("littledog", "rough:0.02"), ("t1", "flat")])
 def test_explicit_ground_pairs_simulate_exactly_what_the_broad_phase_does(robot, terrain, monkeypatch):
     """envs/simulator.py turns the robot-ground contacts into explicit pairs (no broad phase).
@@ -190,20 +205,14 @@ def test_explicit_ground_pairs_simulate_exactly_what_the_broad_phase_does(robot,
     from stridelab.envs import simulator
     from stridelab.envs.randomization import Perturbation
 
+    def contacts(sim):
+        d, c = sim.data, sim.data.contact
+        return (d.qpos.copy(), d.qvel.copy(), c.geom[:d.ncon].copy(), c.friction[:d.ncon].copy(),
+                c.solref[:d.ncon].copy(), c.solimp[:d.ncon].copy(), c.pos[:d.ncon].copy())
+
     def rollout(sim):
         Perturbation(friction=0.6).apply(sim)
-        spec, rng = sim.robot.spec, np.random.default_rng(0)
-        n, out = len(spec.home), []
-        for k in range(600):
-            if k % 20 == 0:
-                q = np.asarray(spec.home) + rng.uniform(-0.8, 0.8, n)
-            if k == 200:
-                sim.push(velocity=(1.0, 0.5))
-            sim.step(JointCommand(q, np.zeros(n), np.zeros(n), np.asarray(spec.kp), np.asarray(spec.kd)), 1)
-            d, c = sim.data, sim.data.contact
-            out.append((d.qpos.copy(), d.qvel.copy(), c.geom[:d.ncon].copy(), c.friction[:d.ncon].copy(),
-                        c.solref[:d.ncon].copy(), c.solimp[:d.ncon].copy(), c.pos[:d.ncon].copy()))
-        return out
+        return _flail(sim, 600, kick_at=200, n_sub=1, record=contacts)
 
     paired = Simulator(load_robot(robot), terrain=terrain)
     monkeypatch.setattr(simulator, "_with_ground_pairs", lambda spec, model, names: model)
@@ -289,15 +298,7 @@ def test_without_island_discovery_the_robot_moves_exactly_as_with_it(robot, terr
         assert sim.model.opt.disableflags & no_islands
         if islands:
             sim.model.opt.disableflags &= ~no_islands
-        spec, rng = sim.robot.spec, np.random.default_rng(0)
-        n, out = len(spec.home), []
-        for k in range(400):
-            if k % 20 == 0:
-                q = np.asarray(spec.home) + rng.uniform(-0.8, 0.8, n)
-            if k == 100:
-                sim.push(velocity=(1.0, 0.5))
-            sim.step(JointCommand(q, np.zeros(n), np.zeros(n), np.asarray(spec.kp), np.asarray(spec.kd)), 2)
-            out.append(np.r_[sim.data.qpos, sim.data.qvel, sim.data.ncon])
+        out = _flail(sim, 400, kick_at=100, n_sub=2, record=lambda s: np.r_[s.data.qpos, s.data.qvel, s.data.ncon])
         return np.array(out), sim
 
     a, sim = rollout(islands=False)
