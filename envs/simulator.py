@@ -26,10 +26,9 @@ from .terrain import Terrain
 
 BODY_CONTACT_FALL_S = 0.2   # a non-foot body on the ground this long counts as a fall
 TILT_FALL_RAD = 1.0
-
-
 _NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 _NO_ISLANDS = int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+
 
 class Simulator:
     def __init__(self, robot: Robot, terrain: "str | Terrain" = "flat", dt: float | None = None,

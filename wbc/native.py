@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from stridelab.models.compiled import CompiledCore, enabled  # noqa: F401  (enabled: part of this API)
+from stridelab.models.compiled import CompiledCore
 
 SOURCE = Path(__file__).with_name("wbc_core.cpp")
 HEADERS = [Path(__file__).with_name("active_set_qp.hpp")]     # included by SOURCE: part of the key
