@@ -19,7 +19,9 @@ a process alone on one core and then two at once on the two cores (each one's st
 and their sum over the one alone): the limit two workers meet on a machine whose two cores slow
 each other down.
 The target keys (`TARGETS`) are measured three times, at the start and twice at the end of the run,
-and hold the median ("target_runs": all three; a target row says whether every run passes).
+and hold the median ("target_runs": all three; a target row says whether every run passes;
+"target_runs_python_loop_10M_s": machine.py's fixed Python loop timed just before each run, the
+machine's speed then: its hours differ by up to 1.6x).
 Breakdown: one worker's batch of envs in this process, the same actions, the time split into MPC
 (whole updates), WBC (whole ticks), physics (Simulator stepping) and the rest (Python: env, observations,
 rewards, gait, footholds, the controller's glue), and `physics_only_ceiling_steps_per_s`: the
@@ -38,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import machine_info, write_results  # noqa: E402
+from machine import machine_info, python_loop_s, write_results  # noqa: E402
 
 from stridelab.envs import make, make_vector  # noqa: E402
 from stridelab.envs.vector_env import LocomotionVectorEnv  # noqa: E402
@@ -169,12 +171,15 @@ def main() -> int:
     args = ap.parse_args()
     result = {"machine": machine_info(), "workers": args.workers, "seconds_each": args.seconds,
               "load_before": os.getloadavg(), "envs_per_worker": {}, "async_one_env_per_worker": {},
-              "breakdown": {}, "targets": [], "target_runs": {}}
+              "breakdown": {}, "targets": [], "target_runs": {}, "target_runs_python_loop_10M_s": {}}
     setups = {}
+    loops = {}      # the machine's speed (machine.py's Python loop) just before each target run
 
     def measure(name, robot, variant, mode, with_async=True, **config) -> None:
         per = args.envs_per_worker or (4 if mode == "residual" else 64)
         setups[name] = (robot, variant, mode, per, config)
+        if name in TARGETS:
+            loops[name] = [python_loop_s()]
         result[name] = round(throughput(robot, variant, mode, args.workers, args.seconds, per_worker=per,
                                         **config), 1)
         result["envs_per_worker"][name] = per
@@ -213,10 +218,12 @@ def main() -> int:
     for _ in range(2):
         for name in measured:
             robot, variant, mode, per, config = setups[name]
+            loops[name].append(python_loop_s())
             runs[name].append(round(throughput(robot, variant, mode, args.workers, args.seconds, per_worker=per,
                                                **config), 1))
     for name in measured:
         result["target_runs"][name] = runs[name]
+        result["target_runs_python_loop_10M_s"][name] = loops[name]
         result[name] = float(np.median(runs[name]))
         print(name, "runs:", runs[name], flush=True)
     for name, target in TARGETS.items():
