@@ -25,7 +25,7 @@ using Vec = Eigen::VectorXd;
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
 using Mat13 = Eigen::Matrix<double, 13, 13, Eigen::RowMajor>;
-using Vec13 = Eigen::Matrix<double, 13, 1>;
+using BoolMatR = Eigen::Matrix<bool, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using MatC = Eigen::MatrixXd;     // column-major: the products below run down contiguous columns
 
 namespace {
@@ -211,7 +211,7 @@ class MPCCore {
       }
       init = py::cast(x);
     }
-    schedule_ = Eigen::Matrix<bool, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>(N_, n_feet);
+    schedule_ = BoolMatR(N_, n_feet);
     for (int k = 0; k < N_; ++k)
       for (int i = 0; i < n_feet; ++i) schedule_(k, i) = sched(k, i);
     return py::make_tuple(nu, H, g, G, lb, ub, init);
@@ -251,7 +251,7 @@ class MPCCore {
   std::vector<Mat13> Apow_;
   std::vector<MatC> response_, weighted_;   // per foot: Ad^j Bd stacked over j, and Q times it
   Vec free_;
-  Eigen::Matrix<bool, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> schedule_, warm_down_;
+  BoolMatR schedule_, warm_down_;   // the last build's schedule, and the last plan's
   MatR warm_;          // the last plan, (N, 6 n_feet): per foot 3 forces then 3 moments
   bool has_warm_ = false;
 };

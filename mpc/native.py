@@ -13,14 +13,5 @@ _CORE = CompiledCore("_mpc_core", "stridelab.mpc", SOURCE, [], what="the native 
                      fallback="which costs a policy step of the residual envs ~15% more")
 
 
-def load():
-    """The compiled `_mpc_core` module, or None (see `why_unavailable()`)."""
-    return _CORE.load()
-
-
-def why_unavailable() -> str:
-    return _CORE.why_unavailable()
-
-
-def reset() -> None:
-    _CORE.reset()
+# the core's loader, as this module's API: load() -> module or None, why_unavailable(), reset()
+load, why_unavailable, reset = _CORE.load, _CORE.why_unavailable, _CORE.reset

@@ -22,20 +22,8 @@ _CORE = CompiledCore("_wbc_core", "stridelab.wbc", SOURCE, HEADERS, what="the na
 _MODULE = _CORE.module_name
 
 
-def load():
-    """The compiled `_wbc_core` module, or None (disabled, or it cannot be built: see
-    `why_unavailable()`; a warning is logged once)."""
-    return _CORE.load()
-
-
-def why_unavailable() -> str:
-    """Why the last `load()` gave None ('' if it did not)."""
-    return _CORE.why_unavailable()
-
-
-def reset() -> None:
-    """Forget the last `load()` (tests use it to load again under other settings)."""
-    _CORE.reset()
+# the core's loader, as this module's API: load() -> module or None, why_unavailable(), reset()
+load, why_unavailable, reset = _CORE.load, _CORE.why_unavailable, _CORE.reset
 
 
 def _cache_path(compiler: str, includes: list[str]) -> Path:
