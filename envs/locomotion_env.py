@@ -37,11 +37,12 @@ import numpy as np
 from stridelab.control import ControllerFault, make_reference_controller
 from stridelab.control.observation import actor_features, actor_names, controller_phase, to_heading_frame
 from stridelab.control.policy import ActionConfig, PolicyController, ResidualController
-from stridelab.models import Command, JointCommand, UserError, load_robot
+from stridelab.models import Command, JointCommand, RobotState, UserError, load_robot
 from stridelab.models.types import quat_rows_to_rotmat
 
 from .randomization import DomainRandomization, Perturbation, restore_nominal
 from .rewards import REWARD_SETS, StepInfo, check_weights, compute_reward
+from .servo_batch import ServoBatch, ServoRows
 from .simulator import Simulator
 
 MODES = ("residual", "direct")
@@ -103,6 +104,9 @@ def _from_table(build, table: dict, name: str):
 
 class LocomotionEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+    # who steps a direct position policy's physics (envs/servo_batch.py): "auto" (the compiled
+    # core where it is built), "native" or "python" (the reference, env by env)
+    servo_backend = "auto"
 
     def __init__(self, config: EnvConfig | None = None, render_mode: str | None = None, **overrides):
         config = replace(config or EnvConfig(), **overrides) if overrides else (config or EnvConfig())
@@ -178,6 +182,7 @@ class LocomotionEnv(gym.Env):
         self._nominal_foot_y = self._feet_pos()[:, 1].copy()
         # a direct position policy holds one PD command per policy step: MuJoCo runs the law itself
         self.fast_physics = c.mode == "direct" and self.action_config.kind == "position"
+        self._servo_batch = None
         # called every control tick as f(env, command): how studies/ measure METRICS.md numbers
         self.tick_callback = None
 
@@ -233,6 +238,14 @@ class LocomotionEnv(gym.Env):
                 raise UserError(f"obs_noise key {k!r} unknown; use {', '.join(slices)}")
             noise[slices[k]] = v
         return noise
+
+    @property
+    def servo_batch(self) -> ServoBatch:
+        """What steps this env's physics, and those of envs of its config stepped with it, under a
+        direct position policy (advance_servo); made on first use."""
+        if self._servo_batch is None:
+            self._servo_batch = ServoBatch(self.sim, self.servo_backend)
+        return self._servo_batch
 
     @property
     def vector_env_class(self):
@@ -442,6 +455,8 @@ class _StateRows:
     rot: np.ndarray
     yaw: np.ndarray
     height: np.ndarray
+    feet: np.ndarray        # the feet's site positions (K x feet x 3)
+    bad: np.ndarray         # bad ground contacts (Simulator.bad_contact_count)
 
     @classmethod
     def of(cls, envs: list[LocomotionEnv]) -> "_StateRows":
@@ -455,7 +470,31 @@ class _StateRows:
                    acc=_rows([s.imu_acc for s in states]),
                    contact=np.array([s.foot_contact for s in states], dtype=bool),
                    quat=quat, rot=rot, yaw=_rows([s.yaw for s in states]),
-                   height=_rows([e.sim.base_height() for e in envs]))
+                   height=_rows([e.sim.base_height() for e in envs]),
+                   feet=np.array([e._feet_pos() for e in envs]),
+                   bad=_rows([e.sim.bad_contact_count() for e in envs]))
+
+    @classmethod
+    def of_servo(cls, envs: list[LocomotionEnv], out: ServoRows) -> "_StateRows":
+        """The rows of a ServoBatch step (the same values `of` reads from the envs' states),
+        and each env's new RobotState made of them."""
+        sim = envs[0].sim
+        qpos, qvel, sens = out.qpos, out.qvel, out.sensordata
+        pos, quat, lin, ang = qpos[:, 0:3], qpos[:, 3:7], qvel[:, 0:3], qvel[:, 3:6]
+        q, dq = qpos[:, sim._qadr], qvel[:, sim._dadr]
+        gyro, acc = sens[:, sim._gyro_adr:sim._gyro_adr + 3], sens[:, sim._acc_adr:sim._acc_adr + 3]
+        times = out.time.tolist()
+        for k, e in enumerate(envs):
+            e.state = RobotState(t=times[k], base_pos=pos[k], base_quat=quat[k], base_lin_vel=lin[k],
+                                 base_ang_vel=ang[k], q=q[k], dq=dq[k], imu_gyro=gyro[k], imu_acc=acc[k],
+                                 foot_contact=out.contact[k], foot_force=out.force[k], tau=out.tau[k])
+        if sim._flat:
+            ground = 0.0
+        else:
+            ground = np.array([e.sim.terrain.height(x, y) for e, (x, y) in zip(envs, pos[:, :2].tolist())])
+        return cls(pos=pos, lin=lin, ang=ang, q=q, dq=dq, gyro=gyro, acc=acc, contact=out.contact, quat=quat,
+                   rot=quat_rows_to_rotmat(quat), yaw=_rows([e.state.yaw for e in envs]), height=pos[:, 2] - ground,
+                   feet=out.feet, bad=out.bad.astype(float))
 
     def finite(self) -> np.ndarray:
         """Per env: RobotState.is_finite (base pose and velocity, joint positions and velocities)."""
@@ -477,9 +516,11 @@ def advance_servo(envs: list[LocomotionEnv], actions: np.ndarray) -> _StateRows:
     """`LocomotionEnv._advance` for a direct position policy: one PD command held for the policy
     step, the law inside MuJoCo (Simulator.step_servo). The action map (PolicyController.act:
     ActionMap.direct's q* = home + scale a with the spec's gains, times the env's randomised
-    gain scales) in numpy over the batch; then each env's physics; then what the step leaves for
-    finish_steps (the yaw rate and torques, sampled once at its end, feet air time, the NaN
-    check) over the batch again, from the states' rows, which it returns."""
+    gain scales) in numpy over the batch; then every env's physics in one ServoBatch call
+    (envs/servo_batch.py: the compiled core, or Simulator.step_servo env by env), which also
+    reads the new states back as rows; then what the step leaves for finish_steps (the yaw rate
+    and torques, sampled once at its end, feet air time, the NaN check) over the batch again,
+    from those rows, which it returns."""
     e0 = envs[0]
     amap = e0.controller.map
     q_des = amap.position_targets(actions)
@@ -488,21 +529,20 @@ def advance_servo(envs: list[LocomotionEnv], actions: np.ndarray) -> _StateRows:
     n_steps = e0.n_sub * e0.n_control
     goal = e0.config.task == "goal"
     for k, e in enumerate(envs):
-        ctl, sim, state = e.controller, e.sim, e.state
+        ctl, state = e.controller, e.state
         ctl.set_action(actions[k])
         e._start_xy, e._start_yaw = state.base_pos[:2].copy(), state.yaw
-        e._maybe_push(sim.t)
+        e._maybe_push(e.sim.t)
         if goal:
             e._reference_command()          # keeps the goal-directed command the reward compares with
         # the policy's phase clock: the tick PolicyController.act would advance, then the rest
         ctl.advance_phase(1)
         ctl.advance_phase(e.n_control - 1)
-        # falls checked once per policy step: the episode can only end here anyway, and a tilt
-        # past 57 degrees or a drop below fall height does not come and go within 20 ms (the
-        # body-contact clock counts 20 ms steps of its 0.2 s)
-        sim.step_servo(q_des[k], kp[k], kd[k], n_steps, check_every=n_steps)
-        e.state = sim.state()
-    rows = _StateRows.of(envs)
+    # every env's physics (envs/servo_batch.py), falls checked once per policy step: the episode
+    # can only end here anyway, and a tilt past 57 degrees or a drop below fall height does not
+    # come and go within 20 ms (the body-contact clock counts 20 ms steps of its 0.2 s)
+    out = e0.servo_batch.step([e.sim for e in envs], q_des, kp, kd, n_steps)
+    rows = _StateRows.of_servo(envs, out)
     yaw_rate = np.einsum("ki,ki->k", rows.rot[:, 2, :], rows.ang)     # world yaw rate, (R w)[2]
     air_time = np.where(rows.contact, 0.0, _rows([e.air_time for e in envs]) + e0.config.policy_dt)
     finite = rows.finite()
@@ -542,7 +582,7 @@ def finish_steps(envs: list[LocomotionEnv], actions: np.ndarray, rows: _StateRow
     # (dx, dy, yaw rate) turned to the step's mid heading: the third entry passes through
     vel = to_heading_frame(start_yaw + 0.5 * dyaw, np.concatenate([d, yaw_rate[:, None]], axis=1))
 
-    feet = np.array([e._feet_pos() for e in envs])
+    feet = rows.feet
     feet_vel = (feet - np.array([e.prev_feet for e in envs])) / c.policy_dt
     for k, e in enumerate(envs):
         e.feet_vel, e.prev_feet = feet_vel[k], feet[k]
@@ -578,7 +618,7 @@ def finish_steps(envs: list[LocomotionEnv], actions: np.ndarray, rows: _StateRow
         tau_max=e0.tau_max, dq=dq, ddq=(dq - _rows([e.prev_dq for e in envs])) / c.policy_dt,
         base_acc=(lin - _rows([e.prev_lin_vel for e in envs])) / c.policy_dt, action=actions,
         last_action=_rows([e.controller.last_action for e in envs]), q=rows.q, q_low=e0.q_low, q_high=e0.q_high,
-        collisions=_rows([e.sim.bad_contact_count() for e in envs]), contact=rows.contact, swing_planned=swing,
+        collisions=rows.bad, contact=rows.contact, swing_planned=swing,
         feet_vel=feet_vel, feet_yaw_err=feet_yaw, feet_roll=feet_roll, feet_distance=feet_distance,
         feet_distance_ref=feet_distance_ref, fell=fell | faulted, dt=c.policy_dt, goal_dist=goal_dist,
         goal_progress=goal_progress, goal_reached=reached)

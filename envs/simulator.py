@@ -93,6 +93,11 @@ class Simulator:
         self._is_ground_list = self._is_ground.tolist()
         self._foot_of_geom_list = self._foot_of_geom.tolist()
         self._servo = False
+        # for envs/servo_batch.py: the MjModel and MjData a compiled core steps, and what must be
+        # equal for two Simulators to be read with one's geom and foot tables
+        self.mj_addresses = (m._address, self.data._address)
+        self.layout_key = (robot.spec.name, robot.spec.variant, self.terrain.kind, m.ngeom, m.nsite, m.nu,
+                           tuple(int(i) for i in robot.foot_site_ids), tuple(self._ground.tolist()))
         self.rng = np.random.default_rng(seed)
         self.reset()
 
@@ -183,17 +188,7 @@ class Simulator:
         explicit 1 ms step would not be."""
         m, d = self.model, self.data
         if not self._servo:
-            self._torque_actuators = (m.actuator_gainprm.copy(), m.actuator_biasprm.copy(), m.actuator_biastype.copy(),
-                                      m.actuator_ctrllimited.copy(), m.actuator_forcelimited.copy(),
-                                      m.actuator_forcerange.copy())
-            m.actuator_gainprm[:, 0] = 1.0
-            m.actuator_biastype[:] = mujoco.mjtBias.mjBIAS_AFFINE
-            m.actuator_biasprm[:, 0] = 0.0
-            m.actuator_ctrllimited[:] = 0
-            m.actuator_forcelimited[:] = 1
-            m.actuator_forcerange[:] = np.c_[-self._effort, self._effort]
-            self._servo = True
-            self._servo_gains = None
+            self._servo_mode()
         gains = kp.tobytes() + kd.tobytes()   # a controller's gains change with its contact pattern only
         if gains != self._servo_gains:
             m.actuator_biasprm[:, 1] = -kp
@@ -212,6 +207,22 @@ class Simulator:
                 self._end_impulse()
                 k = n if self._impulse_until < 0 else 1
         self.last_tau = d.actuator_force.copy()
+
+    def _servo_mode(self) -> None:
+        """The actuators as affine servos (force = ctrl - kp q - kd dq, clipped to the effort
+        limits), the gains still to be set: `_servo_gains` None says so. (_torque_mode undoes it.)"""
+        m = self.model
+        self._torque_actuators = (m.actuator_gainprm.copy(), m.actuator_biasprm.copy(), m.actuator_biastype.copy(),
+                                  m.actuator_ctrllimited.copy(), m.actuator_forcelimited.copy(),
+                                  m.actuator_forcerange.copy())
+        m.actuator_gainprm[:, 0] = 1.0
+        m.actuator_biastype[:] = mujoco.mjtBias.mjBIAS_AFFINE
+        m.actuator_biasprm[:, 0] = 0.0
+        m.actuator_ctrllimited[:] = 0
+        m.actuator_forcelimited[:] = 1
+        m.actuator_forcerange[:] = np.c_[-self._effort, self._effort]
+        self._servo = True
+        self._servo_gains = None
 
     def _mj_step(self, steps: int) -> None:
         """`steps` physics steps, the sensors computed on the last one only. Nothing reads them
@@ -341,13 +352,14 @@ class Simulator:
         """None while upright, else the reason the run counts as a fall (METRICS.md)."""
         return self._fall_reason
 
-    def _update_fall(self, steps: int = 1) -> None:
+    def _update_fall(self, steps: int = 1, pose: list | None = None, bad: int | None = None) -> None:
         # Runs after every physics step (or every `check_every` of step_servo): kept to scalar
         # arithmetic where it can be, since on the direct env it was a third of the Python time.
+        # `pose` (qpos[0:7] as floats) and `bad` (bad_contact_count()): what a caller that has
+        # read them already (envs/servo_batch.py) passes
         if self._fall_reason is not None:
             return
-        d = self.data
-        x, y, z, _, qx, qy, _ = d.qpos[0:7].tolist()
+        x, y, z, _, qx, qy, _ = self.data.qpos[0:7].tolist() if pose is None else pose
         height = z if self._flat else z - self.terrain.height(x, y)
         if height < self._fall_height:
             self._fall_reason = f"base height {height:.3f} m below fall height {self._fall_height} m"
@@ -357,7 +369,7 @@ class Simulator:
             self._fall_reason = f"base tilt {np.degrees(np.arccos(np.clip(cos_tilt, -1, 1))):.0f} deg above 57 deg"
             return
         # a ground contact of a geom not allowed there: one lookup per contact in a per-pair table
-        touching = self.bad_contact_count() > 0
+        touching = (self.bad_contact_count() if bad is None else bad) > 0
         self._body_contact_s = self._body_contact_s + steps * self.dt if touching else 0.0
         if self._body_contact_s > BODY_CONTACT_FALL_S:
             self._fall_reason = f"a non-foot body touched the ground for more than {BODY_CONTACT_FALL_S} s"

@@ -1,11 +1,13 @@
 """Compiled cores: C++ sources built on first use into a cache, loaded as Python extensions.
 
-Two layers keep their per-tick arithmetic in C++: the whole-body QP (wbc/wbc_core.cpp, loaded by
-wbc/native.py) and the centroidal MPC's condensed QP (mpc/mpc_core.cpp, loaded by mpc/native.py).
-Each layer's Python stays the reference, and a test holds the two to one answer. This module is
-what they share: it compiles a source with the machine's C++ compiler against the headers the
-installed wheels carry (pybind11, Eigen from `cmeel-eigen`, and Pinocchio and Boost from `pin`),
-into a cache keyed by the sources, the compiler flags, those versions and the CPU (-march=native).
+Three layers keep their per-tick arithmetic in C++: the whole-body QP (wbc/wbc_core.cpp, loaded by
+wbc/native.py), the centroidal MPC's condensed QP (mpc/mpc_core.cpp, loaded by mpc/native.py) and
+the direct envs' batched servo steps (envs/servo_core.cpp, loaded by envs/servo_batch.py). Each
+layer's Python stays the reference, and a test holds the two to one answer. This module is what
+they share: it compiles a source with the machine's C++ compiler against the headers the
+installed wheels carry (pybind11, Eigen from `cmeel-eigen`, Pinocchio and Boost from `pin`, and
+MuJoCo's own headers and library from `mujoco` for a core that calls it), into a cache keyed by
+the sources, the compiler flags, those versions and the CPU (-march=native).
 Where a core cannot be built (no compiler, no headers), its layer runs its Python path, with one
 warning saying why. Settings, for every core:
 
@@ -54,14 +56,28 @@ def include_dirs() -> list[str]:
     return dirs
 
 
+def mujoco_build_args() -> tuple[list[str], list[str]]:
+    """The include folder and link flags for a core that calls MuJoCo: the mujoco wheel's own
+    headers and shared library, which its Python bindings load too, so that a model and data
+    made in Python (their `_address`) are the ones the core steps."""
+    import mujoco
+    root = Path(mujoco.__file__).resolve().parent
+    libs = sorted(root.glob("libmujoco.so*")) or sorted(root.glob("libmujoco*.dylib"))
+    if not (root / "include" / "mujoco" / "mujoco.h").is_file() or not libs:
+        raise RuntimeError(f"the mujoco wheel at {root} carries no C headers or library")
+    return [str(root / "include")], [f"-L{root}", f"-l:{libs[0].name}", f"-Wl,-rpath,{root}"]
+
+
 class CompiledCore:
     """One extension module `name` (its PYBIND11_MODULE name), registered as `package.name`,
     built from `source` (which may include `headers`, part of the cache key). `what` names it in
-    messages; `fallback` says what runs without it."""
+    messages; `fallback` says what runs without it. `needs_mujoco`: the core calls MuJoCo's C API
+    (`mujoco_build_args`)."""
 
-    def __init__(self, name: str, package: str, source: Path, headers: list[Path], what: str, fallback: str):
+    def __init__(self, name: str, package: str, source: Path, headers: list[Path], what: str, fallback: str,
+                 needs_mujoco: bool = False):
         self.name, self.source, self.headers = name, source, headers
-        self.what, self.fallback = what, fallback
+        self.what, self.fallback, self.needs_mujoco = what, fallback, needs_mujoco
         self.module_name = f"{package}.{name}"
         self.reset()
 
@@ -73,7 +89,7 @@ class CompiledCore:
         """Why the last `load()` gave None ('' if it did not)."""
         return self._why_not
 
-    def cache_path(self, compiler: str, includes: list[str]) -> Path:
+    def cache_path(self, compiler: str, includes: list[str], links: list[str] = ()) -> Path:
         import pinocchio
         import pybind11
         cpu = ""
@@ -82,8 +98,13 @@ class CompiledCore:
         except (OSError, StopIteration):
             cpu = platform.processor()
         sources = [self.source.read_text(), *(h.read_text() for h in self.headers)]
-        key = hashlib.sha256("\n".join([*sources, compiler, *FLAGS, *DEFINES, *includes, cpu, pinocchio.__version__,
-                                        pybind11.__version__, sys.version]).encode()).hexdigest()[:16]
+        versions = [pinocchio.__version__, pybind11.__version__, sys.version]
+        if self.needs_mujoco:
+            import mujoco
+            versions.append(mujoco.__version__)
+        # (the WBC and MPC cores' keys are what they were before MuJoCo's joined the list)
+        key = hashlib.sha256("\n".join([*sources, compiler, *FLAGS, *DEFINES, *includes, *links, cpu,
+                                        *versions]).encode()).hexdigest()[:16]
         root = Path(os.environ.get("STRIDELAB_NATIVE_CACHE", Path.home() / ".cache" / "stridelab"))
         try:
             root.mkdir(parents=True, exist_ok=True)
@@ -95,13 +116,13 @@ class CompiledCore:
         suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
         return root / f"{self.name}-{key}{suffix}"
 
-    def _build(self, target: Path, compiler: str, includes: list[str]) -> None:
+    def _build(self, target: Path, compiler: str, includes: list[str], links: list[str] = ()) -> None:
         target.parent.mkdir(parents=True, exist_ok=True)
         # built to a temporary name and renamed: a killed build or a second process never sees half a file
         fd, tmp = tempfile.mkstemp(dir=target.parent, suffix=".so.tmp")
         os.close(fd)
         cmd = [*shlex.split(compiler), *FLAGS, *[f"-D{d}" for d in DEFINES], *[f"-I{d}" for d in includes],
-               str(self.source), "-o", tmp]
+               str(self.source), *links, "-o", tmp]
         print(f"stridelab: compiling {self.what} (once per machine, a minute or two) ...", file=sys.stderr, flush=True)
         try:
             run = subprocess.run(cmd, capture_output=True, text=True)
@@ -124,12 +145,15 @@ class CompiledCore:
         self._tried = True
         compiler = os.environ.get("CXX", "g++")
         try:
-            includes = include_dirs()
-            target = self.cache_path(compiler, includes)
+            includes, links = include_dirs(), []
+            if self.needs_mujoco:
+                extra, links = mujoco_build_args()
+                includes += extra
+            target = self.cache_path(compiler, includes, links)
             module = sys.modules.get(self.module_name)      # an extension is initialised once per process
             if module is None:
                 if not target.exists():
-                    self._build(target, compiler, includes)
+                    self._build(target, compiler, includes, links)
                 spec = importlib.util.spec_from_file_location(self.name, target)
                 module = importlib.util.module_from_spec(spec)
                 spec.loader.exec_module(module)

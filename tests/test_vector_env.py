@@ -69,7 +69,7 @@ def test_stepped_together_equals_one_at_a_time(robot, mode, config, steps):
 def test_a_fault_is_reported_for_its_env_only():
     """A non-finite observation ends that env's episode with a fault in its info, as one at a time."""
     def poison(envs):
-        envs[1].sim.base_height = lambda: float("nan")
+        envs[1]._command_obs = lambda: np.array([np.nan, 0.0, 0.0])     # what the observation shows
     fns = [lambda: make("littledog", "direct", episode_s=1.0) for _ in range(3)]
     batched, single = _run(LocomotionVectorEnv, fns, 3, poison), _run(SyncVectorEnv, fns, 3, poison)
     for b, s in zip(batched, single):
