@@ -23,7 +23,8 @@ and hold the median ("target_runs": all three; a target row says whether every r
 "target_runs_python_loop_10M_s": machine.py's fixed Python loop timed just before each run, the
 machine's speed then: its hours differ by up to 1.6x).
 Breakdown: one worker's batch of envs in this process, the same actions, the time split into MPC
-(whole updates), WBC (whole ticks), physics (Simulator stepping) and the rest (Python: env, observations,
+(whole updates), WBC (whole ticks), physics (Simulator stepping; for a direct position policy the
+ServoBatch call that steps the batch and reads its states back) and the rest (Python: env, observations,
 rewards, gait, footholds, the controller's glue), and `physics_only_ceiling_steps_per_s`: the
 throughput of `--workers` cores doing nothing but that step's physics (what no Python work can
 beat). Writes benchmarks/results/env_speed.json: the
@@ -127,15 +128,24 @@ def breakdown(robot, variant, mode, steps, per_worker: int, workers: int = 2, **
     for `steps` policy steps: where the time goes."""
     envs = LocomotionVectorEnv([lambda: make(robot, mode, variant=variant, **config) for _ in range(per_worker)])
     physics = [0.0]
-    for env in envs.envs:
-        for name in ("step", "step_servo"):
-            inner = getattr(env.sim, name)
 
-            def timed(*a, _inner=inner, **k):
-                t = time.perf_counter()
-                _inner(*a, **k)
-                physics[0] += time.perf_counter() - t
-            setattr(env.sim, name, timed)
+    def time_it(owner, name):
+        inner = getattr(owner, name)
+
+        def timed(*a, **k):
+            t = time.perf_counter()
+            out = inner(*a, **k)
+            physics[0] += time.perf_counter() - t
+            return out
+        setattr(owner, name, timed)
+    if envs.envs[0].fast_physics:
+        # a direct position policy's physics: one ServoBatch call for the batch (envs/servo_batch.py),
+        # which also reads the states back (the first env's batch steps them all)
+        time_it(envs.envs[0].servo_batch, "step")
+    else:
+        for env in envs.envs:
+            for name in ("step", "step_servo"):
+                time_it(env.sim, name)
     rng = np.random.default_rng(0)
     envs.reset(seed=0)
     refs = [getattr(env.controller, "reference", None) for env in envs.envs]

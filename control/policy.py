@@ -166,6 +166,13 @@ class _LearnedController(Controller):
         self.last_action = self.action.copy()
         self.action = np.minimum(np.maximum(np.asarray(action, dtype=float), -1.0), 1.0)   # np.clip, without its overhead
 
+    def take_action(self, action: np.ndarray) -> None:
+        """set_action for an action already in [-1, 1] as float64, which this controller then
+        owns (a batch's row: envs/locomotion_env.py's advance_servo; the caller writes no more
+        to it)."""
+        self.last_action = self.action
+        self.action = action
+
     def _run_policy_if_due(self, state: RobotState, command: Command) -> None:
         if self.clock is not None and self.clock.due():
             obs = actor_observation(state, self.map.home, command_vector(command), self.phase, self.action,

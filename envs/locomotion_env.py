@@ -38,7 +38,7 @@ from stridelab.control import ControllerFault, make_reference_controller
 from stridelab.control.observation import actor_features, actor_names, controller_phase, to_heading_frame
 from stridelab.control.policy import ActionConfig, PolicyController, ResidualController
 from stridelab.models import Command, JointCommand, RobotState, UserError, load_robot
-from stridelab.models.types import quat_rows_to_rotmat
+from stridelab.models.types import quat_rows_to_rotmat, quat_yaw
 
 from .randomization import DomainRandomization, Perturbation, restore_nominal
 from .rewards import REWARD_SETS, StepInfo, check_weights, compute_reward
@@ -484,16 +484,18 @@ class _StateRows:
         q, dq = qpos[:, sim._qadr], qvel[:, sim._dadr]
         gyro, acc = sens[:, sim._gyro_adr:sim._gyro_adr + 3], sens[:, sim._acc_adr:sim._acc_adr + 3]
         times = out.time.tolist()
+        yaws = [quat_yaw(*wxyz) for wxyz in quat.tolist()]
         for k, e in enumerate(envs):
-            e.state = RobotState(t=times[k], base_pos=pos[k], base_quat=quat[k], base_lin_vel=lin[k],
-                                 base_ang_vel=ang[k], q=q[k], dq=dq[k], imu_gyro=gyro[k], imu_acc=acc[k],
-                                 foot_contact=out.contact[k], foot_force=out.force[k], tau=out.tau[k])
+            e.state = state = RobotState(t=times[k], base_pos=pos[k], base_quat=quat[k], base_lin_vel=lin[k],
+                                         base_ang_vel=ang[k], q=q[k], dq=dq[k], imu_gyro=gyro[k], imu_acc=acc[k],
+                                         foot_contact=out.contact[k], foot_force=out.force[k], tau=out.tau[k])
+            RobotState.yaw.known(state, yaws[k])
         if sim._flat:
             ground = 0.0
         else:
             ground = np.array([e.sim.terrain.height(x, y) for e, (x, y) in zip(envs, pos[:, :2].tolist())])
         return cls(pos=pos, lin=lin, ang=ang, q=q, dq=dq, gyro=gyro, acc=acc, contact=out.contact, quat=quat,
-                   rot=quat_rows_to_rotmat(quat), yaw=_rows([e.state.yaw for e in envs]), height=pos[:, 2] - ground,
+                   rot=quat_rows_to_rotmat(quat), yaw=np.array(yaws), height=pos[:, 2] - ground,
                    feet=out.feet, bad=out.bad.astype(float))
 
     def finite(self) -> np.ndarray:
@@ -530,9 +532,10 @@ def advance_servo(envs: list[LocomotionEnv], actions: np.ndarray) -> _StateRows:
     goal = e0.config.task == "goal"
     for k, e in enumerate(envs):
         ctl, state = e.controller, e.state
-        ctl.set_action(actions[k])
+        ctl.take_action(actions[k])
         e._start_xy, e._start_yaw = state.base_pos[:2].copy(), state.yaw
-        e._maybe_push(e.sim.t)
+        if e.t_next_push is not None:
+            e._maybe_push(e.sim.t)
         if goal:
             e._reference_command()          # keeps the goal-directed command the reward compares with
         # the policy's phase clock: the tick PolicyController.act would advance, then the rest

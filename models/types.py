@@ -131,6 +131,16 @@ class _computed_once:
         value = instance.__dict__[self.name] = self.func(instance)
         return value
 
+    def known(self, instance, value) -> None:
+        """Give `instance` the value already (what the function would compute: a caller that
+        computed it for many states at once)."""
+        instance.__dict__[self.name] = value
+
+
+def quat_yaw(w: float, x: float, y: float, z: float) -> float:
+    """rotmat_to_rpy's yaw, atan2(R[1, 0], R[0, 0]), from a quaternion's (w, x, y, z) floats."""
+    return math.atan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z))
+
 
 @dataclass
 class RobotState:
@@ -164,10 +174,9 @@ class RobotState:
 
     @_computed_once
     def yaw(self) -> float:
-        # rotmat_to_rpy's yaw, atan2(R[1, 0], R[0, 0]), from the quaternion's floats: asked every
-        # tick, and the rotation matrix and rpy round trip cost 25 us
-        w, x, y, z = self.base_quat.tolist()
-        return math.atan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z))
+        # from the quaternion's floats: asked every tick, and the rotation matrix and rpy round
+        # trip cost 25 us
+        return quat_yaw(*self.base_quat.tolist())
 
     @property
     def tilt(self) -> float:
