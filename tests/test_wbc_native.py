@@ -208,7 +208,7 @@ def test_the_active_set_solver_finds_the_optimum_from_any_start():
 def test_a_core_that_cannot_be_built_falls_back_to_python_and_says_why(monkeypatch, tmp_path, caplog):
     monkeypatch.setenv("CXX", str(tmp_path / "no-such-compiler"))
     monkeypatch.setenv("STRIDELAB_NATIVE_CACHE", str(tmp_path / "cache"))
-    monkeypatch.delitem(sys.modules, native._MODULE, raising=False)   # as in a fresh process
+    monkeypatch.delitem(sys.modules, native._CORE.module_name, raising=False)   # as in a fresh process
     robot = load_robot("littledog")
     native.reset()
     try:
@@ -270,7 +270,7 @@ def test_a_cache_folder_that_cannot_be_written_moves_to_the_temporary_folder(mon
         if os.access(locked, os.W_OK):       # root may write anywhere: make it a file instead
             locked.chmod(0o700)
             (locked / "cache").write_text("not a folder")
-        path = native._cache_path("g++", [])
+        path = native._CORE.cache_path("g++", [])
     finally:
         locked.chmod(0o700)
     assert path.parent.name.startswith("stridelab-native") and locked not in path.parents

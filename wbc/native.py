@@ -19,12 +19,7 @@ HEADERS = [Path(__file__).with_name("active_set_qp.hpp")]     # included by SOUR
 
 _CORE = CompiledCore("_wbc_core", "stridelab.wbc", SOURCE, HEADERS, what="the native whole-body QP core",
                      fallback="which is about 3x slower per control tick")
-_MODULE = _CORE.module_name
 
 
 # the core's loader, as this module's API: load() -> module or None, why_unavailable(), reset()
 load, why_unavailable, reset = _CORE.load, _CORE.why_unavailable, _CORE.reset
-
-
-def _cache_path(compiler: str, includes: list[str]) -> Path:
-    return _CORE.cache_path(compiler, includes)
