@@ -42,6 +42,8 @@ def test_wheel_installs_and_every_subpackage_imports(tmp_path):
         "assert all(h.is_file() for h in native.HEADERS), native.HEADERS\n"
         "from stridelab.mpc import native as mpc_native\n"
         f"assert mpc_native.SOURCE.is_file() and '{venv}' in str(mpc_native.SOURCE), mpc_native.SOURCE\n"
+        "from stridelab.envs import servo_batch\n"
+        f"assert servo_batch.SOURCE.is_file() and '{venv}' in str(servo_batch.SOURCE), servo_batch.SOURCE\n"
         "print('ok', len(list_robots()))\n"
     )
     out = subprocess.run([str(py), "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=300)
