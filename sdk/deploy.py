@@ -1,9 +1,17 @@
-"""The deploy runner: a robot's LowState in, LowCmd out, in Booster's modes (issue 6).
+"""The deploy runner: a robot's LowState in, LowCmd out, in Booster's modes.
 
-    config = load_deploy_config("sdk/configs/littledog.yaml")
+    config = load_deploy_config("littledog")         # a ready config's name (sdk/configs) or a path
     runner = DeployRunner(config, make_channel_factory("dds", domain_id=37))
     summary = runner.run(seconds=10)      # realtime, 500 Hz; or runner.tick(now) from your own loop
-    runner.save_log("run.npz")
+    runner.save_log("runs/littledog.npz")
+
+From the command line (beside a robot, or `stridelab bridge` on the same transport and domain):
+
+    stridelab deploy --config littledog --transport dds --vx 0.2 --seconds 15 [--log runs/x.npz] [--json runs/x.json]
+
+It waits for the robot's first LowState (`first_state_timeout`, 10 s) and counts `--seconds` from
+it; Ctrl-C or SIGTERM ends the run early the same way `--seconds` does (damping sent, summary
+printed, files written). Nothing is written unless `--log` / `--json` name a file.
 
 Modes (robot-mode numbers of the Booster SDK, messages.MODE_*):
 - DAMPING: zero stiffness, the config's damping gains. The runner starts here and ends here.
@@ -40,7 +48,7 @@ The log holds one row per published command: the LowState it was computed from a
 (packed arrays, messages.py layouts), the runner's clock, the mode and whether anything was clipped;
 plus the joint names, effort limits, controller, gait and gait period (`stridelab compare-logs`).
 
-`stridelab deploy --sim` runs the runner against an in-process bridge, lock-step on simulated time.
+`stridelab deploy --sim` runs the runner against an in-process bridge (`fast`), lock-step on simulated time.
 
 Config files (sdk/configs/*.yaml) mirror Booster's T1.yaml; see load_deploy_config for the fields.
 """
@@ -48,7 +56,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -106,7 +117,10 @@ class DeployConfig:
 
 
 def _read_config_file(path: Path) -> dict:
-    text = path.read_text()
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: cannot read the config ({getattr(exc, 'strerror', None) or exc})") from None
     if path.suffix in (".yaml", ".yml"):
         try:
             import yaml
@@ -129,17 +143,25 @@ def _read_config_file(path: Path) -> dict:
     return raw
 
 
+def ready_configs() -> list[str]:
+    """The names of the ready configs: the .yaml / .toml files in sdk/configs."""
+    return sorted({c.stem for c in CONFIG_DIR.iterdir() if c.suffix in (".yaml", ".toml") and c.is_file()})
+
+
 def resolve_config_path(name_or_path: str | Path) -> Path:
     """A path, or the name of a ready config in sdk/configs (e.g. "littledog")."""
     p = Path(name_or_path)
-    if p.exists():
+    if p.is_file():
         return p
+    if p.is_dir():
+        raise UserError(f"deploy config {str(name_or_path)!r} is a folder; give a .yaml file or one of: "
+                        f"{', '.join(ready_configs())}")
     for suffix in (".yaml", ".toml"):
         candidate = CONFIG_DIR / f"{name_or_path}{suffix}"
-        if candidate.exists():
+        if candidate.is_file():
             return candidate
-    ready = sorted(c.stem for c in CONFIG_DIR.glob("*.yaml"))
-    raise UserError(f"deploy config {str(name_or_path)!r} not found; give a path or one of: {', '.join(ready)}")
+    raise UserError(f"deploy config {str(name_or_path)!r} not found; give a path or one of: "
+                    f"{', '.join(ready_configs())}")
 
 
 def _flag(sec: dict, key: str, default: bool, where: str) -> bool:
@@ -690,10 +712,16 @@ class DeployRunner:
             lg["low_cmd"].append(low_cmd)
 
     # --- loop --------------------------------------------------------------------------------
-    def wait_for_state(self, timeout: float) -> None:
-        if not self.state_sub.wait_for_message(timeout):
-            raise UserError(f"no LowState on {TOPIC_LOW_STATE} within {timeout} s: is the robot (or "
-                            "`stridelab bridge`) running on the same transport and domain?")
+    def wait_for_state(self, timeout: float, stop=None) -> bool:
+        """Wait for the robot's first LowState (at most `timeout` s); False if `stop` was set first."""
+        deadline = time.monotonic() + timeout
+        while not self.state_sub.wait_for_message(min(0.1, max(0.0, deadline - time.monotonic()))):
+            if stop is not None and stop.is_set():
+                return False
+            if time.monotonic() >= deadline:
+                raise UserError(f"no LowState on {TOPIC_LOW_STATE} within {timeout:g} s: start the robot (or "
+                                "`stridelab bridge`) on the same transport and domain")
+        return True
 
     def run(self, seconds: float, first_state_timeout: float = 10.0, stop_after_trip_s: float | None = None,
             stop=None) -> dict:
@@ -705,8 +733,11 @@ class DeployRunner:
         and trips as stale): every state is acted on once, as soon as it is there, and the command
         reaches the robot before its next tick. Without it the loop runs on its own 500 Hz clock,
         acting on whatever state is newest (some twice, some never: that jitter made the LittleDog
-        trot 16% faster than commanded)."""
-        self.wait_for_state(first_state_timeout)
+        trot 16% faster than commanded). `stop` (a threading.Event) ends the run early, as
+        `seconds` does."""
+        if not self.wait_for_state(first_state_timeout, stop):
+            self.shutdown()
+            return self.summary(0.0)
         period = self.config.command_dt
         sync = self.config.sync_to_state
         start = self.clock()
@@ -787,20 +818,21 @@ class DeployRunner:
         self.cmd_pub.close()
 
 
-def run_lockstep_sim(config: DeployConfig, command, seconds: float) -> tuple[DeployRunner, dict]:
-    """The runner against an in-process bridge (hold-until-command, like a robot in Prepare), one
-    runner tick then one bridge tick on simulated time: what `stridelab deploy` does on a robot,
-    minus transport and timing. Returns the runner (for its log) and its summary with the bridge's
-    ground truth under "ground_truth"."""
+def run_lockstep_sim(config: DeployConfig, command, seconds: float, stop=None) -> tuple[DeployRunner, dict]:
+    """The runner against an in-process bridge (holding its home pose until the first LowCmd, like
+    a robot in Prepare), one runner tick then one bridge tick on simulated time: what `stridelab
+    deploy` does on a robot, minus transport and timing. `stop` (a threading.Event) ends it early.
+    Returns the runner (for its log) and its summary with the bridge's ground truth under
+    "ground_truth"."""
     from .bridge import Bridge   # the simulator: only this path of the deploy runner needs it
 
     factory = make_channel_factory("inprocess")
-    bridge = Bridge(config.robot, factory, hold_until_command=True)
+    bridge = Bridge(config.robot, factory, fast=True)
     runner = DeployRunner(config, factory, command=command, clock=lambda: bridge.sim.t)
     wall = time.monotonic()
     try:
         bridge.publish_initial()
-        while bridge.sim.t < seconds - 1e-9:
+        while bridge.sim.t < seconds - 1e-9 and not (stop is not None and stop.is_set()):
             runner.tick()
             bridge.tick()
         runner.shutdown()
@@ -832,36 +864,101 @@ def _positive_number(text: str) -> float:
     return value
 
 
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """--help with each option's default (none shown for flags and options without one) and the
+    description / epilog as written."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if action.default is None or action.default is False or "(default" in text or action.default is argparse.SUPPRESS:
+            return text
+        return super()._get_help_string(action)
+
+
+class _Stop(threading.Event):
+    signal_name: str | None = None
+
+
+def stop_on_signals():
+    """(event, restore): the event is set by SIGINT (Ctrl-C) or SIGTERM, so a run ends as at its
+    last second (files written, summary printed, exit 0); restore() puts the previous handlers
+    back. Outside the main thread nothing is installed."""
+    stop = _Stop()
+    if threading.current_thread() is not threading.main_thread():
+        return stop, lambda: None
+
+    def handler(signum, frame):
+        stop.signal_name = signal.Signals(signum).name
+        stop.set()
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def restore():
+        for sig, old in previous.items():
+            signal.signal(sig, old if old is not None else signal.SIG_DFL)
+
+    return stop, restore
+
+
+def check_output_path(path: str, flag: str, suffix: str | None = None) -> Path:
+    """A file the user named for output: its folder is made now and must be writable, so a run is
+    not lost at its end for want of a place to write."""
+    p = Path(path)
+    if suffix is not None and p.suffix != suffix:
+        raise UserError(f"{flag} '{path}' must end in {suffix}")
+    if p.is_dir():
+        raise UserError(f"{flag} '{path}' is a folder; give a file name in it, e.g. {p / ('run' + (suffix or '.json'))}")
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"{flag} '{path}': cannot make its folder ({exc.strerror}); choose a writable path") from None
+    if not os.access(p.parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise UserError(f"{flag} '{path}' is not writable; choose a writable path")
+    return p
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="stridelab deploy", description="Run a controller on a robot (or "
-                                "`stridelab bridge`) through LowState / LowCmd.")
-    p.add_argument("--config", required=True, help="a deploy config (.yaml) or a ready one's name")
-    p.add_argument("--transport", choices=TRANSPORTS, default="dds")
-    p.add_argument("--domain", type=int, default=DEFAULT_DOMAIN_ID)
-    p.add_argument("--interface", default="lo")
+    ready = ready_configs()
+    p = argparse.ArgumentParser(
+        prog="stridelab deploy", formatter_class=HelpFormatter,
+        description="Run a controller on a robot (or `stridelab bridge`) through LowState / LowCmd:\n"
+                    "damping, the prepare ramp, the controller in custom mode, damping again.\n\n"
+                    f"ready configs (sdk/configs): {', '.join(ready)}",
+        epilog="example, beside `stridelab bridge --robot littledog --transport dds`:\n"
+               "  stridelab deploy --config littledog --transport dds --vx 0.2 --seconds 15 --json runs/deploy.json")
+    p.add_argument("--config", required=True,
+                   help=f"a deploy config file (.yaml) or a ready config's name: {', '.join(ready)}")
+    p.add_argument("--transport", choices=TRANSPORTS, default="dds", help="channel transport")
+    p.add_argument("--domain", type=int, default=DEFAULT_DOMAIN_ID, help="DDS domain (the robot's is 0)")
+    p.add_argument("--interface", default="lo", help="DDS network interface")
     p.add_argument("--seconds", type=_positive_number, default=10.0,
-                   help="run this long from the first LowState (the prepare ramp included)")
+                   help="run this long from the first LowState (the prepare ramp included); Ctrl-C ends it early")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--commands", default=None, metavar="FILE.toml",
                      help="timed [[command]] tables (as `stridelab walk --commands`), times from the start of custom mode")
     src.add_argument("--keyboard", action="store_true",
                      help="type commands on stdin: w/s vx, a/d vy, q/e yaw rate, x stop, or 'VX VY YAW' (Enter sends)")
-    p.add_argument("--vx", type=_finite_number, default=None, help="forward speed (m/s); default the config's command")
-    p.add_argument("--vy", type=_finite_number, default=None, help="lateral speed (m/s)")
-    p.add_argument("--yaw-rate", type=_finite_number, default=None, help="yaw rate (rad/s)")
+    p.add_argument("--vx", type=_finite_number, default=None, help="forward speed (m/s) (default: the config's command)")
+    p.add_argument("--vy", type=_finite_number, default=None, help="lateral speed (m/s) (default: the config's command)")
+    p.add_argument("--yaw-rate", type=_finite_number, default=None,
+                   help="yaw rate (rad/s) (default: the config's command)")
     p.add_argument("--sim", action="store_true",
                    help="no robot: run against an in-process `stridelab bridge`, lock-step on simulated time "
                         "(the deploy path without DDS or wall-clock timing); the JSON adds the bridge's ground truth")
-    p.add_argument("--log", default=None, help="save every LowState/LowCmd pair to this .npz")
-    p.add_argument("--json", default=None, help="write the summary here")
+    p.add_argument("--log", default=None, metavar="FILE.npz",
+                   help="save every LowState/LowCmd pair to this .npz (default: no log)")
+    p.add_argument("--json", default=None, metavar="FILE", help="write the summary here (default: printed only)")
     return p
 
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    stop, restore = stop_on_signals()
     try:
-        if args.log and not str(args.log).endswith(".npz"):
-            raise UserError(f"--log '{args.log}' must end in .npz")
+        if args.log:
+            check_output_path(args.log, "--log", ".npz")
+        if args.json:
+            check_output_path(args.json, "--json")
         config = load_deploy_config(args.config)
         base = config.command
         given = {k: v for k, v in (("vx", args.vx), ("vy", args.vy), ("yaw_rate", args.yaw_rate)) if v is not None}
@@ -879,26 +976,33 @@ def main(argv=None) -> int:
         if args.sim:
             if args.keyboard:
                 raise UserError("--sim runs faster than real time; use --commands or --vx with it, not --keyboard")
-            runner, summary = run_lockstep_sim(config, command, args.seconds)
+            runner, summary = run_lockstep_sim(config, command, args.seconds, stop=stop)
         else:
             runner = DeployRunner(config, make_channel_factory(args.transport, args.domain, args.interface),
                                   command=command)
             try:
-                summary = runner.run(args.seconds)
+                summary = runner.run(args.seconds, stop=stop)
             finally:
                 runner.close()
+        if stop.is_set():
+            summary["stopped_by"] = stop.signal_name
+            print(f"deploy: stopped by {stop.signal_name}", file=sys.stderr, flush=True)
         if args.log:
-            runner.save_log(args.log)
+            try:
+                runner.save_log(args.log)
+            except OSError as exc:
+                raise UserError(f"cannot write '{args.log}': {exc.strerror}; choose a writable path") from None
         text = json.dumps(summary, indent=2)
         if args.json:
             try:
-                Path(args.json).parent.mkdir(parents=True, exist_ok=True)
                 Path(args.json).write_text(text + "\n")
             except OSError as exc:
                 raise UserError(f"cannot write '{args.json}': {exc.strerror}; choose a writable path") from None
     except UserError as exc:
         print(f"stridelab deploy: error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        restore()
     print(text)
     return 1 if summary["safety_trips"] or summary["fell"] else 0
 

@@ -1,8 +1,10 @@
-"""The deploy runner and the simulator bridge (issue 6): modes, safety trips, effort limits, configs.
+"""The deploy runner and the simulator bridge: modes, safety trips, effort limits, configs, the
+bridge's clock, home-pose hold, exit and fall reporting, and the command lines.
 
 In-process tests step the bridge and the runner alternately on simulated time (deterministic);
 DDS tests run the bridge as a real process on a random domain over loopback, the runner here.
 """
+import json
 import random
 import signal
 import subprocess
@@ -24,7 +26,7 @@ N_MOTOR = 7
 
 def lockstep(config, seconds, controller=None, before=None):
     factory = make_channel_factory("inprocess")
-    bridge = Bridge(config.robot, factory)
+    bridge = Bridge(config.robot, factory, fast=True)
     runner = DeployRunner(config, factory, controller=controller, clock=lambda: bridge.sim.t)
     if before is not None:
         before(runner)
@@ -172,7 +174,7 @@ def test_config_errors_are_clear(tmp_path):
 
 def start_bridge(domain, *extra):
     cmd = [sys.executable, "-m", "stridelab.sdk.bridge", "--robot", "littledog", "--transport", "dds",
-           "--domain", str(domain), "--realtime", "--seconds", "20", *extra]
+           "--domain", str(domain), "--seconds", "20", *extra]
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 
@@ -249,7 +251,7 @@ def test_inprocess_threads_trip_like_dds(fault, reason):
     """The same fault checks without DDS: the bridge in its own thread at wall-clock pace."""
     config = stand_config()
     factory = make_channel_factory("inprocess")
-    bridge = Bridge(config.robot, factory, realtime=True, nan_after=400 if fault == "nan" else None,
+    bridge = Bridge(config.robot, factory, nan_after=400 if fault == "nan" else None,
                     freeze_after=400 if fault == "freeze" else None)
     runner = DeployRunner(config, factory)
     halt = threading.Event()
@@ -284,7 +286,7 @@ def test_reference_trot_in_process_on_the_estimate():
     deploy JSON's distance (estimator) agrees with the bridge's ground truth over the same window."""
     config = load_deploy_config("littledog")
     factory = make_channel_factory("inprocess")
-    bridge = Bridge(config.robot, factory, hold_until_command=True)
+    bridge = Bridge(config.robot, factory, fast=True)
     runner = DeployRunner(config, factory, clock=lambda: bridge.sim.t)
     try:
         bridge.publish_initial()
@@ -318,7 +320,7 @@ def test_command_schedule_and_keyboard(tmp_path):
     path.write_text("[[command]]\nt = 0.5\nvx = 0.1\n\n[[command]]\nt = 0.8\nyaw_rate = 0.2\n")
     schedule = load_commands(path, spec, Command())
     factory = make_channel_factory("inprocess")
-    bridge = Bridge(config.robot, factory)
+    bridge = Bridge(config.robot, factory, fast=True)
     seen = []
     runner = DeployRunner(config, factory, command=schedule, clock=lambda: bridge.sim.t)
     try:
@@ -387,7 +389,7 @@ def run_acting_on_every_other_low_state(config, seconds, after_tick=None):
     """In-process bridge + runner; in custom mode the runner acts on every 2nd LowState only, as a
     deploy loop on a busy CPU does. Runs `seconds` of custom mode (or to a safety trip)."""
     factory = make_channel_factory("inprocess")
-    bridge = Bridge(config.robot, factory, hold_until_command=True)
+    bridge = Bridge(config.robot, factory, fast=True)
     runner = DeployRunner(config, factory, clock=lambda: bridge.sim.t)
     k = 0
     try:
@@ -421,7 +423,7 @@ def test_gait_stays_on_the_robot_clock_when_states_repeat():
     last command, so the gait phase keeps the robot's time (acting again would run it ahead)."""
     config = load_deploy_config("littledog")
     factory = make_channel_factory("inprocess")
-    bridge = Bridge(config.robot, factory, hold_until_command=True)
+    bridge = Bridge(config.robot, factory, fast=True)
     runner = DeployRunner(config, factory, clock=lambda: bridge.sim.t)
     phase0 = t0 = None
     try:
@@ -475,7 +477,7 @@ def test_t1_walks_after_the_prepare_pose(pose):
     double support (control/reference.py, biped_recentre_share)."""
     config = t1_walk_config(T1_PREPARE_POSES[pose])
     factory = make_channel_factory("inprocess")
-    bridge = Bridge(config.robot, factory, hold_until_command=True)
+    bridge = Bridge(config.robot, factory, fast=True)
     runner = DeployRunner(config, factory, clock=lambda: bridge.sim.t)
     try:
         bridge.publish_initial()
@@ -550,3 +552,175 @@ def test_deploy_configs_defer_the_reference_mpc():
     raw["controller"]["defer_mpc"] = "yes"
     with pytest.raises(UserError, match="defer_mpc must be true or false"):
         load_deploy_config(raw)
+
+
+# --------------------------------------------------------------------------------------------
+# the bridge as a robot: wall clock, home pose, exit on a signal, fall reporting; the command lines
+
+
+def test_bridge_paces_to_the_wall_clock_unless_fast():
+    robot = load_deploy_config("littledog").robot
+    paced = Bridge(robot, make_channel_factory("inprocess"))
+    fast = Bridge(robot, make_channel_factory("inprocess"), fast=True)
+    try:
+        t0 = time.monotonic()
+        summary = paced.run(0.5)
+        wall = time.monotonic() - t0
+        fast_summary = fast.run(0.5)
+    finally:
+        paced.close()
+        fast.close()
+    print(f"0.5 s simulated: paced {wall:.3f} s wall, fast {fast_summary['wall_s']:.3f} s wall")
+    assert wall >= 0.45 and summary["clock"] == "wall (paced)"
+    assert fast_summary["wall_s"] < 0.4 and fast_summary["clock"] == "simulated (fast)"
+    assert summary["sim_s"] == fast_summary["sim_s"] == pytest.approx(0.5)
+
+
+def test_bridge_holds_the_home_pose_until_the_first_low_cmd():
+    """As a robot in its prepare mode: standing on the spec's gains, not sinking in damping."""
+    robot = load_deploy_config("littledog").robot
+    held = Bridge(robot, make_channel_factory("inprocess"), fast=True)
+    limp = Bridge(robot, make_channel_factory("inprocess"), fast=True, hold_until_command=False)
+    try:
+        held.run(1.0)
+        limp.run(1.0)
+    finally:
+        held.close()
+        limp.close()
+    assert np.max(np.abs(held.sim.state().q - robot.spec.home)) < 0.05
+    assert held.sim.fell() is None and held.sim.state().base_pos[2] > 0.12
+    assert limp.sim.fell() is not None            # damping from the start: it sinks
+    assert held.commands_applied == 0 and held.ground_truth()["after_custom"] is None
+
+
+def test_bridge_cli_accepts_the_old_flags_and_refuses_bad_values(capsys):
+    from stridelab.sdk.bridge import build_parser, main
+    args = build_parser().parse_args(["--robot", "littledog", "--realtime", "--hold-until-command"])
+    assert not args.fast and args.seconds is None
+    assert build_parser().parse_args(["--robot", "littledog", "--fast"]).fast
+    for bad in (["--seconds", "-1"], ["--command-timeout", "0"], ["--latency", "-0.1"]):
+        with pytest.raises(SystemExit) as exc:
+            main(["--robot", "littledog", *bad])
+        assert exc.value.code == 2
+    assert main(["--robot", "nope"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("stridelab bridge: error: unknown robot 'nope'") and "littledog" in err[-1]
+
+
+def test_bridge_process_exits_0_on_sigint_with_its_json(tmp_path):
+    out = tmp_path / "runs" / "truth.json"
+    proc = subprocess.Popen([sys.executable, "-m", "stridelab.sdk.bridge", "--robot", "littledog",
+                             "--transport", "inprocess", "--json", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    try:
+        first = proc.stdout.readline()            # printed once the bridge runs
+        assert first.startswith("bridge:") and "until Ctrl-C" in first, first
+        time.sleep(0.5)
+        assert proc.poll() is None                # no --seconds: it runs until stopped
+        proc.send_signal(signal.SIGINT)
+        rest, err = proc.communicate(timeout=20)
+    finally:
+        stop(proc)
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err and "bridge: done" in rest
+    truth = json.loads(out.read_text())
+    assert truth["bridge_run"]["stopped_by"] == "SIGINT" and truth["bridge_run"]["sim_s"] > 0.2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["runs"]   # nothing else dropped in the cwd
+
+
+class Limp(Controller):
+    """Custom mode with zero stiffness: the robot sinks while the deploy is in control."""
+
+    control_dt = 0.002
+
+    def __init__(self, n):
+        self.n = n
+
+    def act(self, state, command):
+        return JointCommand.damping(self.n, np.full(self.n, 0.2))
+
+
+def test_a_fall_after_the_custom_window_is_not_a_fall_of_the_run():
+    """The deploy ends (damping LowCmds, then none): the robot sinks below the fall height in the
+    bridge's damping; the ground truth says so in `after_custom`, not as `fell`."""
+    config = stand_config()
+    factory = make_channel_factory("inprocess")
+    bridge = Bridge(config.robot, factory, fast=True)
+    runner = DeployRunner(config, factory, clock=lambda: bridge.sim.t)
+    try:
+        bridge.publish_initial()
+        while bridge.sim.t < config.prepare_duration_s + 1.0:
+            runner.tick()
+            bridge.tick()
+        runner.shutdown()                          # the deploy ends: damping LowCmds, then none
+        runner.close()
+        summary = bridge.run(3.0)
+    finally:
+        runner.close()
+        bridge.close()
+    assert bridge.sim.fell() is not None           # it did sink, after the window
+    truth = bridge.ground_truth()
+    assert truth["fell"] is False and truth["fall_reason"] is None
+    assert truth["seconds"] == pytest.approx(1.0, abs=0.01)
+    assert "no LowCmd for 0.1 s" in truth["after_custom"] and "damping" in truth["after_custom"]
+    assert "below the fall height" in truth["after_custom"]
+    assert "fell_any_time" not in summary
+
+
+def test_a_fall_inside_the_custom_window_is_a_fall():
+    config = stand_config()
+    bridge, runner = lockstep(config, config.prepare_duration_s + 1.0, controller=Limp(config.robot.spec.n_joints))
+    truth = bridge.ground_truth()
+    assert truth["fell"] and "base height" in truth["fall_reason"]
+    assert truth["after_custom"].startswith("the Custom-mode window was still open")
+
+
+def test_deploy_help_lists_the_ready_configs_and_defaults(capsys):
+    from stridelab.cli import main
+    from stridelab.sdk.deploy import CONFIG_DIR
+    names = sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
+    assert len(names) >= 2
+    for command in ("deploy", "bridge"):
+        with pytest.raises(SystemExit) as exc:
+            main([command, "--help"])
+        assert exc.value.code == 0
+        text = capsys.readouterr().out
+        assert "(default: dds)" in text if command == "deploy" else "(default: 0.1)" in text
+        if command == "deploy":
+            assert all(name in text for name in names), text
+
+
+def test_deploy_cli_user_errors_exit_2_before_running(tmp_path, capsys):
+    from stridelab.cli import main
+    from stridelab.sdk.deploy import ready_configs
+    cases = [(["--config", "nope"], "not found; give a path or one of: " + ", ".join(ready_configs())),
+             (["--config", str(tmp_path)], "is a folder"),
+             (["--config", "littledog", "--log", str(tmp_path / "x.txt")], "must end in .npz"),
+             (["--config", "littledog", "--json", str(tmp_path)], "is a folder")]
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    cases.append((["--config", "littledog", "--log", str(blocker / "run.npz")], "cannot make its folder"))
+    for argv, message in cases:
+        t0 = time.monotonic()
+        code = main(["deploy", *argv, "--transport", "inprocess", "--seconds", "5"])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and message in err[0], (argv, err)
+        assert time.monotonic() - t0 < 5                       # refused before the run
+
+
+def test_deploy_stops_on_sigint_with_its_json(tmp_path, capsys):
+    """SIGINT (Ctrl-C) ends a deploy run as its last second does: damping, summary, JSON, exit 0."""
+    import os
+    from stridelab.sdk.deploy import main
+    out = tmp_path / "deploy.json"
+    timer = threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGINT))
+    before = signal.getsignal(signal.SIGINT)
+    timer.start()
+    try:
+        code = main(["--config", "littledog", "--sim", "--seconds", "600", "--json", str(out)])
+    finally:
+        timer.cancel()
+    assert code == 0 and signal.getsignal(signal.SIGINT) is before     # the handler is put back
+    summary = json.loads(out.read_text())
+    assert summary["stopped_by"] == "SIGINT" and summary["safety_trips"] == [] and summary["mode"] == "damping"
+    assert "stopped by SIGINT" in capsys.readouterr().err
