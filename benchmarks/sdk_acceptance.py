@@ -1,4 +1,4 @@
-"""Issue 6 acceptance: 20 s through `stridelab bridge` + `stridelab deploy` over CycloneDDS as two
+"""SDK acceptance: 20 s through `stridelab bridge` + `stridelab deploy` over CycloneDDS as two
 real processes, against the same controller run directly in `stridelab walk`.
 
     python benchmarks/sdk_acceptance.py [--seconds 20] [--out benchmarks/results/sdk_acceptance.json]
@@ -9,7 +9,8 @@ Per robot:
 - `walk`: `stridelab walk` (ground truth into the controller, no SDK), the reference JSON, run for
   as long as the bridge's Custom-mode window lasted in simulated time (S unless the bridge had to
   let simulated time slip on a busy CPU; `bridge_run.slipped_s` says);
-- `dds`: `stridelab bridge --transport dds --realtime --hold-until-command --json` and
+- `dds`: `stridelab bridge --transport dds --json` (paced to the wall clock, standing in its home
+  pose until the first LowCmd) and
   `stridelab deploy --transport dds --seconds (prepare + S) --log --json` as two processes on a
   random DDS domain (loopback). Distances are compared on the bridge's ground truth over the
   Custom-mode window (the honest measurement; the deploy JSON's own numbers are the estimator's
@@ -82,7 +83,7 @@ def dds(config: str, seconds: float, work: Path, tag: str) -> dict:
     for f in (truth, dep, log):
         f.unlink(missing_ok=True)
     bridge_cmd = ["stridelab", "bridge", "--robot", cfg.robot_name] + (["--variant", cfg.variant] if cfg.variant else []) + [
-        "--transport", "dds", "--domain", str(domain), "--realtime", "--hold-until-command",
+        "--transport", "dds", "--domain", str(domain),
         "--seconds", str(seconds + cfg.prepare_duration_s + 30), "--json", str(truth)]
     deploy_cmd = ["stridelab", "deploy", "--config", config, "--transport", "dds", "--domain", str(domain),
                   "--seconds", str(seconds + cfg.prepare_duration_s), "--log", str(log), "--json", str(dep)]

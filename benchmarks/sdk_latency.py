@@ -1,4 +1,4 @@
-"""Deploy-interface latency and command rate over CycloneDDS on loopback (issue 6 targets).
+"""Deploy-interface latency and command rate over CycloneDDS on loopback, against the SDK targets.
 
     python benchmarks/sdk_latency.py [--seconds 60] [--reference-seconds 10] [--out benchmarks/results/sdk_latency.json]
 
@@ -13,7 +13,7 @@ Two processes on one machine, DDS domain chosen at random (never 0), loopback on
 it: it ticks on each LowState and otherwise only after 1.5 periods of silence); p50, p99, max over
 every LowState (an answer later than the period delays the next LowState, as it would a robot's
 next tick), and the count with no answer within 20 ms. `command_rate_hz`: LowCmds received
-per second over the whole run and the lowest 1 s window. Target (issue 6): p99 <= 2 ms, >= 490 Hz
+per second over the whole run and the lowest 1 s window. Target: p99 <= 2 ms, >= 490 Hz
 sustained for 60 s. Phase 1 runs the `stand` controller (the SDK path alone); phase 2 the
 `reference` controller (gait -> MPC -> WBC behind the Kalman filter, on a state that does not move)
 to show what the controller adds.
