@@ -1,5 +1,12 @@
 """Checkpoints, observation/action layouts and scalar logs.
 
+* A training folder holds two files. `checkpoint.pt` is the policy: actor, observation normaliser,
+  config, layout and step counters, a few hundred kB, all that eval and export read. `resume.pt` is
+  the whole training state (the policy's entries too, plus critic, target networks, optimisers, the
+  replay buffer's filled rows and the RNG states), which is what `resume` reads. `save_run` writes
+  resume.pt first, then checkpoint.pt; as resume.pt is complete on its own, a kill between the two
+  writes never pairs states of different steps. A single-file checkpoint.pt of earlier runs (policy
+  and training state in one) still loads for eval, export and resume.
 * `save(path, state)` writes atomically: a temp file in the same folder, fsync, then `os.replace`, so a
   kill at any moment leaves either the previous checkpoint or the new one, never a torn file.
 * `Layout` records what the networks were built for (actor/critic observation shapes, action shape and
@@ -20,6 +27,7 @@ from typing import Any
 import torch
 
 CHECKPOINT_NAME = "checkpoint.pt"
+RESUME_NAME = "resume.pt"
 
 
 @dataclass
@@ -99,12 +107,46 @@ def save(path: str | os.PathLike, state: dict) -> None:
             pass
 
 
+def save_run(out_dir: str | os.PathLike, policy: dict, training: dict) -> Path:
+    """Write out_dir/resume.pt (policy and training state together), then out_dir/checkpoint.pt
+    (the policy alone). Returns the checkpoint's path."""
+    out_dir = Path(out_dir)
+    save(out_dir / RESUME_NAME, {**policy, **training})
+    save(out_dir / CHECKPOINT_NAME, policy)
+    return out_dir / CHECKPOINT_NAME
+
+
+def has_training_state(state: dict) -> bool:
+    """True for resume.pt and for single-file checkpoints of earlier runs; False for a policy checkpoint."""
+    return "critic" in state
+
+
+def load_resume(out_dir: str | os.PathLike, expected_layout: Layout | None = None,
+                map_location: str | torch.device = "cpu") -> dict | None:
+    """The training state of the run in out_dir: resume.pt, else a single-file checkpoint.pt of an
+    earlier run; None when the folder holds no checkpoint. A folder with a policy checkpoint but no
+    resume.pt is refused with a ValueError that says so."""
+    out_dir = Path(out_dir)
+    if (out_dir / RESUME_NAME).is_file():
+        return load(out_dir / RESUME_NAME, expected_layout, map_location)
+    if not (out_dir / CHECKPOINT_NAME).is_file():
+        return None
+    state = load(out_dir / CHECKPOINT_NAME, expected_layout, map_location)
+    if not has_training_state(state):
+        raise ValueError(f"{out_dir} has a policy checkpoint ({CHECKPOINT_NAME}) but no {RESUME_NAME} (critic, "
+                         f"optimisers, replay buffer), so its training cannot be resumed; train into a new folder")
+    return state
+
+
 def load(path: str | os.PathLike, expected_layout: Layout | None = None,
-         map_location: str | torch.device = "cpu") -> dict:
+         map_location: str | torch.device = "cpu", mmap: bool = False) -> dict:
+    """`mmap=True` maps the tensors instead of reading them (for reading a few entries of a large
+    single-file checkpoint, e.g. the actor, without the memory for all of it)."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no checkpoint at {path}")
-    state = torch.load(path, map_location=map_location, weights_only=False)  # our own file: RNG states
+    # our own file: RNG states and config dicts need the full unpickler
+    state = torch.load(path, map_location=map_location, weights_only=False, mmap=mmap)
     if expected_layout is not None:
         diffs = Layout.from_dict(state["layout"]).differences(expected_layout)
         if diffs:

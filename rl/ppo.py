@@ -57,8 +57,9 @@ class PPOConfig:
 
 
 def train(env: Any, config: PPOConfig, out_dir: str | Path | None = None,
-          callback: Callable[[int, dict], bool | None] | None = None, resume: bool = False) -> History:
-    """Train PPO; arguments as rl.td3.train."""
+          callback: Callable[[int, dict], bool | None] | None = None, resume: bool = False,
+          progress: Callable[[int], None] | None = None) -> History:
+    """Train PPO; arguments and checkpoint files as rl.td3.train."""
     cfg = config
     device = resolve_device(cfg.device, cfg.torch_threads)
     rng = seed_everything(cfg.seed)
@@ -81,11 +82,11 @@ def train(env: Any, config: PPOConfig, out_dir: str | Path | None = None,
 
     global_step, n_rollouts, wall_before = 0, 0, 0.0
     recent_returns: list[float] = []
-    ckpt_path = Path(out_dir) / ckpt.CHECKPOINT_NAME if out_dir is not None else None
-    if resume and ckpt_path is not None and ckpt_path.exists():
-        s = ckpt.load(ckpt_path, expected_layout=layout, map_location=device)
+    run_dir = Path(out_dir) if out_dir is not None else None
+    s = ckpt.load_resume(run_dir, expected_layout=layout, map_location=device) if resume and run_dir else None
+    if s is not None:
         if s.get("algo") != "ppo":
-            raise ValueError(f"{ckpt_path} is a {s.get('algo')} checkpoint, not ppo")
+            raise ValueError(f"{run_dir} holds a {s.get('algo')} checkpoint, not ppo")
         ac.actor.load_state_dict(s["actor"])
         ac.critic.load_state_dict(s["critic"])
         actor_norm.load_state_dict(s["actor_normalizer"])
@@ -94,15 +95,16 @@ def train(env: Any, config: PPOConfig, out_dir: str | Path | None = None,
         global_step, n_rollouts, wall_before = s["global_step"], s["rollouts"], s["wall_s"]
         recent_returns = list(s["recent_returns"])
         restore_rng_state(rng, s["rng"])
+        del s
 
     def save_checkpoint(wall_s: float) -> None:
-        if ckpt_path is None:
+        if run_dir is None:
             return
-        ckpt.save(ckpt_path, {
-            "algo": "ppo", "config": asdict(cfg), "layout": layout.to_dict(), "actor_kwargs": actor_kwargs,
-            "global_step": global_step, "rollouts": n_rollouts, "wall_s": wall_s,
-            "actor": ac.actor.state_dict(), "critic": ac.critic.state_dict(),
-            "actor_normalizer": actor_norm.state_dict(), "critic_normalizer": critic_norm.state_dict(),
+        policy = {"algo": "ppo", "config": asdict(cfg), "layout": layout.to_dict(), "actor_kwargs": actor_kwargs,
+                  "global_step": global_step, "wall_s": wall_s,
+                  "actor": ac.actor.state_dict(), "actor_normalizer": actor_norm.state_dict()}
+        ckpt.save_run(run_dir, policy, {
+            "rollouts": n_rollouts, "critic": ac.critic.state_dict(), "critic_normalizer": critic_norm.state_dict(),
             "opt": opt.state_dict(), "recent_returns": recent_returns[-20:], "rng": rng_state(rng)})
 
     # rollout storage (normalised observations, as the networks saw them)
@@ -145,6 +147,8 @@ def train(env: Any, config: PPOConfig, out_dir: str | Path | None = None,
                 global_step += n_envs
                 check_finite(global_step, observations=np.concatenate(split_obs(next_obs), -1), rewards=rewards)
                 done = terminated | truncated
+                if progress is not None:
+                    progress(global_step)
                 rewards = rewards.astype(np.float32)
                 episode_return[valid] += rewards[valid]
                 cut = truncated & ~terminated & valid
@@ -229,5 +233,5 @@ def train(env: Any, config: PPOConfig, out_dir: str | Path | None = None,
         logger.close()
         envs.close()
     history.final_step = global_step
-    history.checkpoint = str(ckpt_path) if ckpt_path is not None else None
+    history.checkpoint = str(run_dir / ckpt.CHECKPOINT_NAME) if run_dir is not None else None
     return history

@@ -49,10 +49,16 @@ class ReplayBuffer:
         return Batch(*(self.data[k][idx] for k in self.FIELDS))
 
     def state_dict(self) -> dict:
+        """The filled rows only, as copies on the CPU: a slice would be a view, and torch.save writes
+        the whole storage behind a view, i.e. every row of the capacity."""
         return {"pos": self.pos, "size": self.size,
-                "data": {k: v[: self.size].cpu() for k, v in self.data.items()}}
+                "data": {k: v[: self.size].to("cpu", copy=True) for k, v in self.data.items()}}
 
     def load_state_dict(self, state: dict) -> None:
-        self.pos, self.size = int(state["pos"]), int(state["size"])
+        size = int(state["size"])
+        if size > self.capacity:
+            raise ValueError(f"the saved replay buffer holds {size} transitions but buffer_size is "
+                             f"{self.capacity}; resume with buffer_size >= {size}")
+        self.pos, self.size = int(state["pos"]) % self.capacity, size
         for k, v in state["data"].items():
-            self.data[k][: self.size] = v.to(self.device)
+            self.data[k][: self.size] = v[: self.size].to(self.device)

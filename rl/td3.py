@@ -62,7 +62,7 @@ class TD3Config:
                                        # 2-core machine made one update 20x slower (10 -> 200 ms)
     log_every: int = 1_000             # env steps between CSV rows
     checkpoint_every: int = 10_000     # env steps between checkpoints (and one at the end)
-    save_buffer: bool = True           # put the replay buffer in checkpoints (exact resume)
+    save_buffer: bool = True           # put the replay buffer in resume.pt (exact resume)
     obs_names: dict[str, list[str]] | None = None   # optional {"actor": [...], "critic": [...], "action": [...]}
     metadata: dict[str, Any] = field(default_factory=dict)  # recorded in the layout, e.g. {"robot": ...}
 
@@ -100,10 +100,14 @@ def _critic_kind(config: dict) -> tuple:
 
 
 def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
-          callback: Callable[[int, dict], bool | None] | None = None, resume: bool = False) -> History:
+          callback: Callable[[int, dict], bool | None] | None = None, resume: bool = False,
+          progress: Callable[[int], None] | None = None) -> History:
     """Train TD3. `env`: a gymnasium VectorEnv, a list of env factories, one factory or an env id.
     `callback(step, scalars)` is called at each log row; returning True stops training.
-    `resume=True` continues from out_dir/checkpoint.pt when it exists (its layout must match)."""
+    `progress(step)` is called after every vector-env step (for progress displays).
+    `resume=True` continues from out_dir/resume.pt when it exists (its layout must match; a
+    single-file checkpoint.pt of an earlier run works too). Checkpoints go to out_dir/checkpoint.pt
+    (the policy) and out_dir/resume.pt (the training state): rl/checkpoint.py."""
     cfg = config
     device = resolve_device(cfg.device, cfg.torch_threads)
     rng = seed_everything(cfg.seed)
@@ -138,14 +142,14 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
 
     global_step, n_updates, wall_before = 0, 0, 0.0
     recent_returns: list[float] = []
-    ckpt_path = Path(out_dir) / ckpt.CHECKPOINT_NAME if out_dir is not None else None
-    if resume and ckpt_path is not None and ckpt_path.exists():
-        s = ckpt.load(ckpt_path, expected_layout=layout, map_location=device)
+    run_dir = Path(out_dir) if out_dir is not None else None
+    s = ckpt.load_resume(run_dir, expected_layout=layout, map_location=device) if resume and run_dir else None
+    if s is not None:
         if s.get("algo") != "td3":
-            raise ValueError(f"{ckpt_path} is a {s.get('algo')} checkpoint, not td3")
+            raise ValueError(f"{run_dir} holds a {s.get('algo')} checkpoint, not td3")
         if _critic_kind(s["config"]) != _critic_kind(asdict(cfg)):   # resume builds from `config`
-            raise ValueError(f"{ckpt_path} has a {_critic_kind(s['config'])} critic but the config asks for "
-                             f"{_critic_kind(asdict(cfg))}; resume with the checkpoint's distributional, "
+            raise ValueError(f"{run_dir}'s checkpoint has a {_critic_kind(s['config'])} critic but the config asks "
+                             f"for {_critic_kind(asdict(cfg))}; resume with the checkpoint's distributional, "
                              f"num_atoms, v_min and v_max")
         for module, key in ((actor, "actor"), (critic, "critic"), (actor_target, "actor_target"),
                             (critic_target, "critic_target"), (actor_norm, "actor_normalizer"),
@@ -156,16 +160,18 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
         global_step, n_updates, wall_before = s["global_step"], s["updates"], s["wall_s"]
         recent_returns, sigma = list(s["recent_returns"]), np.asarray(s["noise_sigma"])
         restore_rng_state(rng, s["rng"])
+        del s
 
     def save_checkpoint(wall_s: float) -> None:
-        if ckpt_path is None:
+        if run_dir is None:
             return
-        ckpt.save(ckpt_path, {
-            "algo": "td3", "config": asdict(cfg), "layout": layout.to_dict(), "actor_kwargs": actor_kwargs,
-            "global_step": global_step, "updates": n_updates, "wall_s": wall_s,
-            "actor": actor.state_dict(), "critic": critic.state_dict(),
+        policy = {"algo": "td3", "config": asdict(cfg), "layout": layout.to_dict(), "actor_kwargs": actor_kwargs,
+                  "global_step": global_step, "wall_s": wall_s,
+                  "actor": actor.state_dict(), "actor_normalizer": actor_norm.state_dict()}
+        ckpt.save_run(run_dir, policy, {
+            "updates": n_updates, "critic": critic.state_dict(),
             "actor_target": actor_target.state_dict(), "critic_target": critic_target.state_dict(),
-            "actor_normalizer": actor_norm.state_dict(), "critic_normalizer": critic_norm.state_dict(),
+            "critic_normalizer": critic_norm.state_dict(),
             "actor_opt": actor_opt.state_dict(), "critic_opt": critic_opt.state_dict(),
             "buffer": buffer.state_dict() if cfg.save_buffer else None,
             "recent_returns": recent_returns[-20:], "noise_sigma": sigma.tolist(), "rng": rng_state(rng)})
@@ -240,6 +246,8 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
             global_step += n_envs
             check_finite(global_step, observations=np.concatenate(split_obs(next_obs), -1), rewards=rewards)
             done = terminated | truncated
+            if progress is not None:
+                progress(global_step)
 
             # store the real transitions (not the NEXT_STEP reset steps)
             valid = ~autoresetting
@@ -279,6 +287,6 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
         logger.close()
         envs.close()
     history.final_step = global_step
-    history.checkpoint = str(ckpt_path) if ckpt_path is not None else None
+    history.checkpoint = str(run_dir / ckpt.CHECKPOINT_NAME) if run_dir is not None else None
     actor.eval()
     return history

@@ -7,7 +7,9 @@
 A train config file (TOML) has an [env] table (envs/locomotion_env.py EnvConfig fields) and a
 [td3] or [ppo] table (rl/td3.py TD3Config, rl/ppo.py PPOConfig fields); the command line's --steps,
 --envs and --seed win over the file. The checkpoint records the env config, so `evaluate` and the
-deploy path rebuild exactly the environment a policy was trained in.
+deploy path rebuild exactly the environment a policy was trained in. A training folder holds
+checkpoint.pt (the policy: what eval and export read) and resume.pt (the training state: what a
+resume reads); see rl/checkpoint.py.
 
 Evaluation measures with the same MetricsRecorder as `stridelab walk` (METRICS.md), fed every
 control tick from the environment's tick hook; episodes use held-out seeds (from 100000; training
@@ -27,7 +29,7 @@ import numpy as np
 from stridelab.envs import EnvConfig, LocomotionEnv
 from stridelab.models import UserError
 from stridelab.rl import ppo, td3
-from stridelab.rl.checkpoint import CHECKPOINT_NAME
+from stridelab.rl.checkpoint import CHECKPOINT_NAME, RESUME_NAME
 
 from .metrics import MetricsRecorder
 
@@ -83,9 +85,11 @@ def env_config(robot: str, mode: str, table: dict | None = None, variant: str | 
 def train_policy(robot: str, mode: str, algo: str, steps: int, envs: int = 2, config: dict | None = None,
                  out: str | Path | None = None, resume: bool = False, budget_s: float | None = None,
                  seed: int | None = None, variant: str | None = None, vectorization: str | None = None,
-                 on_log: Callable[[int, dict, float], None] | None = None):
+                 on_log: Callable[[int, dict, float], None] | None = None,
+                 on_progress: Callable[[int], None] | None = None):
     """Train; stops at `steps` env steps or after `budget_s` seconds of training, whichever first.
-    Returns rl's History (steps, return, wall_s, losses; .checkpoint)."""
+    `on_log(step, scalars, wall_s)` is called at each log row, `on_progress(step)` after every
+    vector-env step. Returns rl's History (steps, return, wall_s, losses; .checkpoint)."""
     config = config or {}
     if out is not None:
         try:
@@ -109,20 +113,33 @@ def train_policy(robot: str, mode: str, algo: str, steps: int, envs: int = 2, co
         return budget_s is not None and wall >= budget_s
 
     factories = [lambda: LocomotionEnv(ecfg) for _ in range(envs)]
-    if resume and out is not None and (Path(out) / CHECKPOINT_NAME).exists():
-        _check_resume(Path(out) / CHECKPOINT_NAME, metadata)
+    if resume and out is not None:
+        _check_resume(Path(out), metadata)
     try:
-        return ALGOS[algo][1](factories, cfg, out_dir=out, callback=callback, resume=resume)
+        return ALGOS[algo][1](factories, cfg, out_dir=out, callback=callback, resume=resume, progress=on_progress)
     except ValueError as exc:
-        if "layout" in str(exc) or "checkpoint" in str(exc):
+        if any(word in str(exc) for word in ("layout", "checkpoint", "resume")):
             raise UserError(str(exc)) from None
         raise
 
 
-def _check_resume(path: Path, metadata: dict) -> None:
-    """A resume refuses a checkpoint of another robot or mode with the differences named."""
+def _check_resume(out: Path, metadata: dict) -> None:
+    """A resume refuses a folder whose training state is missing, or a checkpoint of another robot
+    or mode, with the differences named. Reads the small policy checkpoint where there is one."""
     from stridelab.rl import checkpoint as ckpt
-    s = ckpt.load(path)
+    path = out / CHECKPOINT_NAME
+    if not path.is_file():
+        path = out / RESUME_NAME
+        if not path.is_file():
+            return                   # nothing to resume: a fresh run
+    try:
+        s = ckpt.load(path, mmap=True)
+    except Exception as exc:         # a torn or foreign file
+        raise UserError(f"cannot resume from {path}: it is not a stridelab checkpoint ({exc.__class__.__name__}); "
+                        f"use a new --out folder") from None
+    if not (out / RESUME_NAME).is_file() and not ckpt.has_training_state(s):
+        raise UserError(f"cannot resume from {out}: it has {CHECKPOINT_NAME} (the policy) but no {RESUME_NAME} "
+                        f"(critic, optimisers, replay buffer); train into a new --out folder")
     old = s["layout"].get("metadata", {})
     diffs = [f"{k}: checkpoint {old.get(k)!r}, now {metadata.get(k)!r}"
              for k in ("robot", "variant", "gait") if old.get(k) != metadata.get(k)]
@@ -136,13 +153,9 @@ def _check_resume(path: Path, metadata: dict) -> None:
 # --- evaluation ---------------------------------------------------------------------------------
 def checkpoint_env_config(checkpoint: str | Path) -> tuple[EnvConfig, dict]:
     from stridelab.rl import checkpoint as ckpt
-    path = Path(checkpoint)
-    if path.is_dir():
-        path = path / CHECKPOINT_NAME
-    if not path.is_file():
-        raise UserError(f"no checkpoint at '{checkpoint}'; give a checkpoint.pt file or its training folder")
+    path = checkpoint_file(checkpoint)
     try:
-        s = ckpt.load(path)
+        s = ckpt.load(path, mmap=True)   # mapped: a large single-file checkpoint costs no memory
     except Exception as exc:  # a torn or foreign file
         raise UserError(f"'{checkpoint}' is not a stridelab checkpoint ({exc.__class__.__name__}); "
                         f"give the checkpoint.pt that `stridelab train` wrote") from None
@@ -152,10 +165,28 @@ def checkpoint_env_config(checkpoint: str | Path) -> tuple[EnvConfig, dict]:
     return EnvConfig.from_dict(meta["env"]), s
 
 
+def checkpoint_file(checkpoint: str | Path) -> Path:
+    """The checkpoint.pt that `checkpoint` (the file or its training folder) names; a UserError that
+    says what to give instead when there is none."""
+    path = Path(checkpoint)
+    if path.is_dir():
+        if (path / CHECKPOINT_NAME).is_file():
+            return path / CHECKPOINT_NAME
+        runs = sorted(p.parent.name for p in path.glob(f"*/{CHECKPOINT_NAME}"))
+        if runs:
+            shown = ", ".join(str(path / r) for r in runs[:3]) + (", ..." if len(runs) > 3 else "")
+            raise UserError(f"'{checkpoint}' holds no {CHECKPOINT_NAME} but its subfolders do; give one of them "
+                            f"({shown})")
+        raise UserError(f"no checkpoint at '{checkpoint}': the folder holds no {CHECKPOINT_NAME}; give the --out "
+                        f"folder of a `stridelab train` run or its checkpoint.pt")
+    if not path.is_file():
+        raise UserError(f"no checkpoint at '{checkpoint}'; give a checkpoint.pt file or its training folder")
+    return path
+
+
 def policy_from_checkpoint(checkpoint: str | Path):
     from stridelab.rl.export import policy_from_checkpoint as load
-    path = Path(checkpoint)
-    return load(path / CHECKPOINT_NAME if path.is_dir() else path)
+    return load(checkpoint_file(checkpoint))
 
 
 def evaluate(config: EnvConfig, policy=None, episodes: int = 20, seed: int = EVAL_SEED,
