@@ -1,7 +1,7 @@
 """Running mean / standard deviation observation normaliser.
 
 A torch module whose statistics are buffers, so it is saved in a state dict and exported with the
-actor (TorchScript) without any training code. `update(x)` folds a batch into the statistics
+actor (rl/export.py) without any training code. `update(x)` folds a batch into the statistics
 (parallel Welford); `forward(x)` normalises and clips.
 """
 import torch
