@@ -1,7 +1,10 @@
 """The `stridelab` command line.
 
 Every mistake a user can make ends in one line on stderr that says how to fix it, and exit code 2
-(argparse does the same for malformed flags). Long runs show a progress bar on stderr.
+(argparse does the same for malformed flags). A non-zero exit for another reason (a fall: 1, a
+stopped run: 3) also comes with one line on stderr that says why. Long runs show a progress bar on
+stderr when it is a terminal; `train` logs a progress line there every few seconds otherwise. Files
+go where the flags say; `train` without --out writes into runs/ROBOT_MODE_ALGO.
 """
 from __future__ import annotations
 
@@ -14,6 +17,7 @@ from pathlib import Path
 from stridelab.models import UserError
 
 EXIT_USER_ERROR = 2
+PROGRESS_EVERY_S = 5.0       # between `train` progress lines when stderr is not a terminal
 
 
 # --- argument types: bad values are refused by argparse with exit code 2 -------------------------
@@ -231,7 +235,11 @@ def cmd_walk(args) -> int:
     if result.get("stopped"):
         print(f"stridelab: run stopped: {result['stopped']}", file=sys.stderr)
         return 3
-    return 1 if result["fell"] else 0
+    if result["fell"]:
+        print(f"stridelab walk: exit code 1: the robot fell at {result['seconds']:.2f} s ({result['fall_reason']})",
+              file=sys.stderr)
+        return 1
+    return 0
 
 
 def _print_summary(result: dict) -> None:
@@ -255,39 +263,128 @@ def _print_summary(result: dict) -> None:
 
 
 # --- learning: train, eval, export -------------------------------------------------------------
+class TrainProgress:
+    """`train`'s progress on stderr: a tqdm bar on a terminal, else one line every PROGRESS_EVERY_S
+    (steps, steps/s, mean return, ETA), so that a piped or logged run shows it is alive."""
+
+    def __init__(self, total: int, desc: str, budget_s: float | None = None, header: str | None = None):
+        self.total, self.desc, self.budget_s, self.header = total, desc, budget_s, header
+        self.ret = float("nan")
+        self.start = time.perf_counter()
+        self.mark: tuple[int, float] | None = None      # (step, time) at the previous line
+        self.step, self.last_line = 0, self.start
+        self.bar = None
+
+    def begin(self, step: int, now: float) -> None:
+        """At the first step: setup errors (one line each) have had their chance to end the run."""
+        self.mark, self.step, self.start, self.last_line = (step, now), step, now, now
+        if self.header:
+            print(self.header, file=sys.stderr, flush=True)
+        if sys.stderr.isatty():
+            from tqdm import tqdm
+            self.bar = tqdm(total=self.total, initial=step, desc=self.desc, unit="step", file=sys.stderr,
+                            dynamic_ncols=True)
+
+    def rate(self, now: float) -> float:
+        """Steps per second since the previous line (since the first step for the first line)."""
+        step0, t0 = self.mark or (0, now)
+        return (self.step - step0) / (now - t0) if now > t0 else 0.0
+
+    def on_progress(self, step: int) -> None:
+        now = time.perf_counter()
+        if self.mark is None:
+            self.begin(step, now)
+        if self.bar is not None:
+            self.bar.update(step - self.step)
+        self.step = step
+        if self.bar is None and now - self.last_line >= PROGRESS_EVERY_S:
+            print(self.line(now), file=sys.stderr, flush=True)
+            self.last_line, self.mark = now, (step, now)
+
+    def on_log(self, step: int, scalars: dict, wall: float) -> None:
+        ret = scalars.get("return")
+        self.ret = float(ret) if ret is not None else float("nan")
+        if self.bar is not None and self.ret == self.ret:
+            self.bar.set_postfix_str(f"return {self.ret:.2f}")
+
+    def line(self, now: float) -> str:
+        rate = self.rate(now)
+        eta = (self.total - self.step) / rate if rate > 0 else float("inf")
+        if self.budget_s is not None:
+            eta = min(eta, max(0.0, self.budget_s - (now - self.start)))
+        ret = f"{self.ret:.3g}" if self.ret == self.ret else "- (no episode finished yet)"
+        eta_text = _duration(eta) if eta != float("inf") else "-"
+        return (f"{self.desc}: {self.step}/{self.total} steps ({100 * self.step / self.total:.0f}%), "
+                f"{rate:.0f} steps/s, mean return {ret}, ETA {eta_text}")
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _duration(seconds: float) -> str:
+    seconds = int(round(seconds))
+    if seconds < 60:
+        return f"{seconds} s"
+    if seconds < 3600:
+        return f"{seconds // 60} min {seconds % 60:02d} s"
+    return f"{seconds // 3600} h {seconds % 3600 // 60:02d} min"
+
+
 def cmd_train(args) -> int:
+    from stridelab.rl import NonFiniteError
+    from stridelab.rl.checkpoint import CHECKPOINT_NAME, RESUME_NAME
     from stridelab.studies.training import load_train_config, train_policy
 
     config = load_train_config(args.config)
-    out = args.out or f"runs/{Path(args.robot).stem}_{args.mode}_{args.algo}"
-    from tqdm import tqdm
-    bar = tqdm(total=args.steps, desc=f"train {args.robot} {args.mode} {args.algo}", unit="step",
-               file=sys.stderr, disable=not sys.stderr.isatty(), dynamic_ncols=True)
-    state = {"last": 0}
-
-    def on_log(step: int, scalars: dict, wall: float) -> None:
-        bar.update(step - state["last"])
-        state["last"] = step
-        ret = scalars.get("return")
-        bar.set_postfix_str(f"{step / max(wall, 1e-9):.0f} steps/s, return {ret:.2f}" if ret == ret else
-                            f"{step / max(wall, 1e-9):.0f} steps/s")
-
-    from stridelab.rl import NonFiniteError
+    out = Path(args.out or f"runs/{Path(args.robot).stem}_{args.mode}_{args.algo}")
+    existing = [n for n in (CHECKPOINT_NAME, RESUME_NAME) if (out / n).exists()]
+    if existing and not args.resume:
+        raise UserError(f"'{out}' already holds a training run ({', '.join(existing)}); add --resume to continue "
+                        f"it, or give another --out folder")
+    header = (f"stridelab train: {'resuming the run in' if args.resume and existing else 'writing to'} {out}/ "
+              f"({CHECKPOINT_NAME}: the policy for eval and export; {RESUME_NAME}: the state --resume reads; "
+              f"scalars.csv, tensorboard/)")
+    bar = TrainProgress(args.steps, f"train {args.robot} {args.mode} {args.algo}", args.budget_s, header)
     try:
         history = train_policy(args.robot, args.mode, args.algo, args.steps, envs=args.envs, config=config,
                                out=out, resume=args.resume, budget_s=args.budget_s, seed=args.seed,
-                               variant=args.variant, on_log=on_log)
+                               variant=args.variant, on_log=bar.on_log, on_progress=bar.on_progress)
     except NonFiniteError as exc:
-        bar.close()
-        print(f"stridelab train: stopped: {exc} ({out}/checkpoint.pt)", file=sys.stderr)
+        print(f"stridelab train: stopped: {exc} (the last good checkpoint: {out / CHECKPOINT_NAME})",
+              file=sys.stderr)
         return 3
-    bar.close()
+    finally:
+        bar.close()
     returns = [r for r in history.get("return", []) if r == r]
     summary = {"robot": args.robot, "mode": args.mode, "algo": args.algo, "env_steps": history.final_step,
                "wall_s": history["wall_s"][-1] if history.get("wall_s") else 0.0,
-               "return_last": returns[-1] if returns else None, "checkpoint": history.checkpoint}
+               "return_last": returns[-1] if returns else None, "out": str(out),
+               "checkpoint": history.checkpoint, "resume_state": str(out / RESUME_NAME)}
     print(json.dumps(summary, indent=2))
     return 0
+
+
+def eval_verdict(result: dict) -> tuple[int, str | None]:
+    """Exit code and, when it is not 0, the one line that says why."""
+    episodes = result["episodes"]
+    fell = [e for e in episodes if e["fell"]]
+    if not fell:
+        return 0, None
+    first = min(fell, key=lambda e: e["seconds"])
+    where = f"first at {first['seconds']:.1f} s: {first['fall_reason']}"
+    if len(fell) < len(episodes):
+        return 1, f"{len(fell)} of {len(episodes)} episodes fell ({where}); exit code 1 marks a policy that falls"
+    why = f"all {len(episodes)} episodes fell ({where})"
+    if result.get("mean_vx") is None:
+        why += ("; the walk metrics are null: they need an episode that stays up past the first "
+                f"{_settle_s():g} s")
+    return 1, why
+
+
+def _settle_s() -> float:
+    from stridelab.studies.metrics import SETTLE_AFTER_START_S
+    return SETTLE_AFTER_START_S
 
 
 def cmd_eval(args) -> int:
@@ -301,20 +398,32 @@ def cmd_eval(args) -> int:
         result = evaluate(config, policy, episodes=args.episodes, seed=args.seed, video=args.video,
                           on_episode=lambda ep: bar.update(1))
     result["checkpoint"] = str(args.checkpoint)
+    code, why = eval_verdict(result)
+    result["exit_code"], result["exit_reason"] = code, why
     write_json(args.json, result)
     shown = {k: v for k, v in result.items() if k != "episodes"}
     print(json.dumps(shown, indent=2))
-    return 1 if result["fall_rate"] > 0 else 0
+    if why:
+        print(f"stridelab eval: exit code {code}: {why}", file=sys.stderr)
+    return code
 
 
 def cmd_export(args) -> int:
-    from stridelab.rl.export import export
-    from stridelab.studies.training import checkpoint_env_config
+    from stridelab.rl.export import SUFFIX, export
+    from stridelab.studies.training import checkpoint_env_config, checkpoint_file
 
-    _, state = checkpoint_env_config(args.checkpoint)    # refuses files that are not our checkpoints
-    path = Path(args.checkpoint)
-    out = export(path / "checkpoint.pt" if path.is_dir() else path, args.out)
-    print(f"exported {state['algo']} actor + observation normaliser to {out} (TorchScript)")
+    path = checkpoint_file(args.checkpoint)
+    out = Path(args.out) if args.out else path.parent / f"policy{SUFFIX}"
+    if out.suffix != SUFFIX:
+        raise UserError(f"--out '{args.out}' must end in {SUFFIX}: the export is a torch.export program "
+                        f"(TorchScript, deprecated by torch, is no longer written); e.g. --out {out.with_suffix(SUFFIX)}")
+    _, state = checkpoint_env_config(path)    # refuses files that are not our checkpoints
+    try:
+        out = export(path, out)
+    except OSError as exc:
+        raise UserError(f"cannot write '{out}': {exc.strerror}; choose a writable --out") from None
+    print(f"exported {state['algo']} actor + observation normaliser to {out} (torch.export program; load it with "
+          f"torch.export.load or stridelab.rl.export.load_exported_policy)")
     return 0
 
 
@@ -374,8 +483,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--envs", type=positive_int, default=2, help="parallel envs, default 2 (stepped over one "
                    "worker process per core; a direct policy's step is cheap: 32 or more use the cores better)")
     p.add_argument("--config", default=None, metavar="FILE.toml", help="[env] and [td3]/[ppo] settings")
-    p.add_argument("--out", default=None, metavar="DIR", help="checkpoint + scalars.csv + tensorboard/ folder")
-    p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
+    p.add_argument("--out", default=None, metavar="DIR", help="folder for checkpoint.pt (the policy), resume.pt "
+                   "(the training state), scalars.csv, tensorboard/; default runs/ROBOT_MODE_ALGO")
+    p.add_argument("--resume", action="store_true", help="continue the run in DIR (reads DIR/resume.pt)")
     p.add_argument("--budget-s", dest="budget_s", type=positive_float, default=None, help="stop after this wall time")
     p.add_argument("--seed", type=int, default=None)
     p.set_defaults(func=cmd_train)
@@ -389,9 +499,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", default=None, metavar="FILE")
     p.set_defaults(func=cmd_eval)
 
-    p = sub.add_parser("export", help="export a checkpoint's actor + normaliser as TorchScript")
-    p.add_argument("--checkpoint", required=True, metavar="PATH")
-    p.add_argument("--out", required=True, metavar="policy.pt")
+    p = sub.add_parser("export", help="export a checkpoint's actor + normaliser as a torch.export program (.pt2)")
+    p.add_argument("--checkpoint", required=True, metavar="PATH", help="checkpoint.pt or its training folder")
+    p.add_argument("--out", default=None, metavar="policy.pt2", help="default: policy.pt2 next to the checkpoint")
     p.set_defaults(func=cmd_export)
 
     sub.add_parser("bridge", help="run the simulator as a robot on LowState/LowCmd (see `stridelab bridge -h`)",
