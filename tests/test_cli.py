@@ -185,3 +185,16 @@ def test_a_nan_in_the_state_stops_walk_with_a_message(monkeypatch, capsys):
     assert main(["walk", "--robot", "littledog", "--seconds", "2"]) == 3
     err = capsys.readouterr().err
     assert "run stopped" in err and "NaN" in err and "Traceback" not in err
+
+
+def test_walk_says_why_it_exits_non_zero(tmp_path, capsys, monkeypatch):
+    import stridelab.studies as studies
+
+    def fell(sim, controller, schedule, options):
+        return {"robot": "littledog", "variant": None, "seconds": 1.234, "fell": True,
+                "fall_reason": "base tilt 60 deg above 57 deg", "distance_m": 0.1}
+    monkeypatch.setattr(studies, "run_controller", fell)
+    assert main(["walk", "--robot", "littledog", "--seconds", "2"]) == 1
+    printed = capsys.readouterr()
+    assert printed.err.strip() == "stridelab walk: exit code 1: the robot fell at 1.23 s (base tilt 60 deg above 57 deg)"
+    assert "FELL" in printed.out

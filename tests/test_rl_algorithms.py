@@ -1,5 +1,8 @@
-"""The algorithm layer of issue 5 (rl/): TD3 and PPO on gymnasium's Pendulum-v1, checkpoints,
-resume after a kill, layout checks, NaN stops and TorchScript export. Tiny networks and budgets."""
+"""The algorithm layer (rl/): TD3 and PPO on gymnasium's Pendulum-v1, checkpoints (policy and
+resume state), resume after a kill, layout checks, NaN stops and the torch.export export. Tiny
+networks and budgets."""
+import io
+import json
 import os
 import shutil
 import signal
@@ -7,18 +10,18 @@ import subprocess
 import sys
 import textwrap
 import time
+import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch
 
-from stridelab.rl import Layout, NonFiniteError, evaluate, export, load
+from stridelab.rl import Layout, NonFiniteError, evaluate, export, load, load_exported_policy
 from stridelab.rl import ppo, td3
+from stridelab.rl.replay_buffer import ReplayBuffer
 
 torch.set_num_threads(1)
-# TorchScript is what issue 5 asks for; torch 2.13 marks torch.jit deprecated
-pytestmark = pytest.mark.filterwarnings("ignore:`torch.jit:DeprecationWarning")
 PENDULUM = lambda: gym.make("Pendulum-v1")  # noqa: E731
 EVAL_SEEDS = 10_000
 
@@ -133,19 +136,58 @@ def test_distributional_td3_learns_pendulum():
     assert np.all(np.isfinite(history["critic_loss"]))
 
 
-def test_exported_td3_actor_matches_in_memory(trained_td3, tmp_path):
+def test_exported_td3_actor_matches_in_memory_without_deprecation_warnings(trained_td3, tmp_path):
     history, out = trained_td3
-    path = export(out / "checkpoint.pt", tmp_path / "policy.pt")
-    scripted = torch.jit.load(str(path))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")          # TorchScript export raised DeprecationWarning here
+        path = export(out / "checkpoint.pt", tmp_path / "policy.pt2")
+        exported = load_exported_policy(path)
     obs = torch.randn(64, 3) * torch.tensor([1.0, 1.0, 4.0])
     with torch.no_grad():
-        assert torch.allclose(scripted(obs), history.policy(obs), atol=1e-6)
-    assert '"action_shape": [1]' in scripted.layout_json
+        assert torch.allclose(exported(obs), history.policy(obs), atol=1e-6)
+        assert torch.allclose(exported(obs[:1]), history.policy(obs[:1]), atol=1e-6)   # any batch size
+    assert '"action_shape": [1]' in exported.layout_json and exported.algo == "td3"
     # the exported file is standalone: a fresh interpreter without stridelab on the path loads it
-    code = f"import torch; m = torch.jit.load({str(path)!r}); print(m(torch.zeros(1, 3)).shape)"
-    res = subprocess.run([sys.executable, "-I", "-c", code], capture_output=True, text=True, timeout=60,
-                         cwd=tmp_path)
-    assert res.returncode == 0 and "torch.Size([1, 1])" in res.stdout, res.stderr
+    code = (f"import torch; m = torch.export.load({str(path)!r}).module(); "
+            f"print(m(torch.zeros(1, 3)).shape, m(torch.zeros(5, 3)).shape)")
+    res = subprocess.run([sys.executable, "-I", "-W", "error::DeprecationWarning", "-c", code],
+                         capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert res.returncode == 0 and "torch.Size([1, 1]) torch.Size([5, 1])" in res.stdout, res.stderr
+    with pytest.raises(ValueError, match="must end in .pt2"):
+        export(out / "checkpoint.pt", tmp_path / "policy.pt")
+
+
+class _TorchScriptExport(torch.nn.Module):
+    """What earlier versions of rl/export.py scripted and saved."""
+
+    def __init__(self, policy, layout: dict, algo: str):
+        super().__init__()
+        self.policy = policy
+        self.layout_json: str = json.dumps(layout)
+        self.algo: str = algo
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.policy(obs)
+
+
+def test_torchscript_exports_of_earlier_versions_still_load(trained_td3, tmp_path):
+    history, out = trained_td3
+    from stridelab.rl.export import policy_from_checkpoint
+    state = load(out / "checkpoint.pt")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        torch.jit.script(_TorchScriptExport(policy_from_checkpoint(out), state["layout"], "td3")).save(
+            str(tmp_path / "old.pt"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)
+        old = load_exported_policy(tmp_path / "old.pt")
+    obs = torch.randn(16, 3)
+    with torch.no_grad():
+        assert torch.allclose(old(obs), history.policy(obs), atol=1e-6)
+    assert old.algo == "td3" and old.layout["action_shape"] == [1]
+    (tmp_path / "junk.pt2").write_bytes(b"not a policy")
+    with pytest.raises(ValueError, match="neither a .pt2 export nor a TorchScript export"):
+        load_exported_policy(tmp_path / "junk.pt2")
 
 
 def test_ppo_runs_end_to_end_with_finite_losses(tmp_path):
@@ -158,11 +200,12 @@ def test_ppo_runs_end_to_end_with_finite_losses(tmp_path):
     assert np.isfinite(history["return"][-1])
     state = load(tmp_path / "checkpoint.pt")
     assert state["algo"] == "ppo" and state["global_step"] == 4096
-    scripted = torch.jit.load(str(export(tmp_path / "checkpoint.pt", tmp_path / "ppo.pt")))
+    assert load(tmp_path / "resume.pt")["rollouts"] == 8
+    exported = load_exported_policy(export(tmp_path / "checkpoint.pt", tmp_path / "ppo.pt2"))
     obs = torch.randn(16, 3)
     with torch.no_grad():
-        assert torch.allclose(scripted(obs), history.policy(obs), atol=1e-6)
-        assert torch.all(scripted(obs * 100).abs() <= 2.0)
+        assert torch.allclose(exported(obs), history.policy(obs), atol=1e-6)
+        assert torch.all(exported(obs * 100).abs() <= 2.0)
 
 
 class DictPendulum(gym.ObservationWrapper):
@@ -189,10 +232,10 @@ def test_asymmetric_dict_observations(algo, tmp_path):
                                                       device="cpu"), tmp_path)
     layout = Layout.from_dict(load(tmp_path / "checkpoint.pt")["layout"])
     assert layout.actor_obs_shape == (2,) and layout.critic_obs_shape == (3,)
-    scripted = torch.jit.load(str(export(tmp_path / "checkpoint.pt", tmp_path / "p.pt")))
+    exported = load_exported_policy(export(tmp_path / "checkpoint.pt", tmp_path / "p.pt2"))
     obs = torch.randn(8, 2)
     with torch.no_grad():
-        assert torch.allclose(scripted(obs), history.policy(obs), atol=1e-6)
+        assert torch.allclose(exported(obs), history.policy(obs), atol=1e-6)
 
 
 def _params(state: dict) -> dict:
@@ -205,8 +248,11 @@ def _params(state: dict) -> dict:
 def test_checkpoint_save_load_resume(critic, tmp_path):
     first = tmp_path / "a"
     td3.train([PENDULUM] * 2, tiny_td3(total_steps=400, **critic), first)
-    saved = load(first / "checkpoint.pt")
+    policy = load(first / "checkpoint.pt")       # the policy alone: what eval and export read
+    assert policy["global_step"] == 400 and not {"critic", "buffer", "actor_opt"} & set(policy)
+    saved = load(first / "resume.pt")            # the whole training state: what resume reads
     assert saved["global_step"] == 400 and saved["buffer"]["size"] == 400  # 2 x 200 steps: one episode each
+    assert all(torch.equal(saved["actor"][k], v) for k, v in policy["actor"].items())
     # resuming with nothing left to do restores the networks exactly
     same = td3.train([PENDULUM] * 2, tiny_td3(total_steps=400, **critic), first, resume=True)
     assert same.start_step == 400 and same.final_step == 400
@@ -215,17 +261,17 @@ def test_checkpoint_save_load_resume(critic, tmp_path):
     for k, v in saved["actor_normalizer"].items():
         assert torch.equal(same.policy.normalizer.state_dict()[k], v), k
     # the export only concerns the actor, whichever the critic
-    scripted = torch.jit.load(str(export(first / "checkpoint.pt", tmp_path / "p.pt")))
+    exported = load_exported_policy(export(first / "checkpoint.pt", tmp_path / "p.pt2"))
     obs = torch.randn(8, 3)
     with torch.no_grad():
-        assert torch.allclose(scripted(obs), same.policy(obs), atol=1e-6)
+        assert torch.allclose(exported(obs), same.policy(obs), atol=1e-6)
 
     # resuming continues the step counter, and two resumes from one checkpoint reach the same state
     second = tmp_path / "b"
     shutil.copytree(first, second)
     runs = [td3.train([PENDULUM] * 2, tiny_td3(total_steps=800, **critic), d, resume=True) for d in (first, second)]
     assert all(r.start_step == 400 and r["steps"][0] == 500 and r.final_step == 800 for r in runs)
-    a, b = load(first / "checkpoint.pt"), load(second / "checkpoint.pt")
+    a, b = load(first / "resume.pt"), load(second / "resume.pt")
     assert a["global_step"] == 800 and a["updates"] > saved["updates"]
     pa, pb = _params(a), _params(b)
     assert all(torch.equal(pa[k], pb[k]) for k in pa)
@@ -318,3 +364,45 @@ def test_nan_in_observations_stops_training_naming_the_step(algo, tmp_path):
     good = load(tmp_path / "checkpoint.pt")       # the last good checkpoint is kept
     assert 0 < good["global_step"] < 300
     assert all(torch.isfinite(v).all() for v in good["actor"].values())
+
+
+def _saved_bytes(state: dict) -> int:
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    return buf.tell()
+
+
+def test_replay_buffer_saves_its_filled_rows_only():
+    """The saved size follows the filled rows, not the capacity (a slice of the storage is a view,
+    and torch.save writes the whole storage behind a view)."""
+    def filled(capacity: int, rows: int) -> ReplayBuffer:
+        b = ReplayBuffer(capacity, 3, 4, 1)
+        z = lambda d: np.ones((rows, d), np.float32) if d else np.ones(rows, np.float32)  # noqa: E731
+        b.add(actor_obs=z(3), critic_obs=z(4), actions=z(1), rewards=z(0), next_actor_obs=z(3),
+              next_critic_obs=z(4), terminated=z(0))
+        return b
+    small, large = _saved_bytes(filled(1_000, 100).state_dict()), _saved_bytes(filled(1_000_000, 100).state_dict())
+    assert large < small + 1_000 and small < 30_000, (small, large)    # 1M rows x 17 floats would be 68 MB
+    assert _saved_bytes(filled(1_000_000, 1_000).state_dict()) > small + 800 * 17 * 4   # grows with the rows
+    restored = ReplayBuffer(1_000, 3, 4, 1)
+    restored.load_state_dict(filled(1_000_000, 100).state_dict())
+    assert restored.size == 100 and torch.all(restored.data["critic_obs"][:100] == 1)
+    assert torch.all(restored.data["critic_obs"][100:] == 0)
+
+
+def test_single_file_checkpoints_of_earlier_runs_still_export_and_resume(tmp_path):
+    td3.train([PENDULUM] * 2, tiny_td3(total_steps=400), tmp_path)
+    full = load(tmp_path / "resume.pt")
+    torch.save(full, tmp_path / "checkpoint.pt")           # one file with everything, as earlier runs wrote
+    (tmp_path / "resume.pt").unlink()
+    exported = load_exported_policy(export(tmp_path, tmp_path / "p.pt2"))
+    resumed = td3.train([PENDULUM] * 2, tiny_td3(total_steps=600), tmp_path, resume=True)
+    assert resumed.start_step == 400 and resumed.final_step == 600
+    with torch.no_grad():
+        obs = torch.randn(4, 3)
+        assert not torch.equal(exported(obs), resumed.policy(obs))   # it trained on from the old file
+    assert "critic" not in load(tmp_path / "checkpoint.pt") and load(tmp_path / "resume.pt")["global_step"] == 600
+    # a policy checkpoint without its resume state is refused, with the reason
+    (tmp_path / "resume.pt").unlink()
+    with pytest.raises(ValueError, match="no resume.pt .* cannot be resumed"):
+        td3.train([PENDULUM] * 2, tiny_td3(total_steps=800), tmp_path, resume=True)
