@@ -91,15 +91,15 @@ def train_policy(robot: str, mode: str, algo: str, steps: int, envs: int = 2, co
     `on_log(step, scalars, wall_s)` is called at each log row, `on_progress(step)` after every
     vector-env step. Returns rl's History (steps, return, wall_s, losses; .checkpoint)."""
     config = config or {}
-    if out is not None:
-        try:
-            Path(out).mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise UserError(f"cannot create the output folder '{out}': {exc.strerror}; choose a writable --out") from None
     ecfg = env_config(robot, mode, config.get("env"), variant)
     probe = LocomotionEnv(ecfg)           # names and metadata for the checkpoint's layout
     names, metadata = probe.obs_names, probe.layout_metadata()
     probe.close()
+    if out is not None:                   # after the checks above: a mistake leaves no empty folder
+        try:
+            Path(out).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UserError(f"cannot create the output folder '{out}': {exc.strerror}; choose a writable --out") from None
     # batched: one worker per core (rl/vector.py); a config's own [algo] vectorization is kept
     vec = vectorization or config.get(algo, {}).get("vectorization") or ("batched" if envs > 1 else "sync")
     cfg = _algo_config(algo, config.get(algo, {}), total_steps=steps, envs=envs, seed=seed, vectorization=vec)
@@ -114,7 +114,7 @@ def train_policy(robot: str, mode: str, algo: str, steps: int, envs: int = 2, co
 
     factories = [lambda: LocomotionEnv(ecfg) for _ in range(envs)]
     if resume and out is not None:
-        _check_resume(Path(out), metadata)
+        _check_resume(Path(out), metadata, algo)
     try:
         return ALGOS[algo][1](factories, cfg, out_dir=out, callback=callback, resume=resume, progress=on_progress)
     except ValueError as exc:
@@ -123,7 +123,7 @@ def train_policy(robot: str, mode: str, algo: str, steps: int, envs: int = 2, co
         raise
 
 
-def _check_resume(out: Path, metadata: dict) -> None:
+def _check_resume(out: Path, metadata: dict, algo: str) -> None:
     """A resume refuses a folder whose training state is missing, or a checkpoint of another robot
     or mode, with the differences named. Reads the small policy checkpoint where there is one."""
     from stridelab.rl import checkpoint as ckpt
@@ -132,14 +132,22 @@ def _check_resume(out: Path, metadata: dict) -> None:
         path = out / RESUME_NAME
         if not path.is_file():
             return                   # nothing to resume: a fresh run
-    try:
-        s = ckpt.load(path, mmap=True)
-    except Exception as exc:         # a torn or foreign file
-        raise UserError(f"cannot resume from {path}: it is not a stridelab checkpoint ({exc.__class__.__name__}); "
-                        f"use a new --out folder") from None
+    for p in (path, out / RESUME_NAME):   # mapped, not read: cheap also for a large resume.pt
+        if not p.is_file():
+            continue
+        try:
+            loaded = ckpt.load(p, mmap=True)
+        except Exception as exc:         # a torn or foreign file
+            raise UserError(f"cannot resume from {p}: it is not a stridelab checkpoint ({exc.__class__.__name__}); "
+                            f"use a new --out folder") from None
+        if p == path:
+            s = loaded
     if not (out / RESUME_NAME).is_file() and not ckpt.has_training_state(s):
         raise UserError(f"cannot resume from {out}: it has {CHECKPOINT_NAME} (the policy) but no {RESUME_NAME} "
                         f"(critic, optimisers, replay buffer); train into a new --out folder")
+    if s.get("algo") != algo:
+        raise UserError(f"cannot resume from {out}: it is a {s.get('algo')} run, not {algo}; resume with --algo "
+                        f"{s.get('algo')} or use a new --out folder")
     old = s["layout"].get("metadata", {})
     diffs = [f"{k}: checkpoint {old.get(k)!r}, now {metadata.get(k)!r}"
              for k in ("robot", "variant", "gait") if old.get(k) != metadata.get(k)]
@@ -153,7 +161,11 @@ def _check_resume(out: Path, metadata: dict) -> None:
 # --- evaluation ---------------------------------------------------------------------------------
 def checkpoint_env_config(checkpoint: str | Path) -> tuple[EnvConfig, dict]:
     from stridelab.rl import checkpoint as ckpt
+    from stridelab.rl.export import is_pt2
     path = checkpoint_file(checkpoint)
+    if is_pt2(path):
+        raise UserError(f"'{checkpoint}' is an exported policy (.pt2); give the checkpoint.pt it was exported from, "
+                        f"or its training folder")
     try:
         s = ckpt.load(path, mmap=True)   # mapped: a large single-file checkpoint costs no memory
     except Exception as exc:  # a torn or foreign file

@@ -203,9 +203,21 @@ def test_policy_checkpoint_is_small_and_resume_state_separate(residual_run, tmp_
     capsys.readouterr()
     assert main(args) == 2
     assert "already holds a training run (checkpoint.pt, resume.pt); add --resume" in _one_line(capsys.readouterr().err)
+    ppo = [a if a != "td3" else "ppo" for a in args]
+    assert main(ppo + ["--resume"]) == 2
+    assert "it is a td3 run, not ppo; resume with --algo td3" in _one_line(capsys.readouterr().err)
+    (run / "resume.pt").write_bytes(b"torn")
+    assert main(args + ["--resume"]) == 2
+    assert f"cannot resume from {run / 'resume.pt'}: it is not a stridelab checkpoint" in \
+        _one_line(capsys.readouterr().err)
     (run / "resume.pt").unlink()
     assert main(args + ["--resume"]) == 2
     assert "has checkpoint.pt (the policy) but no resume.pt" in _one_line(capsys.readouterr().err)
+    # an export given where a checkpoint belongs
+    assert main(["export", "--checkpoint", str(run), "--out", str(run / "p.pt2")]) == 0
+    capsys.readouterr()
+    assert main(["eval", "--checkpoint", str(run / "p.pt2")]) == 2
+    assert "is an exported policy (.pt2); give the checkpoint.pt" in _one_line(capsys.readouterr().err)
 
 
 def test_resume_reads_the_split_files_and_eval_reads_only_the_policy(residual_run, tmp_path, tiny, capsys):
