@@ -43,23 +43,32 @@ def _random_state(robot, seed):
     return sim.state()
 
 
-@pytest.mark.parametrize("name", ["littledog", "jidog4", "jidog8", "t1"])
-def test_native_dynamics_terms_equal_pinocchios_python_ones(name):
-    robot = load_robot(name)
-    python, compiled = RobotDynamics(robot), make_robot_dynamics(robot, "native")
-    assert isinstance(compiled, NativeRobotDynamics)
-    for seed in range(3):
-        state = _random_state(robot, seed)
-        python.update(state)
-        compiled.update(state)
-        for key in ("M", "h", "J_all", "Jdot_v_all", "foot_pos", "com", "vcom", "R"):
-            a, b = np.asarray(getattr(python, key)), np.asarray(getattr(compiled, key))
-            assert a.shape == b.shape, key
-            assert np.allclose(a, b, rtol=1e-10, atol=1e-10), (key, np.abs(a - b).max())
-        for a, b in zip(python.foot_rot, compiled.foot_rot):
-            assert (a is None) == (b is None)
-            if a is not None:
-                assert np.allclose(a, b, atol=1e-12)
+def test_the_cores_rotation_log_equals_pinocchios_from_zero_to_pi():
+    """The orientation rows' error (wbc_core.cpp's log3) against pin.log3: small angles (its
+    series), ordinary ones, and angles within 1e-3 of pi (its symmetric-part branch)."""
+    import pinocchio as pin
+    log3 = native.load().log3
+    rng = np.random.default_rng(0)
+    for angle in [0.0, 1e-9, 1e-5, 3e-4, 0.1, 1.0, 2.5, np.pi - 2e-3, np.pi - 5e-4, np.pi - 1e-6, np.pi]:
+        for _ in range(5):
+            axis = rng.normal(size=3)
+            axis /= np.linalg.norm(axis)
+            R = pin.exp3(angle * axis)
+            ours, theirs = log3(R), pin.log3(R)
+            if angle > np.pi - 1e-3:     # at pi, w and -w are the same rotation
+                assert np.allclose(pin.exp3(ours), R, atol=1e-9) and abs(np.linalg.norm(ours) - angle) < 1e-6
+            else:
+                assert np.allclose(ours, theirs, atol=1e-12), (angle, ours, theirs)
+
+
+def test_terms_that_do_not_fit_the_core_are_refused():
+    robot = load_robot("littledog")
+    dyn = make_robot_dynamics(robot, "native")
+    state = Simulator(robot).state()
+    dyn.update(state)
+    with pytest.raises(ValueError, match="sizes do not match"):
+        dyn.core.set_terms(dyn.q, dyn.v, dyn.M[:-1, :-1], dyn.h, dyn.R, dyn.J_all, dyn.Jdot_v_all, dyn.foot_pos,
+                           np.zeros((4, 9)))
 
 
 def _captured_ticks(name, gait, vx, ticks):
@@ -225,40 +234,6 @@ def test_a_core_that_cannot_be_built_falls_back_to_python_and_says_why(monkeypat
         native.reset()
     with pytest.raises(ValueError, match="unknown WBC backend"):
         make_robot_dynamics(robot, "fortran")
-
-
-def test_the_core_rebuilds_revolute_joints_about_any_axis_and_refuses_other_joints():
-    """A user's robot with hinges off the frame axes (Pinocchio's RevoluteUnaligned) builds
-    natively, to the same terms; a joint type the core does not know is refused by name (and
-    make_robot_dynamics then takes the Python path)."""
-    import pinocchio as pin
-    from stridelab.wbc.dynamics import NativeUnsupported, native_model_arrays
-
-    rng = np.random.default_rng(3)
-    model = pin.Model()
-    parent = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "base")
-    model.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Identity())
-    for k, axis in enumerate(([0.6, 0.8, 0.0], [0.0, 0.28, 0.96])):
-        parent = model.addJoint(parent, pin.JointModelRevoluteUnaligned(np.array(axis)), pin.SE3.Random(), f"j{k}")
-        model.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Identity())
-    foot = model.addFrame(pin.Frame("foot", parent, pin.SE3.Random(), pin.FrameType.OP_FRAME))
-    core = native.load().WBCCore(*native_model_arrays(model, [foot], [False]))
-    q = np.r_[rng.normal(size=3), pin.Quaternion(pin.SE3.Random().rotation).coeffs(), rng.normal(size=2)]
-    v = rng.normal(size=model.nv)
-    _, foot_pos, _, com, _ = core.update(q, v)
-    data = model.createData()
-    pin.computeAllTerms(model, data, q, v)
-    pin.updateFramePlacements(model, data)
-    M = np.triu(data.M) + np.triu(data.M, 1).T
-    assert np.allclose(core.M(), M, atol=1e-12) and np.allclose(core.h(), data.nle, atol=1e-12)
-    assert np.allclose(foot_pos[0], data.oMf[foot].translation) and np.allclose(com, data.com[0])
-    J = pin.getFrameJacobian(model, data, foot, pin.LOCAL_WORLD_ALIGNED)[:3]
-    assert np.allclose(core.J_all(), J, atol=1e-12)
-
-    slider = model.addJoint(parent, pin.JointModelPZ(), pin.SE3.Identity(), "slider")
-    model.appendBodyToJoint(slider, pin.Inertia.Random(), pin.SE3.Identity())
-    with pytest.raises(NativeUnsupported, match="slider"):
-        native_model_arrays(model, [foot], [False])
 
 
 def test_a_cache_folder_that_cannot_be_written_moves_to_the_temporary_folder(monkeypatch, tmp_path):

@@ -26,6 +26,8 @@ class RobotDynamics:
         sizes = [6 if flat else 3 for flat in self.flat]
         starts = np.cumsum([0] + sizes)
         self.foot_rows = [np.arange(starts[i], starts[i + 1]) for i in range(len(sizes))]
+        self._slices = [slice(starts[i], starts[i + 1]) for i in range(len(sizes))]
+        self._feet = list(zip(self.foot_frames, self.flat, self._slices))
 
     def update(self, state: RobotState) -> None:
         self.q, self.v = self.robot.state_to_pin(state)
@@ -37,27 +39,31 @@ class RobotDynamics:
         self.M = np.where(self._upper, d.M, d.M.T)  # Pinocchio fills the upper triangle only
         self.h = d.nle.copy()
         self.R = d.oMi[1].rotation.copy()          # base rotation (world <- body); Pinocchio gives views
-        self.J, self.Jdot_v, foot_pos, self.foot_rot = [], [], [], []
-        for fid, flat in zip(self.foot_frames, self.flat):
-            J = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
-            acc = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+        # all feet's rows stacked (foot_rows says whose rows are whose): the QP takes the stance
+        # feet's rows in one slice instead of one small product per foot. Fresh arrays every tick:
+        # callers may keep last tick's.
+        n = self._slices[-1].stop
+        self.J_all, self.Jdot_v_all = np.empty((n, self.nv)), np.empty(n)
+        self.foot_pos, self.foot_rot = np.empty((len(self._feet), 3)), []
+        for i, (fid, flat, rows) in enumerate(self._feet):
+            k = rows.stop - rows.start
+            self.J_all[rows] = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)[:k]
+            self.Jdot_v_all[rows] = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED).vector[:k]
             oMf = d.oMf[fid]
-            if flat:
-                self.J.append(J)
-                self.Jdot_v.append(acc.vector.copy())
-            else:
-                self.J.append(J[:3])
-                self.Jdot_v.append(acc.linear.copy())
-            foot_pos.append(oMf.translation)      # copied by np.array below
+            self.foot_pos[i] = oMf.translation
             # a sole's rotation (its CoP rows, its swing attitude); a point foot has none
             self.foot_rot.append(oMf.rotation.copy() if flat else None)
-        # all feet's rows stacked (foot_rows says whose rows are whose): the QP takes the stance
-        # feet's rows in one slice instead of one small product per foot
-        self.J_all = np.concatenate(self.J)
-        self.Jdot_v_all = np.concatenate(self.Jdot_v)
-        self.foot_pos = np.array(foot_pos)
         self.com = d.com[0].copy()
         self.vcom = d.vcom[0].copy()                # computeAllTerms fills both
+
+    @property
+    def J(self) -> list[np.ndarray]:
+        """Each foot's rows of J_all (views)."""
+        return [self.J_all[rows] for rows in self._slices]
+
+    @property
+    def Jdot_v(self) -> list[np.ndarray]:
+        return [self.Jdot_v_all[rows] for rows in self._slices]
 
     def foot_velocity(self, i: int) -> np.ndarray:
         return self.J[i][:3] @ self.v
@@ -68,65 +74,22 @@ class RobotDynamics:
         return self.data.Ig.inertia.copy()
 
 
-_JOINT_CODES = {"JointModelFreeFlyer": 0, "JointModelRX": 1, "JointModelRY": 2, "JointModelRZ": 3,
-                "JointModelRevoluteUnaligned": 4}
-
-
-class NativeUnsupported(ValueError):
-    """The robot has a joint type the compiled core does not build (it knows the free flyer and
-    revolute joints, about a frame axis or any other)."""
-
-
-def native_model_arrays(model: pin.Model, foot_frames, flat) -> tuple:
-    """The Pinocchio model as the arrays wbc_core.cpp rebuilds it from, joint by joint."""
-    types, parents, placements, inertias, axes = [], [], [], [], []
-    for j in range(1, model.njoints):
-        name = model.joints[j].shortname()
-        if name not in _JOINT_CODES:
-            raise NativeUnsupported(f"joint {model.names[j]!r} is a {name}")
-        types.append(_JOINT_CODES[name])
-        parents.append(int(model.parents[j]))
-        X = model.jointPlacements[j]
-        placements.append(np.r_[X.rotation.ravel(), X.translation])
-        inertia = model.inertias[j]
-        inertias.append(np.r_[inertia.mass, inertia.lever, inertia.inertia.ravel()])
-        axes.append(model.joints[j].extract().axis if name == "JointModelRevoluteUnaligned" else np.zeros(3))
-    feet = [model.frames[f] for f in foot_frames]
-    foot_placements = np.array([np.r_[f.placement.rotation.ravel(), f.placement.translation] for f in feet])
-    return (types, parents, np.array(placements), np.array(inertias), np.array(axes), np.asarray(model.armature, float),
-            np.asarray(model.gravity.linear, float), [int(f.parentJoint) for f in feet], foot_placements,
-            list(flat))
-
-
 class NativeRobotDynamics(RobotDynamics):
-    """The same terms, computed by the compiled core (native.py, wbc_core.cpp). The whole-body QP
-    builds its matrices in that core too (`core`); M, h and the Jacobians are fetched only when
-    Python asks for them (the Python QP path, the J^T f fallback)."""
+    """The same terms (Pinocchio's Python bindings), handed each tick to the compiled core
+    (native.py, wbc_core.cpp), in which the whole-body QP builds and solves its matrices (`core`)."""
 
     def __init__(self, robot: Robot, module):
         super().__init__(robot)
-        self.core = module.WBCCore(*native_model_arrays(self.model, self.foot_frames, self.flat))
+        self.core = module.WBCCore(self.nv, self.flat)
+        self._foot_rot_rows = np.zeros((len(self.flat), 9))     # zeros for point feet
 
     def update(self, state: RobotState) -> None:
-        self.q, self.v = self.robot.state_to_pin(state)
-        self.R, self.foot_pos, rot, self.com, self.vcom = self.core.update(self.q, self.v)
-        self.foot_rot = [rot[i].reshape(3, 3) if flat else None for i, flat in enumerate(self.flat)]
-
-    # fetched from the core on each read (a copy): M, h, the stacked Jacobian and drift terms
-    M = property(lambda self: self.core.M())
-    h = property(lambda self: self.core.h())
-    J_all = property(lambda self: self.core.J_all())
-    Jdot_v_all = property(lambda self: self.core.Jdot_v_all())
-
-    @property
-    def J(self) -> list[np.ndarray]:
-        J_all = self.J_all
-        return [J_all[rows] for rows in self.foot_rows]
-
-    @property
-    def Jdot_v(self) -> list[np.ndarray]:
-        Jdot_v_all = self.Jdot_v_all
-        return [Jdot_v_all[rows] for rows in self.foot_rows]
+        super().update(state)
+        for i, rot in enumerate(self.foot_rot):
+            if rot is not None:
+                self._foot_rot_rows[i] = rot.ravel()
+        self.core.set_terms(self.q, self.v, self.M, self.h, self.R, self.J_all, self.Jdot_v_all, self.foot_pos,
+                            self._foot_rot_rows)
 
 
 BACKENDS = ("auto", "native", "python")
@@ -142,10 +105,7 @@ def make_robot_dynamics(robot: Robot, backend: str = "auto") -> RobotDynamics:
         module = native.load()
         why = native.why_unavailable()
         if module is not None:
-            try:
-                return NativeRobotDynamics(robot, module)
-            except NativeUnsupported as exc:
-                why = str(exc)
+            return NativeRobotDynamics(robot, module)
         if backend == "native":
             raise RuntimeError(f"the native whole-body QP core is not available: {why}")
     return RobotDynamics(robot)

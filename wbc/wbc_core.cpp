@@ -1,145 +1,109 @@
-// The whole-body QP's per-tick work in C++: Pinocchio's dynamics terms, the task rows and the
-// QP's matrices. The Python in dynamics.py, whole_body_qp.py and tasks/ is the readable reference
-// of every line here; tests/test_wbc_native.py checks that both give the same numbers.
+// The whole-body QP's per-tick work in C++: the task rows, the QP's matrices and its solve. The
+// Python in whole_body_qp.py and tasks/ is the readable reference of every line here;
+// tests/test_wbc_native.py checks that both give the same numbers.
 //
 // Why it exists: the QP itself takes ~20 us, but building it from Python costs ~300 us per tick
 // in calls on tiny numpy arrays. The QP is solved here too (active_set_qp.hpp); where that
 // solver cannot certify an answer, Python takes the matrices to DAQP or proxsuite.
 //
-// Built on first use by native.py (g++, Pinocchio's headers from the `pin` wheel, Eigen from
-// `cmeel-eigen`, pybind11), header-only: nothing here links against a Pinocchio library.
+// The dynamics terms (M, h, the feet's Jacobians and drift terms) come in from Pinocchio's Python
+// bindings each tick (`set_terms`): including Pinocchio's headers here would make the first build
+// take minutes and ~4 GB of memory, for the same numbers. Eigen and pybind11 only.
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
-#include <pinocchio/multibody.hpp>
-#include <pinocchio/spatial.hpp>
-#include <pinocchio/algorithm/compute-all-terms.hpp>
-#include <pinocchio/algorithm/frames.hpp>
-#include <pinocchio/algorithm/kinematics.hpp>
+#include <Eigen/Dense>
 
 #include "active_set_qp.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <optional>
+#include <stdexcept>
 #include <vector>
 
 namespace py = pybind11;
-namespace pin = pinocchio;
 
 using Vec = Eigen::VectorXd;
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
 using MatR = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using Mat6x = Eigen::Matrix<double, 6, Eigen::Dynamic>;
 using BoolArray = py::array_t<bool, py::array::c_style | py::array::forcecast>;
 
 constexpr double kInf = 1e10;       // contacts.py's INF: DAQP's "no bound"
 constexpr int kDaqpEquality = 5;    // DAQP's sense flag for an equality row
 
-enum JointType { kFreeFlyer = 0, kRX = 1, kRY = 2, kRZ = 3, kRevoluteUnaligned = 4 };
+// The rotation vector of R (the inverse of Rodrigues' formula), as pin.log3 computes it: the
+// angle from the trace, the axis from the skew part, a series near zero, and near pi the axis
+// from the symmetric part (where the skew part vanishes).
+Vec3 log3(const Mat3& R) {
+  const double c = std::clamp((R.trace() - 1.0) / 2.0, -1.0, 1.0);
+  const double theta = std::acos(c);
+  const Vec3 skew(R(2, 1) - R(1, 2), R(0, 2) - R(2, 0), R(1, 0) - R(0, 1));
+  if (theta < 1e-4) return (0.5 + theta * theta / 12.0) * skew;   // theta / (2 sin theta), expanded
+  if (theta < M_PI - 1e-3) return theta / (2.0 * std::sin(theta)) * skew;
+  // R = I + (1 - cos) (a a^T - I) near pi: a_i^2 = (R_ii - cos) / (1 - cos), signs from the skew part
+  Vec3 axis;
+  for (int i = 0; i < 3; ++i) axis(i) = std::sqrt(std::max(0.0, (R(i, i) - c) / (1.0 - c)));
+  int k;
+  axis.maxCoeff(&k);
+  for (int i = 0; i < 3; ++i)
+    if (i != k && (R(i, k) + R(k, i)) < 0) axis(i) = -axis(i);
+  if (skew(k) < 0) axis = -axis;
+  return theta * axis.normalized();
+}
 
 class WBCCore {
  public:
-  // The model is rebuilt joint by joint from the Python Pinocchio model (native.py extracts it):
-  // per joint its type, parent, placement in the parent (R row-major, then p: 12 numbers) and
-  // inertia (mass, CoM lever, 3x3 rotational inertia about the CoM: 13 numbers) and axis (a
-  // revolute joint's, in its own frame: 3 numbers).
-  WBCCore(const std::vector<int>& types, const std::vector<int>& parents, const MatR& placements,
-          const MatR& inertias, const MatR& axes, const Vec& armature, const Vec3& gravity,
-          const std::vector<int>& foot_parents, const MatR& foot_placements,
-          const std::vector<bool>& flat)
-      : flat_(flat) {
-    for (size_t j = 0; j < types.size(); ++j) {
-      pin::SE3 placement(row_rotation(placements, j), placements.row(j).segment<3>(9).transpose());
-      const std::string name = "joint" + std::to_string(j + 1);
-      pin::JointIndex id;
-      switch (types[j]) {
-        case kFreeFlyer: id = model_.addJoint(parents[j], pin::JointModelFreeFlyer(), placement, name); break;
-        case kRX: id = model_.addJoint(parents[j], pin::JointModelRX(), placement, name); break;
-        case kRY: id = model_.addJoint(parents[j], pin::JointModelRY(), placement, name); break;
-        case kRZ: id = model_.addJoint(parents[j], pin::JointModelRZ(), placement, name); break;
-        case kRevoluteUnaligned:
-          id = model_.addJoint(parents[j], pin::JointModelRevoluteUnaligned(axes.row(j).transpose().eval()),
-                               placement, name);
-          break;
-        default: throw std::invalid_argument("unsupported joint type " + std::to_string(types[j]));
-      }
-      Mat3 I = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(inertias.row(j).data() + 4);
-      model_.appendBodyToJoint(id, pin::Inertia(inertias(j, 0), inertias.row(j).segment<3>(1).transpose(), I),
-                               pin::SE3::Identity());
-    }
-    model_.armature = armature;
-    model_.gravity.linear(gravity);
-    for (size_t i = 0; i < foot_parents.size(); ++i) {
-      pin::SE3 placement(row_rotation(foot_placements, i), foot_placements.row(i).segment<3>(9).transpose());
-      feet_.push_back(model_.addFrame(pin::Frame("foot" + std::to_string(i), foot_parents[i], placement,
-                                                 pin::OP_FRAME)));
-    }
-    data_ = pin::Data(model_);
-    nv_ = model_.nv;
-    nj_ = nv_ - 6;
+  // nv: the model's velocity dimension (6 free-flyer rows first); flat: per foot, a 6-row sole
+  // (true) or a 3-row point foot.
+  WBCCore(int nv, const std::vector<bool>& flat) : flat_(flat), nv_(nv), nj_(nv - 6) {
     // each foot's rows in the stacked Jacobian: 6 for a flat sole, 3 for a point foot
     int r = 0;
     for (bool f : flat_) {
       foot_row_.push_back(r);
       r += f ? 6 : 3;
     }
-    J_all_ = MatR::Zero(r, nv_);
-    Jdot_v_all_ = Vec::Zero(r);
-    foot_pos_ = MatR::Zero(feet_.size(), 3);
-    foot_rot_ = MatR::Zero(feet_.size(), 9);
-    leg_dofs_.resize(feet_.size());
-    J6_ = Mat6x::Zero(6, nv_);
+    n_rows_ = r;
+    leg_dofs_.resize(flat_.size());
   }
 
   int nv() const { return nv_; }
 
-  // dynamics.py RobotDynamics.update: returns (R, foot_pos, foot_rot (n x 9), com, vcom)
-  py::tuple update(const Vec& q, const Vec& v) {
+  // dynamics.py RobotDynamics.update's results for this tick: Pinocchio's (q, v), M (full), h,
+  // the base rotation, the stacked foot Jacobian and drift terms, and per foot its position and
+  // rotation (n x 9, row-major; zeros for point feet).
+  void set_terms(const Vec& q, const Vec& v, const MatR& M, const Vec& h, const Mat3& R, const MatR& J_all,
+                 const Vec& Jdot_v_all, const MatR& foot_pos, const MatR& foot_rot) {
+    if (v.size() != nv_ || M.rows() != nv_ || M.cols() != nv_ || h.size() != nv_ || J_all.rows() != n_rows_ ||
+        J_all.cols() != nv_ || Jdot_v_all.size() != n_rows_ || foot_pos.rows() != (int)flat_.size() ||
+        foot_rot.rows() != (int)flat_.size())
+      throw std::invalid_argument("set_terms: the terms' sizes do not match the core's model");
     q_ = q;
     v_ = v;
-    pin::computeAllTerms(model_, data_, q_, v_);  // leaves data_.a at qdd = 0 (dynamics.py)
-    pin::updateFramePlacements(model_, data_);
-    M_ = data_.M;  // Pinocchio fills the upper triangle only
-    M_.triangularView<Eigen::StrictlyLower>() = M_.transpose().triangularView<Eigen::StrictlyLower>();
-    h_ = data_.nle;
-    R_ = data_.oMi[1].rotation();
-    for (size_t i = 0; i < feet_.size(); ++i) {
-      J6_.setZero();
-      pin::getFrameJacobian(model_, data_, feet_[i], pin::LOCAL_WORLD_ALIGNED, J6_);
-      pin::Motion acc = pin::getFrameClassicalAcceleration(model_, data_, feet_[i], pin::LOCAL_WORLD_ALIGNED);
-      const int rows = flat_[i] ? 6 : 3;
-      J_all_.middleRows(foot_row_[i], rows) = J6_.topRows(rows);
-      if (flat_[i])
-        Jdot_v_all_.segment<6>(foot_row_[i]) = acc.toVector();
-      else
-        Jdot_v_all_.segment<3>(foot_row_[i]) = acc.linear();
-      const pin::SE3& oMf = data_.oMf[feet_[i]];
-      foot_pos_.row(i) = oMf.translation().transpose();
-      Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(foot_rot_.row(i).data()) = oMf.rotation();
-    }
-    return py::make_tuple(MatR(R_), foot_pos_, foot_rot_, Vec3(data_.com[0]), Vec3(data_.vcom[0]));
+    M_ = M;
+    h_ = h;
+    R_ = R;
+    J_all_ = J_all;
+    Jdot_v_all_ = Jdot_v_all;
+    foot_pos_ = foot_pos;
+    foot_rot_ = foot_rot;
   }
-
-  MatR M() const { return M_; }
-  Vec h() const { return h_; }
-  MatR J_all() const { return J_all_; }
-  Vec Jdot_v_all() const { return Jdot_v_all_; }
 
   void set_leg_dofs(const std::vector<std::vector<int>>& dofs) {
     leg_dofs_ = dofs;
-    leg_dofs_.resize(feet_.size());   // none given: no foot's rows are projected
+    leg_dofs_.resize(flat_.size());   // none given: no foot's rows are projected
   }
 
   // whole_body_qp.py _layout: the wrench columns of the stance feet after qdd, H = eps I, g = 0
   void begin(BoolArray stance, double regularization) {
     auto s = stance.unchecked<1>();
-    offsets_.assign(feet_.size(), -1);
+    offsets_.assign(flat_.size(), -1);
     stance_rows_.clear();
     int off = nv_;
-    for (size_t i = 0; i < feet_.size(); ++i) {
+    for (size_t i = 0; i < flat_.size(); ++i) {
       if (!s(i)) continue;
       offsets_[i] = off;
       const int rows = flat_[i] ? 6 : 3;
@@ -161,7 +125,7 @@ class WBCCore {
   void add_orientation(double kp, double kd, double weight, const Mat3& R_ref, const Vec3& omega_ref,
                        std::optional<Vec3> alpha_ref, std::optional<Vec3> axis) {
     const Vec3 omega_world = R_ * v_.segment<3>(3);
-    const Vec3 error = pin::log3(Mat3(R_ref * R_.transpose()));
+    const Vec3 error = log3(Mat3(R_ref * R_.transpose()));
     Vec3 alpha = kp * error + kd * (omega_ref - omega_world);
     if (alpha_ref) alpha += *alpha_ref;
     if (!axis) {
@@ -197,7 +161,7 @@ class WBCCore {
     if (nw == 0) return;
     Vec b = Vec::Zero(nw);
     std::vector<int> offs;
-    for (size_t i = 0; i < feet_.size(); ++i) {
+    for (size_t i = 0; i < flat_.size(); ++i) {
       if (offsets_[i] < 0) continue;
       Vec w = planned[py::int_(i)].cast<Vec>();
       b.segment(offsets_[i] - nv_, w.size()) = w;
@@ -253,7 +217,7 @@ class WBCCore {
       if (flat_[i] && sole_rotation) {
         const auto Ja = J_all_.middleRows(foot_row_[i] + 3, 3);
         const Mat3 Rf = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(foot_rot_.row(i).data());
-        const Vec3 err = pin::log3(Mat3(*sole_rotation * Rf.transpose()));
+        const Vec3 err = log3(Mat3(*sole_rotation * Rf.transpose()));
         const Vec3 alpha = orientation_kp * err - orientation_kd * (Ja * v_);
         add_rows(0, Ja, alpha - Jdot_v_all_.segment<3>(foot_row_[i] + 3), weight);
       }
@@ -270,7 +234,7 @@ class WBCCore {
       g_.head(nv_) += contact_weight * (Js_.transpose() * Jdot_v_s_);
     }
     int n_contact = 0;
-    for (size_t i = 0; i < feet_.size(); ++i)
+    for (size_t i = 0; i < flat_.size(); ++i)
       if (offsets_[i] >= 0) n_contact += flat_[i] ? 11 : 5;
     const int n_in = n_contact + (torque_limits ? nj_ : 0);
     C_ = MatR::Zero(n_in + 6, n_);
@@ -279,7 +243,7 @@ class WBCCore {
     MatR& C = C_;
     Vec &lo = lo_, &up = up_;
     int r = 0;
-    for (size_t i = 0; i < feet_.size(); ++i) {
+    for (size_t i = 0; i < flat_.size(); ++i) {
       const int c = offsets_[i];
       if (c < 0) continue;
       // contacts.py point_contact_rows: |fx|, |fy| <= mu fz, fz_min <= fz <= fz_max
@@ -354,10 +318,6 @@ class WBCCore {
   }
 
  private:
-  static Mat3 row_rotation(const MatR& rows, size_t j) {
-    return Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(rows.row(j).data());
-  }
-
   // weight ||diag(a) x[s:s+k] - b||^2
   void add_diagonal(int s, const Vec& a, const Vec& b, double weight) {
     const Vec wa = weight * a;
@@ -374,34 +334,26 @@ class WBCCore {
     g_.segment(s, k) -= WA.transpose() * b;
   }
 
-  pin::Model model_;
-  pin::Data data_;
-  std::vector<pin::FrameIndex> feet_;
   std::vector<bool> flat_;
   std::vector<int> foot_row_;
   std::vector<std::vector<int>> leg_dofs_;
-  int nv_ = 0, nj_ = 0, n_ = 0;
+  int nv_ = 0, nj_ = 0, n_ = 0, n_rows_ = 0;
   Vec q_, v_, h_, Jdot_v_all_, g_, Jdot_v_s_;
   MatR M_, J_all_, foot_pos_, foot_rot_, H_, Js_, C_;
   Vec lo_, up_;
   std::vector<bool> eq_;
   active_set::Solver qp_;
-  Mat3 R_;
-  Mat6x J6_;
+  Mat3 R_ = Mat3::Identity();
   std::vector<int> offsets_, stance_rows_;
 };
 
 PYBIND11_MODULE(_wbc_core, m) {
-  m.doc() = "The whole-body QP's per-tick work (dynamics terms, task rows, QP matrices) in C++";
+  m.doc() = "The whole-body QP's per-tick work (task rows, QP matrices, solve) in C++";
+  m.def("log3", &log3, "the rotation vector of a rotation matrix (pin.log3's numbers)");
   py::class_<WBCCore>(m, "WBCCore")
-      .def(py::init<const std::vector<int>&, const std::vector<int>&, const MatR&, const MatR&, const MatR&, const Vec&,
-                    const Vec3&, const std::vector<int>&, const MatR&, const std::vector<bool>&>())
+      .def(py::init<int, const std::vector<bool>&>(), py::arg("nv"), py::arg("flat"))
       .def_property_readonly("nv", &WBCCore::nv)
-      .def("update", &WBCCore::update)
-      .def("M", &WBCCore::M)
-      .def("h", &WBCCore::h)
-      .def("J_all", &WBCCore::J_all)
-      .def("Jdot_v_all", &WBCCore::Jdot_v_all)
+      .def("set_terms", &WBCCore::set_terms)
       .def("set_leg_dofs", &WBCCore::set_leg_dofs)
       .def("begin", &WBCCore::begin)
       .def("add_orientation", &WBCCore::add_orientation)
