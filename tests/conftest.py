@@ -1,6 +1,9 @@
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# a compiled core missing from the cache is built before the test that needs it goes on (not in
+# the background): the tests that compare a core with its Python path need the core
+os.environ.setdefault("STRIDELAB_NATIVE_BUILD", "wait")
 
 import pytest  # noqa: E402
 
