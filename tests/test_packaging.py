@@ -1,9 +1,12 @@
 """Packaging can't silently break: build a wheel, install it in a fresh venv, import everything.
 
-The venv sees this machine's installed dependencies (--system-site-packages) so the test installs
-only stridelab itself; it then checks that the imported code and the shipped model files come
-from the wheel, not from this source tree.
+The venv installs only stridelab itself and borrows its dependencies from the environment that
+runs the tests: a .pth file in the new venv adds that environment's site-packages after the
+venv's own. (--system-site-packages would give the base interpreter's packages instead, which
+inside a virtualenv are not the ones installed.) The test then checks that the imported code
+and the shipped model files come from the wheel, not from this source tree.
 """
+import site
 import subprocess
 import sys
 import tomllib
@@ -25,9 +28,18 @@ def test_wheel_installs_and_every_subpackage_imports(tmp_path):
                     "-w", str(wheel_dir), "-q"], check=True, timeout=600)
     wheel = next(wheel_dir.glob("stridelab-*.whl"))
     venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], check=True, timeout=300)
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=300)
     py = venv / "bin" / "python"
-    subprocess.run([str(py), "-m", "pip", "install", "--no-deps", "-q", str(wheel)], check=True, timeout=600)
+    venv_site = Path(subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
+                                    capture_output=True, text=True, check=True).stdout.strip())
+    ours = [d for d in [*site.getsitepackages(), site.getusersitepackages()] if Path(d).is_dir()]
+    # addsitedir (not a bare path line) so the .pth files there run too: the cmeel wheels
+    # (Pinocchio, Eigen) put their packages on sys.path through one
+    (venv_site / "zz_test_environment.pth").write_text(
+        "import site; " + "; ".join(f"site.addsitedir({d!r})" for d in ours) + "\n")
+    # the venv has no pip of its own (--without-pip is faster); this environment's pip installs into it
+    subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "-q", str(wheel)],
+                   check=True, timeout=600)
     code = (
         "import importlib, stridelab\n"
         f"for name in {packages!r}:\n"
@@ -52,3 +64,16 @@ def test_wheel_installs_and_every_subpackage_imports(tmp_path):
     cli = subprocess.run([str(venv / "bin" / "stridelab"), "robots", "--json"], capture_output=True, text=True,
                          cwd=tmp_path, timeout=300)
     assert cli.returncode == 0, cli.stderr
+
+
+def test_ci_runs_the_readmes_test_command_verbatim_in_a_fresh_virtualenv():
+    readme = (REPO / "README.md").read_text()
+    command = 'pip install -e ".[test]" && python -m pytest -q'
+    assert command in readme
+    lines = [ln.strip() for ln in (REPO / ".ci" / "run").read_text().splitlines()
+             if ln.strip() and not ln.strip().startswith("#")]
+    assert lines[-1] == command
+    venv_line = next(i for i, ln in enumerate(lines) if ln.startswith("python3 -m venv "))
+    activate = next(i for i, ln in enumerate(lines) if ln.startswith("source ") and "activate" in ln)
+    assert venv_line < activate < len(lines) - 1
+    assert "mktemp" in " ".join(lines[:venv_line])       # outside the repo, new each run
