@@ -3,7 +3,7 @@
 Every mistake a user can make ends in one line on stderr that says how to fix it, and exit code 2
 (argparse does the same for malformed flags). A non-zero exit for another reason (a fall: 1, a
 stopped run: 3) also comes with one line on stderr that says why. Long runs show a progress bar on
-stderr when it is a terminal; `train` logs a progress line there every few seconds otherwise. Files
+stderr when it is a terminal and log a progress line there every few seconds otherwise. Files
 go where the flags say; `train` without --out writes into runs/ROBOT_MODE_ALGO.
 """
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pathlib import Path
 from stridelab.models import UserError
 
 EXIT_USER_ERROR = 2
-PROGRESS_EVERY_S = 5.0       # between `train` progress lines when stderr is not a terminal
+PROGRESS_EVERY_S = 5.0       # between progress lines when stderr is not a terminal
 
 
 # --- argument types: bad values are refused by argparse with exit code 2 -------------------------
@@ -55,10 +55,47 @@ def write_json(path: str | None, payload: dict) -> None:
         raise UserError(f"cannot write '{path}': {exc.strerror}; choose a writable path") from None
 
 
+class ProgressLines:
+    """The progress of a run on stderr when it is not a terminal: one line every PROGRESS_EVERY_S
+    (done/total, rate, ETA), so a piped or logged run shows it is alive. Same calls as tqdm's."""
+
+    def __init__(self, total: float, desc: str, unit: str):
+        self.total, self.desc, self.unit = total, desc, unit
+        self.n = 0.0
+        self.start = self.last = time.perf_counter()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def update(self, amount: float) -> None:
+        self.n += amount
+        now = time.perf_counter()
+        if now - self.last >= PROGRESS_EVERY_S:
+            self.last = now
+            print(self.line(now), file=sys.stderr, flush=True)
+
+    def line(self, now: float) -> str:
+        elapsed = now - self.start
+        rate = self.n / elapsed if elapsed > 0 else 0.0
+        eta = _duration((self.total - self.n) / rate) if rate > 0 else "-"
+        speed = f"{rate:.2f}x real time" if self.unit == "s" else f"{rate:.2f} {self.unit}/s"
+        return (f"{self.desc}: {self.n:.1f}/{self.total:.1f} {self.unit} ({100 * self.n / self.total:.0f}%), "
+                f"{speed}, ETA {eta}")
+
+    def close(self) -> None:
+        pass
+
+
 def progress(total: float, desc: str, unit: str = "s"):
+    """A tqdm bar on stderr when it is a terminal, else ProgressLines."""
+    if not sys.stderr.isatty():
+        return ProgressLines(total, desc, unit)
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=False, disable=not sys.stderr.isatty(),
+    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=False,
                 bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} {unit} [{elapsed}<{remaining}]")
 
 

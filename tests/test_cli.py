@@ -198,3 +198,15 @@ def test_walk_says_why_it_exits_non_zero(tmp_path, capsys, monkeypatch):
     printed = capsys.readouterr()
     assert printed.err.strip() == "stridelab walk: exit code 1: the robot fell at 1.23 s (base tilt 60 deg above 57 deg)"
     assert "FELL" in printed.out
+
+
+def test_walk_logs_progress_lines_when_stderr_is_not_a_terminal(monkeypatch, capsys):
+    import stridelab.cli as cli
+
+    monkeypatch.setattr(cli, "PROGRESS_EVERY_S", 0.0)       # a line at every update, not every 5 s
+    assert main(["walk", "--robot", "littledog", "--seconds", "0.5"]) == 0
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("walk littledog trot: ")]
+    assert len(lines) >= 5, lines
+    assert "real time, ETA" in lines[0]
+    done = [float(ln.split(": ")[1].split("/")[0]) for ln in lines]
+    assert done == sorted(done) and 0.35 <= done[-1] <= 0.5     # reported every 0.1 s of sim time
