@@ -9,6 +9,10 @@ from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
 
+# a benchmark times the compiled cores: a missing one is built before the run goes on (with
+# progress lines), not in the background while the run times the Python paths
+os.environ.setdefault("STRIDELAB_NATIVE_BUILD", "wait")
+
 
 def cpu_model() -> str:
     try:

@@ -17,7 +17,8 @@ When a core is first asked for and is not in the cache yet, it is built in one o
                           Python paths (the same numbers, more slowly) and later runs load the cores
     wait                  the asking process compiles every missing core in parallel (one per CPU)
                           and waits, printing a progress line every few seconds and a done line;
-                          tests and benchmarks use this, and so does `python -m stridelab.models.compiled`
+                          tests and benchmarks use this, and so does `stridelab build`
+                          (or `python -m stridelab.models.compiled`)
 
 All cores together take ~1-2 minutes of CPU and <= ~1.6 GB of memory per compiler. Where a core
 cannot be built (no compiler, no headers), its layer runs its Python path, with one warning saying
@@ -322,7 +323,7 @@ def start_background_build() -> None:
         _announced = True
         _say(f"the compiled cores are not built yet on this machine: building them in the background "
              f"(a minute or two, log: {log_path}); this run uses the Python paths (the same numbers, more "
-             f"slowly). `python -m stridelab.models.compiled` builds them in the foreground.")
+             f"slowly). `stridelab build` builds them in the foreground.")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -299,6 +299,20 @@ def _print_summary(result: dict) -> None:
             print(f"  {key:<24} {fmt(result[key], unit)}")
 
 
+def cmd_build(args) -> int:
+    from stridelab.models import compiled
+
+    if args.jobs is not None and args.jobs < 1:
+        raise UserError("--jobs must be at least 1")
+    if not compiled.enabled():
+        raise UserError("STRIDELAB_NATIVE=0 turns the compiled cores off; unset it to build them")
+    code = compiled.main([] if args.jobs is None else ["--jobs", str(args.jobs)])
+    if code:
+        print("stridelab build: exit code 1: a core did not build (its reason is above); the runs use its "
+              "Python path", file=sys.stderr)
+    return code
+
+
 # --- learning: train, eval, export -------------------------------------------------------------
 class TrainProgress:
     """`train`'s progress on stderr: a tqdm bar on a terminal, else one line every PROGRESS_EVERY_S
@@ -540,6 +554,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", required=True, metavar="PATH", help="checkpoint.pt or its training folder")
     p.add_argument("--out", default=None, metavar="policy.pt2", help="default: policy.pt2 next to the checkpoint")
     p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser("build", help="compile the C++ cores now, in the foreground (otherwise the first run starts "
+                                     "a background build)")
+    p.add_argument("--jobs", type=int, default=None, help="compilers at a time (default: one per CPU)")
+    p.set_defaults(func=cmd_build)
 
     sub.add_parser("bridge", help="run the simulator as a robot on LowState/LowCmd (see `stridelab bridge -h`)",
                    add_help=False)

@@ -100,3 +100,24 @@ def test_an_unknown_build_mode_is_refused_by_name(cores, monkeypatch, caplog):
 def test_the_real_cores_are_all_registered():
     names = {c.module_name for c in compiled.all_cores()}
     assert {"stridelab.wbc._wbc_core", "stridelab.mpc._mpc_core", "stridelab.envs._servo_core"} <= names
+
+
+def test_stridelab_build_compiles_what_is_missing_and_then_says_all_are_built(cores, tmp_path, monkeypatch, capsys):
+    from stridelab.cli import main
+
+    monkeypatch.setenv("CXX", str(_fake_compiler(tmp_path, 0.1)))
+    assert main(["build"]) == 0
+    err = capsys.readouterr().err
+    assert "built core a" in err and "built core b" in err and "compiled cores done" in err
+    assert all(c.target().exists() for c in cores)
+    assert main(["build"]) == 0
+    assert "every compiled core is built" in capsys.readouterr().err
+
+
+def test_stridelab_build_says_when_a_core_does_not_build(cores, tmp_path, monkeypatch, capsys):
+    from stridelab.cli import main
+
+    monkeypatch.setenv("CXX", str(_fake_compiler(tmp_path, 0.0, fail=True)))
+    assert main(["build"]) == 1
+    err = capsys.readouterr().err
+    assert "core a failed" in err and "a core did not build" in err
