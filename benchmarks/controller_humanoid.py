@@ -1,9 +1,9 @@
-"""The humanoid reference controller's acceptance runs (issue 4), at full length, on one core.
+"""The humanoid reference controller's acceptance runs, at full length, on one core.
 
     python benchmarks/controller_humanoid.py [--out benchmarks/results/controller_humanoid.json]
                                              [--only RUN,RUN]
 
-Every run reports the metrics of ../shared/METRICS.md (walk's JSON keys); each target of the issue
+Every run reports the metrics of docs/metrics.md (walk's JSON keys); each target of the issue
 is checked against the measured value and listed with `pass` true or false. Nothing is tuned here:
 the controllers run with their defaults, exactly as `stridelab walk --robot t1 ...` does.
 
@@ -28,8 +28,8 @@ from stridelab.envs import Simulator  # noqa: E402
 from stridelab.models import Command, load_robot  # noqa: E402
 from stridelab.studies import CommandSchedule, RunOptions, run_controller  # noqa: E402
 
-SETTLE_S = 2.0          # METRICS.md: statistics skip the first 2 s
-KICK = (0.0, 0.3)       # the issue's lateral velocity kick (m/s, world frame)
+SETTLE_S = 2.0          # docs/metrics.md: statistics skip the first 2 s
+KICK = (0.0, 0.3)       # the acceptance run's lateral velocity kick (m/s, world frame)
 
 # name, robot, variant, gait, vx, vy, yaw_rate, seconds, push (t, (vx, vy)) or None
 RUNS = []
@@ -106,7 +106,7 @@ def run(name, robot_name, variant, gait, vx, vy, yaw_rate, seconds, push):
 
 
 def check(r: dict) -> list[dict]:
-    """The issue's targets against the measured values (missing runs are skipped)."""
+    """The acceptance targets against the measured values (missing runs are skipped)."""
     t = []
 
     def add(target, run, key, value, ok):

@@ -2,7 +2,7 @@
 
     python benchmarks/controller_quadruped.py [--out benchmarks/results/controller_quadruped.json]
 
-Every run reports the metrics of ../shared/METRICS.md (walk's JSON keys); each target of the issue
+Every run reports the metrics of docs/metrics.md (walk's JSON keys); each target of the issue
 is checked against the measured value and listed with `pass` true or false. Nothing is tuned here:
 the controllers run with their defaults, exactly as `stridelab walk` does.
 """
@@ -91,7 +91,7 @@ def run(name, robot_name, gait, vx, yaw_rate, seconds, push, script):
 
 
 def check(results: dict) -> list[dict]:
-    """The issue's targets against the measured values."""
+    """The acceptance targets against the measured values."""
     r = results
     t = []
 

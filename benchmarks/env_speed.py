@@ -28,7 +28,7 @@ ServoBatch call that steps the batch and reads its states back) and the rest (Py
 rewards, gait, footholds, the controller's glue), and `physics_only_ceiling_steps_per_s`: the
 throughput of `--workers` cores doing nothing but that step's physics (what no Python work can
 beat). Writes benchmarks/results/env_speed.json: the
-`<robot>_<mode>` keys hold steps per second (issue 5's layout); "breakdown" and "machine" the rest.
+`<robot>_<mode>` keys hold steps per second; "breakdown" and "machine" the rest.
 """
 from __future__ import annotations
 

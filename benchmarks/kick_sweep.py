@@ -2,7 +2,7 @@
 
     python benchmarks/kick_sweep.py [--variant retracted] [--out benchmarks/results/kick_sweep.json]
 
-Issue 4's acceptance run kicks the T1 once, at t = 5 s; whether one kick is survived depends on
+The humanoid acceptance run (controller_humanoid.py) kicks the T1 once, at t = 5 s; whether one kick is survived depends on
 where in its step it lands (the controller is deterministic, the outcome is not smooth in the
 kick time). This sweep walks the T1 at 0.2 m/s and kicks it with +-0.3 m/s sideways at 20 times
 between 4.0 and 5.9 s (0.1 s apart, more than one 1.2 s gait period), 40 runs of 10 s each, and

@@ -1,4 +1,4 @@
-"""What every benchmark JSON records about the machine it ran on (METRICS.md, "Speed figures")."""
+"""What every benchmark JSON records about the machine it ran on (docs/metrics.md, "Speed figures")."""
 from __future__ import annotations
 
 import json

@@ -1,5 +1,5 @@
-"""Which QP solver the centroidal MPC should use (issue 3: "proxqp or osqp; say which wins and by
-how much"), measured on the MPC's own QPs.
+"""Which QP solver the centroidal MPC should use (proxqp or osqp, and by
+how much one wins), measured on the MPC's own QPs.
 
     python benchmarks/mpc_solvers.py [--seconds 4] [--out benchmarks/results/mpc_solvers.json]
 

@@ -9,10 +9,10 @@ rocks in yaw at the step frequency, the largest part of velocity_rmse.
 
 Each learner trains for the same wall-clock budget (2 env worker processes), then every controller
 is evaluated on the same held-out seeds (100000 + i; training uses small seeds) with the metrics of
-`stridelab walk`. Writes benchmarks/results/residual_learning.json (layout in issue 5) and
+`stridelab walk`. Writes benchmarks/results/residual_learning.json (layout: docs/benchmarks.md) and
 docs/residual_learning.png (learning curves), and the checkpoints under runs/residual_learning/.
 
-`--robot t1` runs the same learners on the T1 instead (issue 5's "longer run" of the T1 residual
+`--robot t1` runs the same learners on the T1 instead (the longer run of the T1 residual
 and direct training): the retracted T1 walks at 0.25 m/s with its torso 25% heavier, the torso's
 centre of mass 30 mm forward and 10 mm left, and ground friction 0.6, into
 benchmarks/results/residual_learning_t1.json, docs/residual_learning_t1.png and

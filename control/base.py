@@ -26,5 +26,5 @@ class Controller(abc.ABC):
         reference controller solves a deferred MPC here (`ReferenceConfig.defer_mpc`)."""
 
     def stats(self) -> dict:
-        """Solve times and fault counts, with METRICS.md key names."""
+        """Solve times and fault counts, with docs/metrics.md key names."""
         return {}

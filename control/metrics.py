@@ -1,4 +1,4 @@
-"""The numbers of ../shared/METRICS.md, one key name per number, computed from whatever state the caller
+"""The numbers of docs/metrics.md, one key name per number, computed from whatever state the caller
 records: the simulator's ground truth in `stridelab walk` and the bridge, the estimator on a robot
 (`stridelab deploy`, which says so in its JSON). One recorder per run."""
 from __future__ import annotations

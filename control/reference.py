@@ -58,7 +58,7 @@ class ReferenceConfig:
 
     # --- MPC (quadrupeds; bipeds use mpc_biped) ---------------------------------------------------
     mpc: MPCConfig = field(default_factory=MPCConfig)
-    # bipeds: the hardware-tuned weights of the force-and-moment biped MPC (FACTS.md, Hector);
+    # bipeds: the hardware-tuned weights of the force-and-moment biped MPC (as published for the Hector biped);
     # Cheetah's soft position weights let a humanoid's CoM drift over its toes and tip
     # Horizon 10 x 60 ms = 0.6 s: a biped's plan must see the next support. With 10 x 25 ms the
     # plan of the double support before a lift never saw the single support coming, kept half the
@@ -648,7 +648,7 @@ class ReferenceController(Controller):
                 cmd = self._fallback_command(state, f_ref, contact)
             if self.consecutive_wbc_failures >= cfg.max_consecutive_wbc_failures:
                 self._to_stand("whole-body QP failed repeatedly")
-        # METRICS.md: one whole WBC tick is the dynamics terms, the QP and the joint command
+        # docs/metrics.md: one whole WBC tick is the dynamics terms, the QP and the joint command
         self.wbc_times.append(dyn_ms + result.solve_ms + (time.perf_counter() - t_cmd) * 1e3)
         self.tick += 1
         self.t += dt

@@ -25,7 +25,7 @@ task, observations: numpy over a batch of envs of one config). `step` runs both 
 envs/vector_env.py runs them for all of a process's envs at once, with the same results.
 
 Faults: a ControllerFault or a NaN state ends the episode (terminated, info["fault"]); a fall
-(METRICS.md) ends it with info["fell"] = True.
+(docs/metrics.md) ends it with info["fell"] = True.
 """
 from __future__ import annotations
 
@@ -123,7 +123,7 @@ class LocomotionEnv(gym.Env):
         self.biped = spec.kind == "biped"
         physics_dt = c.physics_dt
         if physics_dt is None and c.mode == "direct":
-            # A direct policy's PD law runs once per control tick (500 Hz), as FACTS.md's T1
+            # A direct policy's PD law runs once per control tick (500 Hz), as Booster's T1
             # training does (physics 2 ms, 10 substeps a policy step). Every robot's MJCF says
             # 2 ms but LittleDog's 1 ms, which its reference controller is tuned at (residual
             # mode keeps it). At 2 ms the direct LittleDog follows its 1 ms dynamics to 0.2 mm
@@ -183,7 +183,7 @@ class LocomotionEnv(gym.Env):
         # a direct position policy holds one PD command per policy step: MuJoCo runs the law itself
         self.fast_physics = c.mode == "direct" and self.action_config.kind == "position"
         self._servo_batch = None
-        # called every control tick as f(env, command): how studies/ measure METRICS.md numbers
+        # called every control tick as f(env, command): how studies/ measure docs/metrics.md numbers
         self.tick_callback = None
 
     # --- config helpers ----------------------------------------------------------------------
@@ -575,7 +575,7 @@ def finish_steps(envs: list[LocomotionEnv], actions: np.ndarray, rows: _StateRow
     lin, dq, rot, yaw = rows.lin, rows.dq, rows.rot, rows.yaw
 
     # heading-frame (vx, vy) averaged over the policy step (displacement / time) and the world yaw
-    # rate averaged over its control ticks: the 20 ms samples of METRICS.md's velocity_rmse. (Not
+    # rate averaged over its control ticks: the 20 ms samples of docs/metrics.md's velocity_rmse. (Not
     # the Euler yaw's derivative: with the trot's roll and pitch rocking it differs.)
     ticks = _rows([max(e._ticks, 1) for e in envs])
     start_yaw = _rows([e._start_yaw for e in envs])

@@ -10,7 +10,7 @@ tau = tau_ff + kp (q* - q) + kd (dq* - dq) is evaluated for the newest command (
 command delay), clipped to the effort limits and applied: what a motor driver does with an SDK's
 LowCmd. Without a delay the law runs inside MuJoCo's step (the actuators set as affine servos,
 one call per tick); with one, in Python, one physics step at a time. Fall detection follows
-../shared/METRICS.md ("fell").
+docs/metrics.md ("fell").
 """
 from __future__ import annotations
 
@@ -248,7 +248,7 @@ class Simulator:
     def push(self, velocity: tuple[float, float] | None = None, impulse: tuple[float, float, float] | None = None,
              duration: float = 0.1) -> None:
         """A velocity kick (m/s added to the base's world linear velocity in one step) or an
-        impulse (N s on the base, applied as a constant force over `duration`): METRICS.md."""
+        impulse (N s on the base, applied as a constant force over `duration`): docs/metrics.md."""
         if velocity is not None:
             v = np.zeros(3)
             v[: len(velocity)] = velocity
@@ -307,7 +307,7 @@ class Simulator:
 
     def support_points(self) -> np.ndarray:
         """Ground-contact points of the feet now on the ground (k x 3): point feet give their
-        site, flat soles their four corners (METRICS.md's support polygon)."""
+        site, flat soles their four corners (docs/metrics.md's support polygon)."""
         contact, _ = self.foot_contacts()
         pts = []
         for i, foot in enumerate(self.robot.spec.feet):
@@ -349,7 +349,7 @@ class Simulator:
         return float(z - self.terrain.height(x, y))
 
     def fell(self) -> str | None:
-        """None while upright, else the reason the run counts as a fall (METRICS.md)."""
+        """None while upright, else the reason the run counts as a fall (docs/metrics.md)."""
         return self._fall_reason
 
     def _update_fall(self, steps: int = 1, pose: list | None = None, bad: int | None = None) -> None:

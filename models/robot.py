@@ -1,6 +1,6 @@
 """`load_robot`: one MJCF read by MuJoCo and by Pinocchio, plus its spec and the frame conversion.
 
-The only place where MuJoCo's and Pinocchio's conventions meet (DESIGN.md, "Conventions"):
+The only place where MuJoCo's and Pinocchio's conventions meet (docs/design.md, "Conventions"):
 
     MuJoCo    qpos = [p_world, quat w x y z, joints]   qvel = [v_world, omega_body, dq]
     Pinocchio q    = [p_world, quat x y z w, joints]   v    = [v_body,  omega_body, dq]

@@ -203,7 +203,7 @@ class RobotState:
                                  + self.base_ang_vel.tolist() + self.q.tolist() + self.dq.tolist()))
 
 
-# Solve times are kept for the last this many solves: the medians and p99s of METRICS.md over a
+# Solve times are kept for the last this many solves: the medians and p99s of docs/metrics.md over a
 # run of up to 131 s of 500 Hz ticks, in bounded memory for a training run's millions of ticks
 # (a list per controller grew by ~50 MB an hour per env).
 SOLVE_TIME_WINDOW = 65_536

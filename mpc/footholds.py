@@ -1,4 +1,4 @@
-"""Where each swinging foot lands. Quadrupeds: the Raibert + capture-point heuristic (FACTS.md).
+"""Where each swinging foot lands. Quadrupeds: the Raibert + capture-point heuristic (Raibert's hopping-machine rule plus a capture-point term).
 Bipeds: `CapturePointPlanner`, from the DCM of the linear inverted pendulum (below).
 
     p = p_hip(at touch-down) + v T_stance / 2 + k (v - v_des) + 0.5 sqrt(z/g) (v x omega_des)

@@ -51,7 +51,7 @@ class Gait:
 
 
 # Phase offsets (swing start) by role. Crawl/walk use the lateral sequence HL -> FL -> HR -> FR
-# reordered as in FACTS.md (RL -> FR -> RR -> FL): hind-left, front-right, hind-right, front-left.
+# reordered as published for LittleDog's crawl (RL -> FR -> RR -> FL): hind-left, front-right, hind-right, front-left.
 QUADRUPED_GAITS = {
     "stand": dict(duty=1.0, swing_start={r: 0.0 for r in QUAD_ROLES}, period=0.5),
     "crawl": dict(duty=0.8, swing_start={"HL": 0.0, "FR": 0.25, "HR": 0.5, "FL": 0.75}, static=True, period=1.2),

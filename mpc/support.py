@@ -1,4 +1,4 @@
-"""Support polygons: the stability margin (METRICS.md) and CoM targets for a static crawl."""
+"""Support polygons: the stability margin (docs/metrics.md) and CoM targets for a static crawl."""
 from __future__ import annotations
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""The deploy interface (issue 6): LowCmd / LowState messages shaped like the Booster SDK's and
+"""The deploy interface: LowCmd / LowState messages shaped like the Booster SDK's and
 publish/subscribe channels over an in-process bus or CycloneDDS (`cyclonedds` is imported only when
 the "dds" transport is made).
 

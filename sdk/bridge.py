@@ -26,7 +26,7 @@ does when its controller goes silent.
 Only LowState is published: the Booster message has no fields for the ground-truth base pose, so the
 deploy side works from what a real robot reports. A test that wants the truth reads `bridge.sim`.
 
-Ground truth (`ground_truth()`, `--json FILE`): the bridge measures the walk keys of METRICS.md
+Ground truth (`ground_truth()`, `--json FILE`): the bridge measures the walk keys of docs/metrics.md
 (fell, distance_m, mean_vx, ..., min_stability_margin_m) from the simulator over the window in which
 it applies Custom-mode LowCmds (MotorCmd.mode 3; the first such window): the honest measure of a
 deploy run, to compare with `stridelab walk`. `fell` covers that window only. What follows the window

@@ -8,7 +8,7 @@ are compared, on the robot's clock: t = LowState stamp - the stamp of the first 
 - overall: B is interpolated onto A's times over the span both cover; per joint the RMS of
   q_A - q_B (rad) and dq_A - dq_B (rad/s); `q_rms_rad` / `dq_rms_rad_s` are the RMS over all joints.
 - one gait cycle: each log is folded on the gait period (from the log, or --period) after the
-  first `--skip` seconds (default 2 s, the settle window of METRICS.md) and averaged in 50 phase
+  first `--skip` seconds (default 2 s, the settle window of docs/metrics.md) and averaged in 50 phase
   bins; the RMS gaps are those of the two phase-averaged cycles. Without a period (a standing
   gait) the cycle panel is left out.
 

@@ -1,4 +1,4 @@
-"""The numbers of ../shared/METRICS.md: the recorder lives in stridelab.control.metrics (the deploy
+"""The numbers of docs/metrics.md: the recorder lives in stridelab.control.metrics (the deploy
 runner in sdk/ reports the same keys, and sdk/ may not import studies/); re-exported here."""
 from stridelab.control.metrics import (RMSE_SAMPLE_S, SETTLE_AFTER_GAIT_S, SETTLE_AFTER_START_S,
                                        SETTLE_AFTER_VELOCITY_S, MetricsRecorder)

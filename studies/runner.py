@@ -77,7 +77,7 @@ def run_controller(sim, controller, schedule: CommandSchedule, options: RunOptio
         if not state.is_finite():
             stopped = f"t={sim.t:.3f} s: the simulated state became NaN; stopping"
             break
-        m0 = time.perf_counter()   # measuring is not part of the closed loop (METRICS.md)
+        m0 = time.perf_counter()   # measuring is not part of the closed loop (docs/metrics.md)
         support = sim.support_points()
         cop = sim.center_of_pressure() if biped else None
         recorder.record(sim.t, state, command, sim.com()[:2], support, cop)

@@ -11,7 +11,7 @@ deploy path rebuild exactly the environment a policy was trained in. A training 
 checkpoint.pt (the policy: what eval and export read) and resume.pt (the training state: what a
 resume reads); see rl/checkpoint.py.
 
-Evaluation measures with the same MetricsRecorder as `stridelab walk` (METRICS.md), fed every
+Evaluation measures with the same MetricsRecorder as `stridelab walk` (docs/metrics.md), fed every
 control tick from the environment's tick hook; episodes use held-out seeds (from 100000; training
 seeds are small integers).
 """

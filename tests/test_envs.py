@@ -1,4 +1,4 @@
-"""The gymnasium environments (issue 5): API conformance, physics of the residual and direct paths,
+"""The gymnasium environments: API conformance, physics of the residual and direct paths,
 seeding, randomisation, rewards and faults."""
 import gymnasium as gym
 import numpy as np

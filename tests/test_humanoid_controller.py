@@ -1,4 +1,4 @@
-"""The humanoid side of the reference controller (issue 4, in progress): the same MPC + QP stack,
+"""The humanoid side of the reference controller : the same MPC + QP stack,
 with 6-D sole wrenches and CoP limits from the spec, holds every T1 configuration upright."""
 import numpy as np
 import pytest
@@ -92,7 +92,7 @@ def test_biped_shifts_its_weight_before_the_first_lift():
     assert (sim.com()[1] - y0) * np.sign(stance_y - y0) > 0.0
 
 
-# --- stepping and walking (issue 4; benchmarks/controller_humanoid.py runs the full-length set) ---
+# --- stepping and walking (benchmarks/controller_humanoid.py runs the full-length set) ---
 
 def _run_t1(name, variant, gait, seconds, vx=0.0, vy=0.0, yaw_rate=0.0, push=None):
     robot = load_robot(name, variant)
@@ -145,7 +145,7 @@ def test_t1_standing_takes_a_lateral_kick():
 
 @pytest.mark.parametrize("variant", ["retracted", "rested"])
 def test_t1_walking_takes_a_lateral_kick_at_a_touch_down(variant):
-    """Shortened form of the benchmark's walk_kick (issue 4): 0.3 m/s to the left at 3.8 s, as the
+    """Shortened form of the benchmark's walk_kick: 0.3 m/s to the left at 3.8 s, as the
     left foot touches down walking at 0.2 m/s. The DCM lands past the left sole and the right
     foot's step must cross it; clamped beside the left foot (no tandem step) the T1 fell at
     5.2 s in both variants, with one it steps ahead of the left sole and walks on."""

@@ -1,6 +1,6 @@
 """JointGaitController: the joint-space gait for one-joint legs (Ji-Dog 4).
 
-The walking tests run the real simulator: the issue's target (one body length, 0.6 m, in 20 s on
+The walking tests run the real simulator: the acceptance target (one body length, 0.6 m, in 20 s on
 flat ground without falling) is asserted as is.
 """
 import numpy as np
@@ -12,7 +12,7 @@ from stridelab.models import Command, UserError, load_robot
 from stridelab.studies.commands import CommandSchedule
 from stridelab.studies.runner import RunOptions, run_controller
 
-BODY_LENGTH_M = 0.6   # the issue's target distance: one Ji-Dog 4 body length
+BODY_LENGTH_M = 0.6   # the acceptance target distance: one Ji-Dog 4 body length
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""The layering of DESIGN.md, enforced: imports point down the table, never up."""
+"""The layering of docs/design.md, enforced: imports point down the table, never up."""
 import ast
 from pathlib import Path
 

@@ -1,4 +1,4 @@
-"""The quadruped reference controller, tested against the simulator: shortened forms of the issue's
+"""The quadruped reference controller, tested against the simulator: shortened forms of the
 acceptance runs (benchmarks/controller_quadruped.py runs the full lengths), then its faults."""
 import numpy as np
 import pytest

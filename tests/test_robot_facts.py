@@ -1,4 +1,4 @@
-"""Published facts (../shared/FACTS.md) and the home keyframes, checked on the models."""
+"""Published facts (docs/robots.md) and the home keyframes, checked on the models."""
 import numpy as np
 import pytest
 

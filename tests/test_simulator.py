@@ -1,4 +1,4 @@
-"""The Simulator applies the SDK joint law, delays, pushes and detects falls as METRICS.md says."""
+"""The Simulator applies the SDK joint law, delays, pushes and detects falls as docs/metrics.md says."""
 import numpy as np
 import pytest
 
