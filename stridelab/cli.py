@@ -93,9 +93,13 @@ def progress(total: float, desc: str, unit: str = "s"):
     """A tqdm bar on stderr when it is a terminal, else ProgressLines."""
     if not sys.stderr.isatty():
         return ProgressLines(total, desc, unit)
+    import shutil
+
     from tqdm import tqdm
 
+    # a terminal that reports 0 columns (some pseudo-terminals) would get an empty bar from tqdm
     return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=False,
+                ncols=shutil.get_terminal_size().columns, nrows=shutil.get_terminal_size().lines,
                 bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} {unit} [{elapsed}<{remaining}]")
 
 
