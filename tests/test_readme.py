@@ -15,6 +15,7 @@ import re
 import shlex
 import subprocess
 import sys
+import tempfile
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -239,13 +240,15 @@ def workdir(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def child_env(tmp_path_factory):
+def child_env():
     env = dict(os.environ)
     env.setdefault("MUJOCO_GL", "egl")
-    # Where the environment forbids bytecode files, every child would recompile torch's Python
-    # (~20 s an import on this machine); a cache of this test's own keeps that to the first one.
+    # Where the environment forbids bytecode files (PYTHONDONTWRITEBYTECODE), every child would
+    # recompile the Python of torch, numpy, mujoco, ... at each start (~20 s for torch on a 2-core
+    # machine). A bytecode cache of this test's own, outside the source tree, keeps that to the
+    # first run (Python checks each cached file against its source).
     env.pop("PYTHONDONTWRITEBYTECODE", None)
-    env["PYTHONPYCACHEPREFIX"] = str(tmp_path_factory.mktemp("pycache"))
+    env["PYTHONPYCACHEPREFIX"] = str(Path(tempfile.gettempdir()) / "stridelab-readme-test-pycache")
     return env
 
 
