@@ -210,3 +210,15 @@ def test_walk_logs_progress_lines_when_stderr_is_not_a_terminal(monkeypatch, cap
     assert "real time, ETA" in lines[0]
     done = [float(ln.split(": ")[1].split("/")[0]) for ln in lines]
     assert done == sorted(done) and 0.35 <= done[-1] <= 0.5     # reported every 0.1 s of sim time
+
+
+def test_a_reader_that_stops_reading_is_not_a_traceback():
+    import os
+
+    read_end, write_end = os.pipe()
+    os.close(read_end)                     # `| head` that has already gone: every write fails
+    proc = subprocess.run([sys.executable, "-m", "stridelab", "robots", "--json"], stdout=write_end,
+                          stderr=subprocess.PIPE, text=True, timeout=120)
+    os.close(write_end)
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr
