@@ -28,12 +28,13 @@ README = ROOT / "README.md"
 DOCS = sorted((ROOT / "docs").glob("*.md"))
 
 SETUP_COMMANDS = [
-    "pip install -e . && stridelab walk --robot littledog --gait trot --seconds 10 --video littledog_trot.mp4",
+    "pip install -U pip && pip install -e . && stridelab walk --robot littledog --gait trot --seconds 10 "
+    "--video littledog_trot.mp4",
     'pip install -e ".[test]" && python -m pytest -q',
 ]
 # Set-up parts that are not rerun here: the package is already installed (this test imports it),
 # and the test suite is not run from inside itself (CI runs it: .ci/run).
-NOT_RERUN = {"pip install -e .", 'pip install -e ".[test]"', "python -m pytest -q"}
+NOT_RERUN = {"pip install -U pip", "pip install -e .", 'pip install -e ".[test]"', "python -m pytest -q"}
 COMMAND_STARTS = ("stridelab ", "pip install", "python -m pytest")
 TIMEOUT_S = 240
 
