@@ -3,7 +3,7 @@
     python benchmarks/controller_humanoid.py [--out benchmarks/results/controller_humanoid.json]
                                              [--only RUN,RUN]
 
-Every run reports the metrics of docs/metrics.md (walk's JSON keys); each target of the issue
+Every run reports the metrics of docs/metrics.md (walk's JSON keys); each acceptance target
 is checked against the measured value and listed with `pass` true or false. Nothing is tuned here:
 the controllers run with their defaults, exactly as `stridelab walk --robot t1 ...` does.
 
