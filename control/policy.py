@@ -261,16 +261,16 @@ def load_policy_controller(path, robot) -> Controller:
     import json
     from pathlib import Path
 
-    import torch
-
     from .factory import make_reference_controller
     from .observation import actor_names
 
     p = Path(path)
     if not p.is_file():
         raise UserError(f"policy file '{path}' not found; export one with `stridelab export --checkpoint ... --out {p.name}`")
+    from stridelab.rl.export import load_exported_policy
+
     try:
-        module = torch.jit.load(str(p), map_location="cpu")
+        module = load_exported_policy(p)         # a .pt2 export, or a TorchScript one of earlier versions
         layout = json.loads(module.layout_json)
     except Exception as exc:
         raise UserError(f"'{path}' is not a policy exported by `stridelab export` ({exc.__class__.__name__})") from None

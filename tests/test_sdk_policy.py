@@ -1,4 +1,4 @@
-"""Learned controllers behind the deploy runner: a TorchScript policy with its layout (rl/export.py's
+"""Learned controllers behind the deploy runner: a policy export with its layout (rl/export.py's
 format), loaded by control.policy.load_policy_controller and checked against the robot before
 anything moves, and residual / direct policies that run behind the estimator."""
 import json

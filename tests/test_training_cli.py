@@ -1,5 +1,4 @@
 """`stridelab train | eval | export` end to end with tiny budgets, and their faults."""
-import inspect
 import json
 import os
 import shutil
@@ -281,14 +280,6 @@ def test_eval_says_why_it_exits_non_zero(residual_run, tmp_path, capsys, monkeyp
     assert printed.err == "" and json.loads(printed.out)["exit_reason"] is None
 
 
-def _deploy_loads_pt2() -> bool:
-    from stridelab.control import policy
-    return "load_exported_policy" in inspect.getsource(policy.load_policy_controller)
-
-
-@pytest.mark.xfail(not _deploy_loads_pt2(), strict=True,
-                   reason="control/policy.py's load_policy_controller still reads exports with torch.jit.load; "
-                          "it needs stridelab.rl.export.load_exported_policy to read .pt2 exports")
 def test_an_exported_policy_acts_the_same_in_deploy_as_in_training(residual_run, tmp_path):
     """load_policy_controller (what sdk/deploy.py runs) builds the same actor observation from a
     RobotState as the training env, so the exported policy takes the same action."""
