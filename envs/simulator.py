@@ -101,6 +101,18 @@ class Simulator:
         self.rng = np.random.default_rng(seed)
         self.reset()
 
+    def scale_effort(self, factor: float) -> None:
+        """Motors `factor` times as strong as the spec says: every joint torque clips at factor x
+        its effort limit (a motor-strength study). The controllers keep the spec's limits."""
+        if not (math.isfinite(factor) and factor > 0):
+            raise UserError(f"motor strength factor must be a positive number, got {factor}")
+        self._effort = np.asarray(self.robot.spec.effort, dtype=float) * float(factor)
+        m, limits = self.model, np.c_[-self._effort, self._effort]
+        m.actuator_ctrlrange[:] = limits        # torque motors (the delayed path) clip their ctrl
+        m.actuator_forcerange[:] = limits       # the servo actuators clip their force
+        if self._servo:
+            self._torque_actuators[5][:] = limits
+
     # --- lifecycle ---------------------------------------------------------------------------
     def reset(self, qpos: np.ndarray | None = None, perturb: float = 0.0, seed: int | None = None) -> RobotState:
         """Back to the home keyframe (or `qpos`), joints perturbed uniformly by +-perturb rad."""

@@ -569,6 +569,8 @@ def build_parser() -> argparse.ArgumentParser:
                    add_help=False)
     sub.add_parser("deploy", help="run a controller through LowState/LowCmd (see `stridelab deploy -h`)",
                    add_help=False)
+    sub.add_parser("study", help="run controllers x scenarios x seeds and report them (see `stridelab study -h`)",
+                   add_help=False)
     sub.add_parser("compare-logs", help="compare the joints of two deploy logs (see `stridelab compare-logs -h`)",
                    add_help=False)
     return parser
@@ -577,7 +579,7 @@ def build_parser() -> argparse.ArgumentParser:
 # Commands whose parsers live with their layer (the SDK's bridge and deploy runner also run as
 # `python -m stridelab.sdk.bridge` / `... .deploy`, which is how tests start them as processes).
 DELEGATED = {"bridge": "stridelab.sdk.bridge", "deploy": "stridelab.sdk.deploy",
-             "compare-logs": "stridelab.sdk.compare_logs"}
+             "compare-logs": "stridelab.sdk.compare_logs", "study": "stridelab.studies.study"}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -29,6 +29,9 @@ class RunOptions:
     video_size: tuple = (320, 240)
     plot: str | None = None
     on_progress: object = None          # callable(sim_seconds_done)
+    # callable(sim, state, command, compute_s) after every control tick: compute_s is the wall
+    # time of the controller's act() on that tick (studies' extra keys, studies/cells.py)
+    on_tick: object = None
     trace: dict = field(default_factory=dict)
 
 
@@ -67,17 +70,21 @@ def run_controller(sim, controller, schedule: CommandSchedule, options: RunOptio
         if options.push_at is not None and not pushed and t >= options.push_at:
             sim.push(velocity=options.push_vel)
             pushed = True
+        a0 = time.perf_counter()
         try:
             joint_command = controller.act(state, command)
         except ControllerFault as exc:
             stopped = str(exc)
             break
+        compute_s = time.perf_counter() - a0
         sim.step(joint_command, n_sub)
         state = sim.state()
         if not state.is_finite():
             stopped = f"t={sim.t:.3f} s: the simulated state became NaN; stopping"
             break
         m0 = time.perf_counter()   # measuring is not part of the closed loop (docs/metrics.md)
+        if options.on_tick is not None:
+            options.on_tick(sim, state, command, compute_s)
         support = sim.support_points()
         cop = sim.center_of_pressure() if biped else None
         recorder.record(sim.t, state, command, sim.com()[:2], support, cop)
