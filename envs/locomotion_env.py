@@ -41,7 +41,7 @@ from stridelab.models import Command, JointCommand, RobotState, UserError, load_
 from stridelab.models.types import quat_rows_to_rotmat, quat_yaw
 
 from .randomization import DomainRandomization, Perturbation, restore_nominal
-from .rewards import REWARD_SETS, StepInfo, check_weights, compute_reward
+from .rewards import REWARD_SETS, REWARD_SHAPING, StepInfo, check_weights, compute_reward, tracking_sigma
 from .servo_batch import ServoBatch, ServoRows
 from .simulator import Simulator
 
@@ -69,6 +69,9 @@ class EnvConfig:
     yaw_rate_range: tuple[float, float] | None = None
     resample_s: float = 4.0
     still_share: float = 0.1                # share of resampled commands that are "stand still"
+    joystick: bool | None = None            # None: on in direct mode. On, a resampled command moves one
+                                            # axis alone in most draws (vx, vy or yaw rate, each uniform in
+                                            # its range, slow ones as likely as fast), all three otherwise
     goal_distance: float = 2.0
     goal_radius: float = 0.15
     terrain: str = "flat"
@@ -78,8 +81,11 @@ class EnvConfig:
                                                      "base_vel": 0.05})   # std per actor group
     init_joint_noise: float = 0.0
     actor_base_velocity: bool | None = None  # None: quadrupeds yes (motion capture / the Ji-Dog state), bipeds no
-    reward_set: str | None = None           # None: t1_thesis (T1), jidog_proposal (Ji-Dog), velocity_tracking
+    reward_set: str | None = None           # None: t1_thesis (T1), jidog_proposal (Ji-Dog), else locomotion
+                                            # in direct mode and velocity_tracking in residual mode
     reward_weights: dict = field(default_factory=dict)   # overrides on top of the set
+    reward_per_second: bool | None = None   # weights per second (x policy_dt); None: the set's (rewards.py)
+    reward_clip_min: float | None = None    # the step total clipped from below; None: the set's
 
     @classmethod
     def from_dict(cls, d: dict) -> "EnvConfig":
@@ -140,6 +146,15 @@ class LocomotionEnv(gym.Env):
         weights.update(c.reward_weights)
         check_weights(weights)
         self.weights = weights
+        self.reward_set = reward_set
+        shaping = REWARD_SHAPING.get(reward_set, {})
+        self.reward_shaping = {
+            "per_second": bool(shaping.get("per_second", False) if c.reward_per_second is None else c.reward_per_second),
+            "clip_min": shaping.get("clip_min") if c.reward_clip_min is None else float(c.reward_clip_min)}
+        lim = spec.limits
+        self.tracking_sigma = tracking_sigma(float(lim.get("max_vx", 0.5)), float(lim.get("max_vy", 0.0)),
+                                             float(lim.get("max_yaw_rate", 0.0)))
+        self.joystick = c.mode == "direct" if c.joystick is None else bool(c.joystick)
         action = ActionConfig(mode=c.mode, kind=c.action_kind, scale=c.action_scale)
         if c.action_reference_scales is not None:
             action.reference_scales = tuple(c.action_reference_scales)
@@ -150,8 +165,10 @@ class LocomotionEnv(gym.Env):
             self.controller = ResidualController(reference, self.action_config)
         else:
             from stridelab.mpc import make_gait
+            gait = make_gait(self.gait_name, spec)
             self.controller = PolicyController(self.robot, self.action_config, control_dt=c.control_dt,
-                                               phase_period=make_gait(self.gait_name, spec).period)
+                                               phase_period=gait.period)
+            self._clock_gait = gait
         self.control_dt = self.controller.control_dt
         self.n_sub = int(round(self.control_dt / self.sim.dt))
         self.n_control = int(round(c.policy_dt / self.control_dt))
@@ -180,6 +197,7 @@ class LocomotionEnv(gym.Env):
         self._noise = self._noise_vector()
         self._renderer = None
         self._nominal_foot_y = self._feet_pos()[:, 1].copy()
+        self._clock_swing_start = self._clock_offsets() if c.mode == "direct" else None
         # a direct position policy holds one PD command per policy step: MuJoCo runs the law itself
         self.fast_physics = c.mode == "direct" and self.action_config.kind == "position"
         self._servo_batch = None
@@ -192,7 +210,7 @@ class LocomotionEnv(gym.Env):
             return "t1_thesis"
         if self.spec_.name.startswith("jidog"):
             return "jidog_proposal"
-        return "velocity_tracking"
+        return "locomotion" if self.config.mode == "direct" else "velocity_tracking"
 
     def _command_ranges(self) -> None:
         c, lim = self.config, self.spec_.limits
@@ -204,6 +222,13 @@ class LocomotionEnv(gym.Env):
         self.vx_range = tuple(c.vx_range or (-0.5 * vmax, vmax))
         self.vy_range = tuple(c.vy_range or (-vy, vy))
         self.yaw_range = tuple(c.yaw_rate_range or (-wz, wz))
+
+    def _clock_offsets(self) -> np.ndarray:
+        """Per foot, the phase where the direct policy's gait clock starts its swing (its gait's
+        swing_start by the foot's role, from where the foot stands at home)."""
+        from stridelab.mpc.gait import foot_roles
+        roles = foot_roles(self.spec_, self._feet_pos() - self.sim.data.qpos[:3])
+        return np.array([self._clock_gait.swing_start[r] for r in roles])
 
     def _joint_ranges(self) -> tuple[np.ndarray, np.ndarray]:
         m = self.sim.model
@@ -372,6 +397,10 @@ class LocomotionEnv(gym.Env):
         else:
             self.command_vec = np.array([rng.uniform(*self.vx_range), rng.uniform(*self.vy_range),
                                          rng.uniform(*self.yaw_range)])
+            if self.joystick:   # one axis alone: vx 40%, vy 15%, yaw rate 15%; all three 30%
+                k = rng.choice(4, p=(0.4, 0.15, 0.15, 0.3))
+                if k < 3:
+                    self.command_vec = np.where(np.arange(3) == k, self.command_vec, 0.0)
         self.t_resample = self.steps * self.config.policy_dt + self.config.resample_s
 
     def _sample_goal(self, rng) -> None:
@@ -520,9 +549,9 @@ def advance_servo(envs: list[LocomotionEnv], actions: np.ndarray) -> _StateRows:
     ActionMap.direct's q* = home + scale a with the spec's gains, times the env's randomised
     gain scales) in numpy over the batch; then every env's physics in one ServoBatch call
     (envs/servo_batch.py: the compiled core, or Simulator.step_servo env by env), which also
-    reads the new states back as rows; then what the step leaves for finish_steps (the yaw rate
-    and torques, sampled once at its end, feet air time, the NaN check) over the batch again,
-    from those rows, which it returns."""
+    reads the new states back as rows; then what the step leaves for finish_steps (the yaw rate,
+    the heading's change over the step divided by its time, i.e. its average; the torques, sampled
+    at its end; feet air time; the NaN check) over the batch again, from those rows, which it returns."""
     e0 = envs[0]
     amap = e0.controller.map
     q_des = amap.position_targets(actions)
@@ -546,7 +575,8 @@ def advance_servo(envs: list[LocomotionEnv], actions: np.ndarray) -> _StateRows:
     # come and go within 20 ms (the body-contact clock counts 20 ms steps of its 0.2 s)
     out = e0.servo_batch.step([e.sim for e in envs], q_des, kp, kd, n_steps)
     rows = _StateRows.of_servo(envs, out)
-    yaw_rate = np.einsum("ki,ki->k", rows.rot[:, 2, :], rows.ang)     # world yaw rate, (R w)[2]
+    start_yaw = np.array([e._start_yaw for e in envs])
+    yaw_rate = ((rows.yaw - start_yaw + np.pi) % (2 * np.pi) - np.pi) / (n_steps * e0.sim.dt)
     air_time = np.where(rows.contact, 0.0, _rows([e.air_time for e in envs]) + e0.config.policy_dt)
     finite = rows.finite()
     for k, e in enumerate(envs):
@@ -604,6 +634,14 @@ def finish_steps(envs: list[LocomotionEnv], actions: np.ndarray, rows: _StateRow
         feet_distance, feet_distance_ref = np.zeros(len(envs)), 0.0
     if c.mode == "residual" and hasattr(e0.controller.reference, "scheduler"):
         swing = ~np.array([e.controller.reference.scheduler.contact() for e in envs], dtype=bool)
+    elif e0._clock_swing_start is not None and e0.nf:
+        # the policy's phase clock: foot i swings while (phase - swing_start_i) mod 1 < 1 - duty,
+        # and no foot while the command is to stand still
+        phase = _rows([e.controller.phase for e in envs])
+        swing = ((phase[:, None] - e0._clock_swing_start) % 1.0) < 1.0 - e0._clock_gait.duty
+        moving = np.array([np.any(e.command_vec != 0.0) for e in envs]) if c.task == "velocity" \
+            else np.ones(len(envs), dtype=bool)
+        swing &= moving[:, None]
     else:
         swing = np.zeros((len(envs), e0.nf), dtype=bool)
     goal_dist, goal_progress, reached = None, 0.0, np.zeros(len(envs), dtype=bool)
@@ -624,8 +662,8 @@ def finish_steps(envs: list[LocomotionEnv], actions: np.ndarray, rows: _StateRow
         collisions=rows.bad, contact=rows.contact, swing_planned=swing,
         feet_vel=feet_vel, feet_yaw_err=feet_yaw, feet_roll=feet_roll, feet_distance=feet_distance,
         feet_distance_ref=feet_distance_ref, fell=fell | faulted, dt=c.policy_dt, goal_dist=goal_dist,
-        goal_progress=goal_progress, goal_reached=reached)
-    rewards, terms = compute_reward(e0.weights, info)
+        goal_progress=goal_progress, goal_reached=reached, sigma=e0.tracking_sigma)
+    rewards, terms = compute_reward(e0.weights, info, **e0.reward_shaping)
 
     terminated = fell | faulted
     truncated = np.zeros(len(envs), dtype=bool)

@@ -8,7 +8,16 @@ weight * value per name, so the training log can show which term drives the retu
 - "t1_thesis": the seed thesis's table A.2 for the T1 (weights as published);
 - "jidog_proposal": the Ji-Dog proposal's list (goal, progress, mass-centre height, velocity,
   stability, energy, fall, contact pattern; its k1..k6 are unpublished, chosen here);
-- "velocity_tracking": LittleDog's velocity-tracking set (tracking kernels + small regularisers).
+- "velocity_tracking": LittleDog's velocity-tracking set (tracking kernels + small regularisers);
+- "locomotion": the default for learning from scratch (direct mode on the quadrupeds but Ji-Dog),
+  in the legged_gym manner: bounded tracking kernels whose widths come from the robot's command
+  limits, feet contacts that follow the phase clock, the usual regularisers.
+
+A set may also say how the weighted sum is shaped (`REWARD_SHAPING`): `per_second` multiplies
+every weight by the policy step (so a weight is per second of control and every robot and rate
+sits in the same range) and `clip_min` clips the total from below. "locomotion" clips at 0: with
+no step worth less than nothing, ending an episode early never pays, so a learner cannot find the
+fall that a negative step total makes the best policy.
 """
 from __future__ import annotations
 
@@ -19,6 +28,17 @@ import numpy as np
 from stridelab.models.types import rotmat_to_rpy
 
 TRACKING_SIGMA = 0.25     # exp(-err^2 / sigma), as legged_gym's tracking_sigma (m/s)^2
+# "locomotion": the kernels' width per axis, a share of the spec's command limit: at 0.25, LittleDog
+# (max_vx 0.5 m/s) standing still under a 0.1 m/s command earns exp(-0.1^2 / 0.125^2) = 0.53 of the
+# vx kernel, under 0.3 m/s 0.003; legged_gym's fixed 0.25 (m/s)^2 would pay 0.96 and 0.70
+SIGMA_SHARE = 0.25
+
+
+def tracking_sigma(max_vx: float, max_vy: float, max_yaw_rate: float, share: float = SIGMA_SHARE) -> np.ndarray:
+    """Per-axis kernel widths (sigma in exp(-err^2 / sigma)) from a robot's command limits; an
+    axis without a limit gets the vx one's."""
+    limits = np.array([max_vx, max_vy or max_vx, max_yaw_rate or max_vx], dtype=float)
+    return (share * limits) ** 2
 
 
 @dataclass
@@ -46,7 +66,8 @@ class StepInfo:
     q_high: np.ndarray
     collisions: int            # non-foot robot geoms touching the ground
     contact: np.ndarray        # per foot
-    swing_planned: np.ndarray  # per foot: the gait phase says "swing" (a clock where no reference)
+    swing_planned: np.ndarray  # per foot: the gait says "swing" (the reference's scheduler, or the
+                               # policy's phase clock; never while the command is to stand still)
     feet_vel: np.ndarray       # per foot world velocity (k x 3)
     feet_yaw_err: np.ndarray   # per foot yaw relative to the base (flat feet; zeros otherwise)
     feet_roll: np.ndarray
@@ -57,6 +78,7 @@ class StepInfo:
     goal_dist: float | None = None          # goal task: distance to the goal (m)
     goal_progress: float = 0.0              # goal task: distance gained this step (m)
     goal_reached: bool = False
+    sigma: np.ndarray | None = None         # per-axis tracking widths (tracking_sigma); None: TRACKING_SIGMA
 
     @property
     def rpy(self) -> np.ndarray:
@@ -83,6 +105,21 @@ def tracking_vy(i: StepInfo):
 
 def tracking_yaw(i: StepInfo):
     return np.exp(-(i.cmd[..., 2] - i.vel[..., 2]) ** 2 / TRACKING_SIGMA)
+
+
+def _sigma(i: StepInfo) -> np.ndarray:
+    return np.full(3, TRACKING_SIGMA) if i.sigma is None else np.asarray(i.sigma)
+
+
+def tracking_lin_vel(i: StepInfo):
+    """exp(-(ex^2 / sx + ey^2 / sy)): one kernel over vx and vy, each axis at its own width, so a
+    policy that stands still under a forward command earns nothing for the vy it does not make."""
+    s, e = _sigma(i), i.cmd[..., :2] - i.vel[..., :2]
+    return np.exp(-(e[..., 0] ** 2 / s[0] + e[..., 1] ** 2 / s[1]))
+
+
+def tracking_ang_vel(i: StepInfo):
+    return np.exp(-(i.cmd[..., 2] - i.vel[..., 2]) ** 2 / _sigma(i)[2])
 
 
 def tracking_error_sq(i: StepInfo):
@@ -150,6 +187,14 @@ def feet_swing(i: StepInfo):
     return np.mean(i.swing_planned & ~i.contact, axis=-1)
 
 
+def feet_phase(i: StepInfo):
+    """Share of the feet whose contact is what the gait clock says (down in stance, up in swing);
+    under a stand-still command every foot is planned down."""
+    if i.contact.shape[-1] == 0:
+        return np.zeros(i.contact.shape[:-1])
+    return np.mean(i.swing_planned != i.contact, axis=-1)
+
+
 def feet_slip(i: StepInfo):
     v = i.feet_vel * i.contact[..., None]         # the feet on the ground
     return np.sum(v * v, axis=(-2, -1))
@@ -211,9 +256,9 @@ def goal(i: StepInfo):
 
 
 TERMS = {f.__name__: f for f in (
-    survival, tracking_vx, tracking_vy, tracking_yaw, tracking_error_sq, base_height, orientation, torque,
+    survival, tracking_vx, tracking_vy, tracking_yaw, tracking_lin_vel, tracking_ang_vel, tracking_error_sq, base_height, orientation, torque,
     torque_tiredness, power, lin_vel_z, ang_vel_xy, joint_velocity, joint_acceleration, base_acceleration,
-    action_rate, joint_position_limit, collision, feet_swing, feet_slip, feet_yaw, feet_roll, feet_distance,
+    action_rate, joint_position_limit, collision, feet_swing, feet_phase, feet_slip, feet_yaw, feet_roll, feet_distance,
     energy, stability, mass_centre, velocity, fall, contact_pattern, progress, goal_progress, goal)}
 
 REWARD_SETS = {
@@ -233,17 +278,32 @@ REWARD_SETS = {
         "tracking_error_sq": -2.0, "orientation": -2.0, "lin_vel_z": -1.0, "ang_vel_xy": -0.05,
         "torque_tiredness": -0.01, "action_rate": -0.05, "collision": -1.0, "fall": -10.0,
     },
+    "locomotion": {   # per second of control (REWARD_SHAPING); legged_gym's scales where it has them
+        "tracking_lin_vel": 1.0, "tracking_ang_vel": 0.5, "feet_phase": 0.5,
+        "lin_vel_z": -2.0, "ang_vel_xy": -0.01, "orientation": -1.0, "base_height": -20.0,
+        "torque_tiredness": -0.02, "action_rate": -0.01, "collision": -1.0,
+    },
 }
 
+# how a set's weighted sum is shaped (compute_reward's per_second and clip_min); sets not named: none
+REWARD_SHAPING = {"locomotion": {"per_second": True, "clip_min": 0.0}}
 
-def compute_reward(weights: dict[str, float], info: StepInfo) -> tuple:
+
+def compute_reward(weights: dict[str, float], info: StepInfo, per_second: bool = False,
+                   clip_min: float | None = None) -> tuple:
     """(total, {name: weight * term}), one value per env (envs/locomotion_env.py's finish_steps
-    fills every field with a leading env axis; without one, 0-d arrays for a single env)."""
-    terms = {name: w * TERMS[name](info) for name, w in weights.items() if w != 0.0}
+    fills every field with a leading env axis; without one, 0-d arrays for a single env).
+    per_second: each weight is per second, multiplied by the step `info.dt`; clip_min: the total
+    is clipped from below (the terms are logged unclipped)."""
+    scale = float(info.dt) if per_second else 1.0
+    terms = {name: (w * scale) * TERMS[name](info) for name, w in weights.items() if w != 0.0}
     shape = np.shape(info.vel)[:-1]
     # a term that does not depend on the env (no goal in a velocity task) is a scalar: one per env
     terms = {name: v if np.shape(v) == shape else np.full(shape, v, dtype=float) for name, v in terms.items()}
-    return sum(terms.values()) if terms else np.zeros(shape), terms
+    total = sum(terms.values()) if terms else np.zeros(shape)
+    if clip_min is not None:
+        total = np.maximum(total, clip_min)
+    return total, terms
 
 
 def check_weights(weights: dict[str, float]) -> None:
