@@ -21,22 +21,48 @@ def _bounds(low, high, act_dim: int) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 class Actor(nn.Module):
-    """Deterministic tanh-bounded actor (TD3). The last layer starts near zero, so the first action is
-    the middle of the action box: for a residual policy with a symmetric box that is "no correction"."""
+    """Deterministic tanh-bounded actor (TD3): gate * tanh(net(obs)), scaled to the action box.
+
+    With `output_gate` (the default) the gate is a learned per-action scale that starts at 0, so
+    the untrained actor gives the middle of the box for every observation: for a residual policy
+    with a symmetric box that is "no correction", the base controller itself. The gate still
+    learns (its gradient is dQ/da times tanh(net), which is not zero) and the network behind it
+    too once the gate has moved. Adam moves the gate by at most about `lr` per actor update, so
+    the policy's reach grows with training: an actor whose first few hundred updates climb a
+    critic that has seen 1000 transitions (TD3's actor then runs into the box's corners: LittleDog's
+    torque residual, mean |a| 0.83 after 250 updates, 0.999 after 500, falls in 0.3 s) stays within
+    a few percent of its box. The gate is clamped to [-1, 1].
+
+    Without it the last layer starts uniform in +-`last_layer_scale`, its bias at zero (at 0 both
+    are exactly zero: the untrained output is the box's middle too, and it still learns, since
+    the last layer's gradient is the hidden features times the output's and tanh'(0) = 1)."""
 
     def __init__(self, obs_dim: int, act_dim: int, low, high, hidden: tuple[int, ...] = (256, 256),
-                 last_layer_scale: float = 1e-3):
+                 last_layer_scale: float = 1e-3, output_gate: bool = True):
         super().__init__()
         self.net = mlp(obs_dim, hidden, act_dim)
         last = self.net[-1]
-        nn.init.uniform_(last.weight, -last_layer_scale, last_layer_scale)
+        if output_gate:   # the layer keeps torch's init: tanh(net) must not be 0 for the gate to learn
+            self.gate = nn.Parameter(torch.zeros(act_dim))
+        else:
+            nn.init.uniform_(last.weight, -last_layer_scale, last_layer_scale)
+            self.gate = None
         nn.init.zeros_(last.bias)
         low, high = _bounds(low, high, act_dim)
         self.register_buffer("action_scale", (high - low) / 2)
         self.register_buffer("action_bias", (high + low) / 2)
 
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
+        # an actor saved without a gate acts as one whose gate is fully open
+        if self.gate is not None and prefix + "gate" not in state_dict:
+            state_dict[prefix + "gate"] = torch.ones_like(self.gate)
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.net(obs)) * self.action_scale + self.action_bias
+        out = torch.tanh(self.net(obs))
+        if self.gate is not None:
+            out = out * self.gate.clamp(-1.0, 1.0)
+        return out * self.action_scale + self.action_bias
 
 
 class TwinQ(nn.Module):
@@ -82,10 +108,13 @@ class DistributionalTwinQ(nn.Module):
 
 class GaussianActor(nn.Module):
     """PPO policy: Gaussian with a state-independent log std. `forward` is the deterministic (mean)
-    action clipped to the box, which is what gets exported; `distribution` is used for training."""
+    action clipped to the box, which is what gets exported; `distribution` is used for training.
+    The mean's last layer starts orthogonal with gain `last_layer_scale`, its bias zero: at 0 (the
+    default) the untrained mean is the middle of the box (a residual's "no correction") while the
+    exploration std stays `init_log_std`'s."""
 
     def __init__(self, obs_dim: int, act_dim: int, low, high, hidden: tuple[int, ...] = (64, 64),
-                 init_log_std: float = 0.0, last_layer_scale: float = 0.01):
+                 init_log_std: float = 0.0, last_layer_scale: float = 0.0):
         super().__init__()
         self.mean_net = mlp(obs_dim, hidden, act_dim, activation=nn.Tanh)
         last = self.mean_net[-1]

@@ -8,6 +8,7 @@ cannot drift away from what the program does. The README's wording and links are
 """
 from __future__ import annotations
 
+import csv
 import json
 import os
 import random
@@ -149,6 +150,21 @@ def check_show(argv, proc, cwd):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f"{png} is not a PNG"
 
 
+def check_study(argv, proc, cwd):
+    expect_rc(proc)
+    action, target = argv[1], argv[2]
+    if action == "run":
+        out = cwd / flag(argv, "--out")
+        with open(out / "results.csv") as f:
+            rows = list(csv.DictReader(f))
+        assert rows and all(r["error"] == "" for r in rows), [r["error"] for r in rows if r["error"]]
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["cells"] and summary["paired_differences"]
+    else:
+        page = (cwd / target / "report.html").read_text()
+        assert "<table>" in page and "data:image/png;base64," in page
+
+
 def check_deploy(argv, proc, cwd):
     expect_rc(proc)
     summary = stdout_json(proc)
@@ -171,6 +187,7 @@ RULES: dict[str, Rule] = {
                  check=check_eval),
     "export": Rule({"--checkpoint", "--out"}, check=check_export),
     "robots": Rule({"--json"}, check=check_robots),
+    "study": Rule({"--out", "--workers", "--resume"}, check=check_study),
     "show": Rule({"--robot", "--variant", "--terrain", "--out", "--width", "--height"}, check=check_show),
     # bridge + deploy run together (see test_readme_command); the bridge must outlast the deploy
     # (started a few seconds after it), both on a DDS domain of their own
@@ -236,8 +253,16 @@ def steps() -> list[tuple[str, list[str]]]:
 
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory):
-    """One folder for every README command, so eval and export find what train wrote."""
-    return tmp_path_factory.mktemp("readme")
+    """One folder for every README command, so eval and export find what train wrote. The example
+    study files are copied in (README paths are relative to a clone), their runs cut to 3 s."""
+    work = tmp_path_factory.mktemp("readme")
+    for src in (ROOT / "studies" / "examples").glob("*.toml"):
+        dst = work / "studies" / "examples" / src.name
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        text, n = re.subn(r"(?m)^seconds = [\d.]+$", "seconds = 3.0", src.read_text())
+        assert n, f"{src} has no seconds line to shorten"
+        dst.write_text(text)
+    return work
 
 
 @pytest.fixture(scope="module")
