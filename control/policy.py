@@ -295,7 +295,8 @@ def load_policy_controller(path, robot) -> Controller:
         raise UserError(f"policy '{path}' does not match this robot: {'; '.join(diffs)}")
     policy_dt = float(meta.get("policy_dt", 0.02))
     if action.mode == "residual":
-        reference = make_reference_controller(robot, meta.get("gait") or "trot")
+        reference = make_reference_controller(robot, meta.get("gait") or "trot",
+                                              kind=(meta.get("env") or {}).get("base_controller", "reference"))
         return ResidualController(reference, action, policy=module, policy_dt=policy_dt, base_velocity=base_velocity)
     return PolicyController(robot, action, policy=module, policy_dt=policy_dt,
                             control_dt=float(meta.get("control_dt", 0.002)),

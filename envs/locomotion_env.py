@@ -57,6 +57,7 @@ class EnvConfig:
     action_kind: str | None = None          # control/policy.py ActionConfig.kind
     action_scale: float | None = None
     action_reference_scales: tuple[float, float, float, float] | None = None   # "reference" kind bounds
+    base_controller: str = "reference"      # residual mode: "reference" | "reference_integral" (control/factory.py)
     task: str = "velocity"
     gait: str | None = None                 # None: trot (quadrupeds), walk (bipeds)
     policy_dt: float = 0.02
@@ -161,7 +162,8 @@ class LocomotionEnv(gym.Env):
         self.action_config = action.resolved()
 
         if c.mode == "residual":
-            reference = make_reference_controller(self.robot, self.gait_name, terrain=self.sim.terrain)
+            reference = make_reference_controller(self.robot, self.gait_name, terrain=self.sim.terrain,
+                                                  kind=c.base_controller)
             self.controller = ResidualController(reference, self.action_config)
         else:
             from stridelab.mpc import make_gait

@@ -34,7 +34,8 @@ change is counted in `clip_events` (per joint) and flagged per row of the log.
 
 What the controller sees: robot_state_from_low_state of the newest LowState. A robot reports no base
 position, base linear velocity or foot contacts: "stand" needs none of them; "reference" (unchanged),
-"policy" and "residual" (control/policy.py, from a TorchScript export whose layout is checked against
+"reference_integral" (the same with offset-free velocity tracking, control/integral.py), "policy" and
+"residual" (control/policy.py, from a TorchScript export whose layout is checked against
 the robot) run behind the IMU + leg-kinematics Kalman filter (control/estimated.py), which fills them in.
 The JSON's walk keys (distance_m, mean_vx, ...) are then the estimator's, over custom mode, and say so
 in `metrics_source`. Against `stridelab bridge` the honest numbers are the bridge's own --json
@@ -76,7 +77,7 @@ from .messages import (MODE_CUSTOM, MODE_DAMPING, MODE_PREPARE, MOTOR_FIELDS, Lo
                        robot_state_from_low_state)
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
-CONTROLLERS = ("stand", "reference", "policy", "residual")
+CONTROLLERS = ("stand", "reference", "reference_integral", "policy", "residual")
 MODE_NAMES = {MODE_DAMPING: "damping", MODE_PREPARE: "prepare", MODE_CUSTOM: "custom"}
 
 
@@ -272,7 +273,7 @@ def load_deploy_config(source, base_dir: Path | None = None) -> DeployConfig:
             raise UserError(f"{where}: policy file {str(p)!r} not found (controller.policy_path)")
         policy_path = str(p)
     gait = None
-    if cfg_name == "reference":
+    if cfg_name in ("reference", "reference_integral"):
         from stridelab.mpc import make_gait
         gait = str(ctrl.get("gait") or ("trot" if spec.kind == "quadruped" else "stand"))
         try:
@@ -280,7 +281,7 @@ def load_deploy_config(source, base_dir: Path | None = None) -> DeployConfig:
         except UserError as exc:
             raise UserError(f"{where}: controller.gait: {exc}") from None
     elif ctrl.get("gait") is not None:
-        raise UserError(f"{where}: controller.gait applies to the 'reference' controller only; "
+        raise UserError(f"{where}: controller.gait applies to the reference controllers only; "
                         f"remove it or set controller.name: reference")
     cmd_sec = section("command", False)
     unknown_cmd = sorted(set(cmd_sec) - {"vx", "vy", "yaw_rate"})
@@ -333,12 +334,12 @@ def make_controller(config: DeployConfig) -> Controller:
     base position, base velocity and contacts a robot does not report."""
     if config.controller == "stand":
         return StandController(config.default_qpos, config.stiffness, config.damping, config.control_dt)
-    if config.controller == "reference":
+    if config.controller in ("reference", "reference_integral"):
         from stridelab.control.estimated import EstimatedController
         from stridelab.control.factory import make_reference_controller
         from stridelab.estimation.kalman import LegKinematicsKF
 
-        inner = make_reference_controller(config.robot, config.gait)
+        inner = make_reference_controller(config.robot, config.gait, kind=config.controller)
         if abs(inner.control_dt - config.control_dt) > 1e-12:
             raise UserError(f"{config.path}: controller.control_dt is {config.control_dt} s but the reference "
                             f"controller ticks every {inner.control_dt} s; set controller.control_dt: {inner.control_dt}")

@@ -198,7 +198,7 @@ def _vector2(text: str) -> tuple[float, float]:
 
 
 WALK_KEYS = ("robot", "variant", "gait", "vx", "vy", "yaw_rate", "seconds", "commands", "push_at", "push_vel",
-             "video", "plot", "json", "terrain")
+             "video", "plot", "json", "terrain", "controller")
 
 
 def _apply_config(args, keys) -> None:
@@ -255,7 +255,8 @@ def cmd_walk(args) -> int:
             raise UserError(f"{flag} '{path}' must end in {' or '.join(ends)}")
     sim = Simulator(robot, terrain=args.terrain)
     first = schedule.at(0.0)
-    controller = make_reference_controller(robot, first.gait or gait_name, terrain=sim.terrain)
+    controller = make_reference_controller(robot, first.gait or gait_name, terrain=sim.terrain,
+                                           kind=args.controller or "reference")
     with progress(seconds, f"walk {spec.label} {gait_name}") as bar:
         done = [0.0]
 
@@ -271,6 +272,7 @@ def cmd_walk(args) -> int:
             print(f"stridelab: run stopped: {exc}", file=sys.stderr)
             return 3
     result["gait"] = gait_name
+    result["controller"] = args.controller or "reference"
     result["command"] = {"vx": command.vx, "vy": command.vy, "yaw_rate": command.yaw_rate}
     write_json(args.json, result)
     _print_summary(result)
@@ -517,6 +519,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--variant", default=None, help="robot variant (default: the spec's default)")
     p.add_argument("--terrain", default="flat", help="flat | rough[:A] | steps[:H,L] | slope[:ANGLE]")
     p.add_argument("--gait", default=None, help="stand, crawl, walk, trot, pace, bound (quadrupeds); stand, step, walk (bipeds)")
+    p.add_argument("--controller", default=None, choices=("reference", "reference_integral"),
+                   help="reference (default): MPC + WBC; reference_integral: the same with an integral of the "
+                        "velocity error on its command (offset-free tracking)")
     p.add_argument("--vx", type=_finite, default=None, help="forward speed (m/s); default: the gait's nominal speed")
     p.add_argument("--vy", type=_finite, default=None, help="lateral speed (m/s); default 0")
     p.add_argument("--yaw-rate", dest="yaw_rate", type=_finite, default=None, help="yaw rate (rad/s); default 0")
