@@ -59,6 +59,7 @@ class MetricsRecorder:
         }
         if not scored.any():
             out.update({"mean_vx": None, "mean_vy": None, "mean_yaw_rate": None, "velocity_rmse": None,
+                        "vx_rmse": None, "vy_rmse": None, "yaw_rate_rmse": None,
                         "min_stability_margin_m": None, "scored_seconds": 0.0})
             return out
         vel = np.array(self.vel)[scored]
@@ -72,8 +73,11 @@ class MetricsRecorder:
         if n:
             blocks = err[:n].reshape(-1, per, 3).mean(axis=1)
             out["velocity_rmse"] = float(np.sqrt(np.mean(np.sum(blocks ** 2, axis=1))))
+            # per axis, from the same samples: the three squared add up to velocity_rmse's
+            out["vx_rmse"], out["vy_rmse"], out["yaw_rate_rmse"] = (float(x) for x in np.sqrt(np.mean(blocks ** 2,
+                                                                                                       axis=0)))
         else:
-            out["velocity_rmse"] = None
+            out["velocity_rmse"] = out["vx_rmse"] = out["vy_rmse"] = out["yaw_rate_rmse"] = None
         if constant_command is not None and abs(constant_command[0]) > 1e-9:
             out["vx_tracking_error"] = abs(out["mean_vx"] - constant_command[0]) / abs(constant_command[0])
         margin = np.array(self.margin)[scored]

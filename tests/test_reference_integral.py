@@ -41,6 +41,10 @@ def test_without_a_payload_it_walks_as_well_as_the_reference():
     assert integral["mean_vx"] == pytest.approx(VX, rel=0.03)
     assert abs(integral["mean_vy"]) < 0.01
     assert integral["velocity_rmse"] <= 1.05 * ref["velocity_rmse"]
+    # the per-axis RMSEs split velocity_rmse: their squares add up to its square
+    axes = [integral[k] for k in ("vx_rmse", "vy_rmse", "yaw_rate_rmse")]
+    assert sum(x * x for x in axes) == pytest.approx(integral["velocity_rmse"] ** 2, rel=1e-9)
+    assert integral["yaw_rate_rmse"] > integral["vx_rmse"]      # the trot's yaw wobble dominates
 
 
 def test_the_integral_is_clamped_and_restarts_on_a_gait_change_and_reset():
