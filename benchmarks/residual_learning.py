@@ -1,15 +1,20 @@
 """The headline learning result: does a residual policy beat the bare reference, and pure RL?
 
-    python benchmarks/residual_learning.py [--budget-s 900] [--episodes 20] [--only residual_td3 ...]
+    python benchmarks/residual_learning.py [--budget-s 900] [--episodes 20] [--only reference,residual_td3]
 
 Scenario (fixed, stated in the JSON; SCENARIOS below): LittleDog trots at 0.25 m/s with its torso
 60% heavier, the torso's centre of mass moved 20 mm forward and 8 mm left, and ground friction 0.5. The reference
 controller keeps its nominal model, so it over-runs the command and drifts sideways; its trot also
 rocks in yaw at the step frequency, the largest part of velocity_rmse.
 
-Each learner trains for the same wall-clock budget (2 env worker processes), then every controller
-is evaluated on the same held-out seeds (100000 + i; training uses small seeds) with the metrics of
-`stridelab walk`. Writes benchmarks/results/residual_learning.json (layout: docs/benchmarks.md) and
+Two baselines are evaluated, not trained: `reference` (the MPC + WBC as it is) and
+`reference_integral` (the same with an integral of the velocity error on its command,
+control/integral.py), the classical answer to a steady bias. Each learner trains for the same
+wall-clock budget (2 env worker processes), then every controller is evaluated on the same held-out
+seeds (100000 + i; training uses small seeds) with the metrics of `stridelab walk`; each learner's
+velocity_rmse gain is quoted against both baselines (`gain_vs`). `--only` runs a subset (names
+separated by commas or spaces) and keeps the other entries of an existing JSON, so a long run can
+be done in parts. Writes benchmarks/results/residual_learning.json (layout: docs/benchmarks.md) and
 docs/residual_learning.png (learning curves), and the checkpoints under runs/residual_learning/.
 
 `--robot t1` runs the same learners on the T1 instead (the longer run of the T1 residual
@@ -67,13 +72,18 @@ SCENARIOS = {   # robot -> what is perturbed, stated in the JSON, and the env ta
 # bounds: +-0.15 m/s on vx and vy, +-0.1 rad/s yaw rate, +-5% body height (the biases to undo are
 # ~0.08-0.09 m/s; wider bounds only let an untrained actor's saturated outputs do more harm)
 RESIDUAL = {"action_kind": "reference", "action_reference_scales": [0.15, 0.15, 0.1, 0.05]}
+# the joint-level residual: the default kind, torques added to the WBC's (0.15 of each motor's effort)
+JOINT_RESIDUAL = {"action_kind": "torques"}
+RESIDUAL_TD3 = {"learning_starts": 0, "noise_max": 0.3, "batch_size": 256, "updates_per_step": 4,
+                "actor_hidden": (128, 128), "critic_hidden": (256, 256), "buffer_size": 300_000,
+                "log_every": 1000, "checkpoint_every": 10000}
+BASELINES = {"reference": {}, "reference_integral": {"base_controller": "reference_integral"}}
 METHODS = {   # name -> (mode, algo, env overrides, algorithm overrides)
     # the residual explores from the start around the zero action (the actor starts near zero), one
     # update per transition (4 per vector step of 4 envs), small networks for a 4-D action
-    "residual_td3": ("residual", "td3", RESIDUAL, {"learning_starts": 0, "noise_max": 0.3, "batch_size": 256,
-                                                   "updates_per_step": 4, "actor_hidden": (128, 128),
-                                                   "critic_hidden": (256, 256), "buffer_size": 300_000,
-                                                   "log_every": 1000, "checkpoint_every": 10000}),
+    "residual_td3": ("residual", "td3", RESIDUAL, RESIDUAL_TD3),
+    # the same learner on the joint-level residual (the actor's output gate starts at 0: rl/networks.py)
+    "residual_td3_joint": ("residual", "td3", JOINT_RESIDUAL, RESIDUAL_TD3),
     "residual_ppo": ("residual", "ppo", RESIDUAL, {"rollout_steps": 128, "init_log_std": -1.0, "hidden": (128, 128)}),
     "direct_td3": ("direct", "td3", {}, {"learning_starts": 5000, "buffer_size": 300_000, "log_every": 2000,
                                          "checkpoint_every": 20000}),
@@ -83,7 +93,30 @@ METHODS = {   # name -> (mode, algo, env overrides, algorithm overrides)
 # together (envs/vector_env.py) give it 3.4x the env steps per second of 4 (measured: 2640 against
 # 780); the residual envs' reference controller is the cost there, so more envs add nothing
 TRAIN_ENVS = {"direct_ppo": 32, "direct_td3": 32}
-KEYS = ("velocity_rmse", "fall_rate", "return_mean", "mean_vx", "mean_vy", "mean_yaw_rate", "vx_tracking_error")
+KEYS = ("velocity_rmse", "vx_rmse", "vy_rmse", "yaw_rate_rmse", "fall_rate", "return_mean", "mean_vx", "mean_vy",
+        "mean_yaw_rate", "vx_tracking_error")
+ALL = [*BASELINES, *METHODS]
+
+
+def parse_only(values: list[str] | None) -> list[str] | None:
+    """--only's names, separated by commas or spaces; an unknown one is an error naming the known."""
+    if values is None:
+        return None
+    names = [n for v in values for n in v.split(",") if n]
+    unknown = [n for n in names if n not in ALL]
+    if unknown:
+        raise SystemExit(f"--only: unknown name(s) {', '.join(unknown)}; choose from {', '.join(ALL)}")
+    return names
+
+
+def gains(result: dict) -> None:
+    """Each learner's velocity_rmse gain (share lower, positive = better) against each baseline."""
+    for name in METHODS:
+        entry = result.get(name)
+        if not entry or entry.get("velocity_rmse") is None:
+            continue
+        entry["gain_vs"] = {b: (round(1.0 - entry["velocity_rmse"] / result[b]["velocity_rmse"], 4)
+                                if result.get(b, {}).get("velocity_rmse") else None) for b in BASELINES}
 
 
 def env_table(robot: str, extra: dict) -> dict:
@@ -111,7 +144,7 @@ def main() -> int:
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--envs", type=int, default=4, help="envs per learner (over 2 worker processes; TRAIN_ENVS "
                                                         "overrides it per learner)")
-    ap.add_argument("--only", nargs="*", default=None, help="subset of: reference " + " ".join(METHODS))
+    ap.add_argument("--only", nargs="*", default=None, help="subset of: " + ",".join(ALL))
     ap.add_argument("--robot", default="littledog", choices=sorted(SCENARIOS))
     ap.add_argument("--out", default=None, help="default benchmarks/results/residual_learning[_ROBOT].json")
     ap.add_argument("--runs", default=None, help="default runs/residual_learning[_ROBOT]")
@@ -124,7 +157,8 @@ def main() -> int:
     args.out = args.out or str(REPO / f"benchmarks/results/residual_learning{suffix}.json")
     args.runs = args.runs or str(REPO / f"runs/residual_learning{suffix}")
     args.plot = args.plot or str(REPO / f"docs/residual_learning{suffix}.png")
-    names = args.only or ["reference", *METHODS]
+    args.only = parse_only(args.only)
+    names = args.only or ALL
     if args.eval_only:
         return reevaluate(args, names)
     out = Path(args.out)
@@ -140,8 +174,8 @@ def main() -> int:
 
     for name in names:
         t0 = time.perf_counter()
-        if name == "reference":
-            mode, env_extra = "residual", {}
+        if name in BASELINES:
+            mode, env_extra = "residual", BASELINES[name]
             ev = evaluate(env_config(args.robot, mode, env_extra), None, episodes=args.episodes)
             entry = {"env_steps": 0, "wall_s": 0.0}
         else:
@@ -172,6 +206,7 @@ def main() -> int:
         # each learner's own run: with --only, the rows of one JSON come from different runs
         entry["run"] = {"date": info["date"], "python_loop_10M_s": info["python_loop_10M_s"], "commit": commit}
         result[name] = entry
+        gains(result)
         print(name, json.dumps(entry), flush=True)
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps(result, indent=2) + "\n")
@@ -185,6 +220,14 @@ def main() -> int:
             "measured": f"{100 * gain:.1f}% lower; fall_rate {td3['fall_rate']} vs {result['reference']['fall_rate']}",
             "pass": bool(gain >= 0.25 and td3["fall_rate"] <= result["reference"]["fall_rate"]),
         }]
+        integral = result.get("reference_integral", {})
+        if integral.get("velocity_rmse"):
+            gain_i = 1.0 - td3["velocity_rmse"] / integral["velocity_rmse"]
+            result["targets"].append({
+                "target": "residual TD3 lowers velocity_rmse vs reference_integral, fall rate no higher",
+                "measured": f"{100 * gain_i:.1f}% lower; fall_rate {td3['fall_rate']} vs {integral['fall_rate']}",
+                "pass": bool(gain_i > 0 and td3["fall_rate"] <= integral["fall_rate"]),
+            })
     result["load_after"] = os.getloadavg()
     out.write_text(json.dumps(result, indent=2) + "\n")
     plot(result, args.plot, SCENARIOS[args.robot]["title"])
@@ -206,8 +249,8 @@ def reevaluate(args, names) -> int:
     table.update({"note": "kept checkpoints evaluated on later code, no training; same scenario and seeds",
                   "machine": machine_info(), "commit": commit})
     for name in names:
-        if name == "reference":
-            ev = evaluate(env_config(args.robot, "residual", {}), None, episodes=args.episodes)
+        if name in BASELINES:
+            ev = evaluate(env_config(args.robot, "residual", BASELINES[name]), None, episodes=args.episodes)
         else:
             mode, algo, env_extra, _ = METHODS[name]
             run_dir = Path(args.runs) / name
@@ -231,9 +274,10 @@ def plot(result: dict, path: str, title: str) -> None:
         pts = [(w, r) for w, r in zip(c["wall_s"], c["return"]) if r is not None and r == r]
         if pts:
             ax.plot([p[0] / 60 for p in pts], [p[1] for p in pts], label=name)
-    ref = result.get("reference", {}).get("return_mean")
-    if ref is not None:
-        ax.axhline(ref, color="k", ls="--", lw=1, label="reference (eval)")
+    for name, style in (("reference", "--"), ("reference_integral", ":")):
+        ref = result.get(name, {}).get("return_mean")
+        if ref is not None:
+            ax.axhline(ref, color="k", ls=style, lw=1, label=f"{name} (eval)")
     ax.set_xlabel("training wall time (min)")
     ax.set_ylabel("episode return (training envs)")
     ax.set_title(title, fontsize=10)
