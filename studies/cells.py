@@ -17,9 +17,7 @@ What a seed changes: the initial joint angles (uniform +-INIT_PERTURB_RAD around
 terrain's heightfield, the sensor noise, and where in the gait a push lands (a jitter of up to a
 tenth of a gait period). The simulator and the controllers are otherwise deterministic.
 
-Study keys, beside the walk keys (docs/metrics.md, "Study keys"):
-    vx_rmse, vy_rmse, yaw_rate_rmse   per-axis RMS of the heading-frame velocity error, 20 ms samples,
-                                      scored window only (as velocity_rmse)
+Study keys, beside the walk keys of docs/metrics.md (per-axis RMSEs included):
     cost_of_transport                 mean mechanical power sum_j |tau_j dq_j| over m g |v|, scored window
     torque_rms_nm                     RMS over joints and ticks of the applied joint torque
     foot_slip_mps                     mean horizontal speed of the feet while they touch the ground
@@ -37,7 +35,6 @@ import traceback
 import numpy as np
 
 INIT_PERTURB_RAD = 0.03
-RMSE_SAMPLE_S = 0.02
 PUSH_RECOVER_S = 2.5          # a kicked run counts as survived if it is still up this long after the kick
 
 
@@ -105,7 +102,6 @@ class _Probe:
         self.sites = np.asarray(robot.foot_site_ids)
         self.settle_s = settle_s
         self.power, self.speed, self.tau_sq, self.slip = [], [], [], []
-        self.vel, self.cmd, self.t = [], [], []
         self.compute = []
         self._feet_xy = None
 
@@ -123,29 +119,16 @@ class _Probe:
         self._feet_xy = feet_xy
         if sim.t < self.settle_s:
             return
-        self.t.append(sim.t)
         self.power.append(float(np.sum(np.abs(tau * state.dq))))
         self.speed.append(float(np.linalg.norm(state.base_lin_vel[:2])))
-        self.vel.append(state.heading_velocity())
-        self.cmd.append((command.vx, command.vy, command.yaw_rate))
 
     def keys(self, mass: float) -> dict:
-        control_dt = self.control_dt
         out = {"torque_rms_nm": float(np.sqrt(np.mean(self.tau_sq))) if self.tau_sq else None,
                "foot_slip_mps": float(np.mean(self.slip)) if self.slip else 0.0,
                "compute_ms_per_tick": float(np.median(self.compute) * 1e3) if self.compute else None}
         speed = float(np.mean(self.speed)) if self.speed else 0.0
         out["cost_of_transport"] = (float(np.mean(self.power)) / (mass * 9.81 * speed)
                                     if self.power and speed > 0.02 else None)
-        if self.vel:
-            err = np.array(self.vel) - np.array(self.cmd)
-            per = max(1, int(round(RMSE_SAMPLE_S / control_dt)))
-            n = (len(err) // per) * per
-            blocks = err[:n].reshape(-1, per, 3).mean(axis=1) if n else err
-            rmse = np.sqrt(np.mean(blocks ** 2, axis=0))
-            out.update(vx_rmse=float(rmse[0]), vy_rmse=float(rmse[1]), yaw_rate_rmse=float(rmse[2]))
-        else:
-            out.update(vx_rmse=None, vy_rmse=None, yaw_rate_rmse=None)
         return out
 
 
