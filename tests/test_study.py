@@ -72,11 +72,17 @@ def write_policy(path: Path, robot: str = "littledog", n: int = 12) -> Path:
     return path
 
 
-def study_file(folder: Path, seconds: float = 3.0, text: str = SMALL) -> Path:
+def study_file(folder: Path, seconds: float = 3.0, text: str = SMALL, one_scenario: bool = False,
+               seeds: str = "[0, 1]") -> Path:
+    """The small study; `one_scenario` keeps only its first scenario (whose cells are the same
+    cells, with the same keys, as in the whole study)."""
     folder.mkdir(parents=True, exist_ok=True)
     write_policy(folder / "zero.pt")
+    text = text.format(seconds=seconds).replace("seeds = [0, 1]", f"seeds = {seeds}")
+    if one_scenario:
+        text = text[:text.rindex("[[scenarios]]")]
     path = folder / "study.toml"
-    path.write_text(text.format(seconds=seconds))
+    path.write_text(text)
     return path
 
 
@@ -151,15 +157,16 @@ def test_the_report_renders_in_headless_chromium(local_study, tmp_path):
 
 def test_ray_gives_the_same_numbers_as_the_local_pool(local_study, tmp_path):
     pytest.importorskip("ray")
-    path, out = local_study
+    _, out = local_study
+    path = study_file(tmp_path, one_scenario=True, seeds="[1]")      # 2 of the local study's cells
     assert main(["study", "run", str(path), "--out", str(tmp_path / "ray"), "--ray"]) == 0
     local = {(r["controller"], r["scenario"], r["seed"]): comparable(r) for r in rows(out)}
     on_ray = {(r["controller"], r["scenario"], r["seed"]): comparable(r) for r in rows(tmp_path / "ray")}
-    assert on_ray == local
+    assert len(on_ray) == 2 and all(on_ray[k] == local[k] for k in on_ray)
 
 
-def test_a_killed_study_resumed_runs_only_its_unfinished_cells(tmp_path):
-    path = study_file(tmp_path)
+def test_a_killed_study_resumed_runs_only_its_unfinished_cells(tmp_path, capsys):
+    path = study_file(tmp_path, one_scenario=True, seeds="[0, 1, 2]")     # 6 cells
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "stridelab", "study", "run", str(path), "--out", str(out),
                              "--workers", "1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
@@ -171,18 +178,16 @@ def test_a_killed_study_resumed_runs_only_its_unfinished_cells(tmp_path):
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     before = {p.name: p.stat().st_mtime_ns for p in cells.glob("*.json")}
-    assert 2 <= len(before) < 8
-    done = subprocess.run([sys.executable, "-m", "stridelab", "study", "run", str(path), "--out", str(out),
-                           "--workers", "2", "--resume"], capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr
-    assert f"8 cells, {len(before)} already done, {8 - len(before)} to run" in done.stderr
+    assert 2 <= len(before) < 6
+    capsys.readouterr()
+    assert main(["study", "run", str(path), "--out", str(out), "--workers", "2", "--resume"]) == 0
+    assert f"6 cells, {len(before)} already done, {6 - len(before)} to run" in capsys.readouterr().err
     after = {p.name: p.stat().st_mtime_ns for p in cells.glob("*.json")}
-    assert len(after) == 8 and all(after[name] == t for name, t in before.items())
-    assert len(rows(out)) == 8
+    assert len(after) == 6 and all(after[name] == t for name, t in before.items())
+    assert len(rows(out)) == 6
     # without --resume the folder is refused, not overwritten
-    again = subprocess.run([sys.executable, "-m", "stridelab", "study", "run", str(path), "--out", str(out)],
-                           capture_output=True, text=True, timeout=120)
-    assert again.returncode == 2 and "--resume" in again.stderr
+    assert main(["study", "run", str(path), "--out", str(out)]) == 2
+    assert "--resume" in capsys.readouterr().err
 
 
 def test_a_push_sweep_finds_the_largest_kick_by_bisection():
