@@ -30,7 +30,7 @@ class Actor(nn.Module):
     too once the gate has moved. Adam moves the gate by at most about `lr` per actor update, so
     the policy's reach grows with training: an actor whose first few hundred updates climb a
     critic that has seen 1000 transitions (TD3's actor then runs into the box's corners: LittleDog's
-    torque residual, mean |a| 0.83 after 250 updates, 0.999 after 500, falls in 0.3 s) stays within
+    torque residual, mean |a| 0.83 after 250 updates, 0.999 after 436, falls in 0.3 s) stays within
     a few percent of its box. The gate is clamped to [-1, 1].
 
     Without it the last layer starts uniform in +-`last_layer_scale`, its bias at zero (at 0 both
