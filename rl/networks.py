@@ -4,11 +4,19 @@ import torch
 from torch import nn
 
 
-def mlp(in_dim: int, hidden: tuple[int, ...], out_dim: int, activation=nn.ReLU) -> nn.Sequential:
+ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
+
+
+def mlp(in_dim: int, hidden: tuple[int, ...], out_dim: int, activation=nn.ReLU,
+        layer_norm: bool = False) -> nn.Sequential:
+    """Linear layers with `activation` between them (a class, or a name of ACTIVATIONS); with
+    `layer_norm`, a LayerNorm after each hidden Linear, before its activation."""
+    if isinstance(activation, str):
+        activation = ACTIVATIONS[activation]
     layers: list[nn.Module] = []
     d = in_dim
     for h in hidden:
-        layers += [nn.Linear(d, h), activation()]
+        layers += [nn.Linear(d, h)] + ([nn.LayerNorm(h)] if layer_norm else []) + [activation()]
         d = h
     layers.append(nn.Linear(d, out_dim))
     return nn.Sequential(*layers)
@@ -68,10 +76,10 @@ class Actor(nn.Module):
 class TwinQ(nn.Module):
     """Two independent Q(s, a) heads for clipped double Q-learning; takes the critic observation."""
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...] = (256, 256)):
+    def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...] = (256, 256), layer_norm: bool = False):
         super().__init__()
-        self.q1 = mlp(obs_dim + act_dim, hidden, 1)
-        self.q2 = mlp(obs_dim + act_dim, hidden, 1)
+        self.q1 = mlp(obs_dim + act_dim, hidden, 1, layer_norm=layer_norm)
+        self.q2 = mlp(obs_dim + act_dim, hidden, 1, layer_norm=layer_norm)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         x = torch.cat([obs, action], -1)
@@ -85,12 +93,12 @@ class DistributionalTwinQ(nn.Module):
     expected return of each head (what the actor maximises)."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...] = (256, 256),
-                 num_atoms: int = 101, v_min: float = -250.0, v_max: float = 250.0):
+                 num_atoms: int = 101, v_min: float = -250.0, v_max: float = 250.0, layer_norm: bool = False):
         super().__init__()
         if num_atoms < 2 or not v_min < v_max:
             raise ValueError(f"need num_atoms >= 2 and v_min < v_max, got {num_atoms}, {v_min}, {v_max}")
-        self.q1 = mlp(obs_dim + act_dim, hidden, num_atoms)
-        self.q2 = mlp(obs_dim + act_dim, hidden, num_atoms)
+        self.q1 = mlp(obs_dim + act_dim, hidden, num_atoms, layer_norm=layer_norm)
+        self.q2 = mlp(obs_dim + act_dim, hidden, num_atoms, layer_norm=layer_norm)
         # a function of the config, not learned: kept out of the state dict
         self.register_buffer("support", torch.linspace(v_min, v_max, num_atoms), persistent=False)
 
@@ -114,9 +122,9 @@ class GaussianActor(nn.Module):
     exploration std stays `init_log_std`'s."""
 
     def __init__(self, obs_dim: int, act_dim: int, low, high, hidden: tuple[int, ...] = (64, 64),
-                 init_log_std: float = 0.0, last_layer_scale: float = 0.0):
+                 init_log_std: float = 0.0, last_layer_scale: float = 0.0, activation: str = "tanh"):
         super().__init__()
-        self.mean_net = mlp(obs_dim, hidden, act_dim, activation=nn.Tanh)
+        self.mean_net = mlp(obs_dim, hidden, act_dim, activation=activation)
         last = self.mean_net[-1]
         nn.init.orthogonal_(last.weight, last_layer_scale)
         nn.init.zeros_(last.bias)
@@ -142,9 +150,9 @@ class GaussianActor(nn.Module):
 class ValueNet(nn.Module):
     """PPO critic V(s) on the critic observation."""
 
-    def __init__(self, obs_dim: int, hidden: tuple[int, ...] = (64, 64)):
+    def __init__(self, obs_dim: int, hidden: tuple[int, ...] = (64, 64), activation: str = "tanh"):
         super().__init__()
-        self.net = mlp(obs_dim, hidden, 1, activation=nn.Tanh)
+        self.net = mlp(obs_dim, hidden, 1, activation=activation)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.net(obs).squeeze(-1)
@@ -154,10 +162,10 @@ class GaussianActorCritic(nn.Module):
     """The PPO pair in one module (asymmetric: actor and critic take their own observations)."""
 
     def __init__(self, actor_obs_dim: int, critic_obs_dim: int, act_dim: int, low, high,
-                 hidden: tuple[int, ...] = (64, 64), init_log_std: float = 0.0):
+                 hidden: tuple[int, ...] = (64, 64), init_log_std: float = 0.0, activation: str = "tanh"):
         super().__init__()
-        self.actor = GaussianActor(actor_obs_dim, act_dim, low, high, hidden, init_log_std)
-        self.critic = ValueNet(critic_obs_dim, hidden)
+        self.actor = GaussianActor(actor_obs_dim, act_dim, low, high, hidden, init_log_std, activation=activation)
+        self.critic = ValueNet(critic_obs_dim, hidden, activation=activation)
 
 
 class DeployedPolicy(nn.Module):

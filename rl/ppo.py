@@ -1,5 +1,7 @@
-"""PPO: clipped surrogate objective, generalised advantage estimation, value loss, entropy bonus,
-running observation normalisation, several epochs of minibatches per rollout.
+"""PPO as rsl_rl runs it: clipped surrogate objective, generalised advantage estimation, a clipped
+value loss on normalised value targets, an entropy bonus, running observation normalisation,
+several epochs of minibatches over short rollouts, and a learning rate adapted after every
+minibatch to keep the policy's KL divergence near a target (`schedule = "adaptive"`).
 
 Read top to bottom: config -> setup (envs, actor-critic, optimiser, optional resume) -> the loop
 (collect a rollout, GAE, optimise, log, checkpoint). Asymmetric: the actor sees the "actor"
@@ -9,6 +11,7 @@ left out of the loss.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -31,20 +34,33 @@ class PPOConfig:
     vectorization: str = "sync"        # "sync" | "async" | "batched" (rl/vector.py: `workers` processes,
     workers: int | None = None         # each stepping its share of the envs; None: one per core)
     total_steps: int = 1_000_000       # env steps, all envs together
-    rollout_steps: int = 256           # steps per env per rollout
+    rollout_steps: int = 24            # steps per env per rollout (rsl_rl: 24)
     gamma: float = 0.99
     gae_lambda: float = 0.95
-    lr: float = 3e-4
-    update_epochs: int = 10
+    lr: float = 1e-3                   # the start of the adaptive schedule, or the fixed rate
+    schedule: str = "adaptive"         # "adaptive": lr / 1.5 when KL > 2 desired_kl, x 1.5 when < desired_kl / 2
+    desired_kl: float = 0.01
+    lr_min: float = 1e-6
+    lr_max: float = 1e-2
+    update_epochs: int = 5
     minibatches: int = 4
-    clip_coef: float = 0.2
-    vf_coef: float = 0.5
-    ent_coef: float = 0.0
-    max_grad_norm: float = 0.5
+    clip_coef: float = 0.2             # the policy ratio's clip
+    value_clip: float | None = 0.2     # the value's clip around its rollout value, in normalised
+                                       # units (None: unclipped)
+    vf_coef: float = 1.0
+    ent_coef: float = 0.005
+    max_grad_norm: float = 1.0
     normalize_advantages: bool = True
     normalize_obs: bool = True
-    hidden: tuple[int, ...] = (64, 64)
-    init_log_std: float = 0.0          # log std in units of half the action range
+    normalize_values: bool = True      # the critic learns returns scaled by their running mean / std
+    hidden: tuple[int, ...] = (512, 256, 128)
+    activation: str = "elu"            # "elu" | "tanh" | "relu"
+    # log std in units of half the action range. 0.3: a direct LittleDog position policy then
+    # explores +-0.12 rad (1.2 N m at kp 10, 40% of its 3 N m motors) and stands through most
+    # 10 s episodes of such noise; at 0.5 it falls within 0.6-5 s, at 1.0 within 0.3-1 s
+    init_log_std: float = math.log(0.3)
+    init_checkpoint: str | None = None # a PPO checkpoint.pt whose actor, critic and normalisers a fresh
+                                       # run starts from (the same observation and action shapes)
     seed: int = 0
     device: str = "auto"               # "auto": CUDA when available, else CPU
     torch_threads: int = 1             # CPU threads for the networks (0: torch's default). One leaves
@@ -72,18 +88,34 @@ def train(env: Any, config: PPOConfig, out_dir: str | Path | None = None,
     da, dc = actor_space.shape[0], critic_space.shape[0]
     layout = ckpt.Layout.from_spaces(actor_space, critic_space, act_space, cfg.obs_names, cfg.metadata)
 
+    if cfg.schedule not in ("adaptive", "fixed"):
+        raise ValueError(f"schedule must be 'adaptive' or 'fixed', got {cfg.schedule!r}")
     actor_kwargs = dict(obs_dim=da, act_dim=act_dim, low=act_space.low.tolist(), high=act_space.high.tolist(),
-                        hidden=tuple(cfg.hidden), init_log_std=cfg.init_log_std)
+                        hidden=tuple(cfg.hidden), init_log_std=cfg.init_log_std, activation=cfg.activation)
     ac = GaussianActorCritic(da, dc, act_dim, act_space.low.tolist(), act_space.high.tolist(),
-                             tuple(cfg.hidden), cfg.init_log_std).to(device)
+                             tuple(cfg.hidden), cfg.init_log_std, activation=cfg.activation).to(device)
     Norm = RunningNormalizer if cfg.normalize_obs else IdentityNormalizer
     actor_norm, critic_norm = Norm(da).to(device), Norm(dc).to(device)
+    # value targets: the critic outputs (return - mean) / std of the returns seen so far
+    value_norm = (RunningNormalizer(1, clip=1e6) if cfg.normalize_values else IdentityNormalizer(1)).to(device)
     opt = torch.optim.Adam(ac.parameters(), lr=cfg.lr, eps=1e-5)
+    lr = cfg.lr
+
+    def value_scale() -> tuple[torch.Tensor, torch.Tensor]:
+        if not cfg.normalize_values:
+            return torch.zeros((), device=device), torch.ones((), device=device)
+        return value_norm.mean[0], torch.sqrt(value_norm.var[0] + value_norm.eps)
+
+    def value(c_obs_normalised: torch.Tensor) -> torch.Tensor:
+        mean, std = value_scale()
+        return ac.critic(c_obs_normalised) * std + mean
 
     global_step, n_rollouts, wall_before = 0, 0, 0.0
     recent_returns: list[float] = []
+    recent_lengths: list[int] = []
     run_dir = Path(out_dir) if out_dir is not None else None
     s = ckpt.load_resume(run_dir, expected_layout=layout, map_location=device) if resume and run_dir else None
+    resumed = s is not None
     if s is not None:
         if s.get("algo") != "ppo":
             raise ValueError(f"{run_dir} holds a {s.get('algo')} checkpoint, not ppo")
@@ -92,10 +124,30 @@ def train(env: Any, config: PPOConfig, out_dir: str | Path | None = None,
         actor_norm.load_state_dict(s["actor_normalizer"])
         critic_norm.load_state_dict(s["critic_normalizer"])
         opt.load_state_dict(s["opt"])
+        if "value_normalizer" in s:
+            value_norm.load_state_dict(s["value_normalizer"])
+        lr = float(s.get("lr", cfg.lr))
+        for group in opt.param_groups:
+            group["lr"] = lr
         global_step, n_rollouts, wall_before = s["global_step"], s["rollouts"], s["wall_s"]
         recent_returns = list(s["recent_returns"])
+        recent_lengths = list(s.get("recent_lengths", []))
         restore_rng_state(rng, s["rng"])
         del s
+
+    if not resumed and cfg.init_checkpoint:
+        init = ckpt.load(cfg.init_checkpoint, map_location=device)
+        if init.get("algo") != "ppo":
+            raise ValueError(f"init_checkpoint {cfg.init_checkpoint} holds a {init.get('algo')} policy, not ppo")
+        try:
+            ac.actor.load_state_dict(init["actor"])
+            actor_norm.load_state_dict(init["actor_normalizer"])
+            if "critic" in init:
+                ac.critic.load_state_dict(init["critic"])
+                critic_norm.load_state_dict(init["critic_normalizer"])
+        except RuntimeError as exc:
+            raise ValueError(f"init_checkpoint {cfg.init_checkpoint} does not fit this env's shapes: {exc}") from None
+        del init
 
     def save_checkpoint(wall_s: float) -> None:
         if run_dir is None:
@@ -105,12 +157,14 @@ def train(env: Any, config: PPOConfig, out_dir: str | Path | None = None,
                   "actor": ac.actor.state_dict(), "actor_normalizer": actor_norm.state_dict()}
         ckpt.save_run(run_dir, policy, {
             "rollouts": n_rollouts, "critic": ac.critic.state_dict(), "critic_normalizer": critic_norm.state_dict(),
-            "opt": opt.state_dict(), "recent_returns": recent_returns[-20:], "rng": rng_state(rng)})
+            "opt": opt.state_dict(), "value_normalizer": value_norm.state_dict(), "lr": lr,
+            "recent_returns": recent_returns[-20:], "recent_lengths": recent_lengths[-20:], "rng": rng_state(rng)})
 
     # rollout storage (normalised observations, as the networks saw them)
     buf_a = torch.zeros((T, n_envs, da), device=device)
     buf_c = torch.zeros((T, n_envs, dc), device=device)
     buf_act = torch.zeros((T, n_envs, act_dim), device=device)
+    buf_mu = torch.zeros((T, n_envs, act_dim), device=device)
     buf_logp = torch.zeros((T, n_envs), device=device)
     buf_val = torch.zeros((T, n_envs), device=device)
     buf_rew = torch.zeros((T, n_envs), device=device)
@@ -123,12 +177,15 @@ def train(env: Any, config: PPOConfig, out_dir: str | Path | None = None,
     obs, _ = envs.reset(seed=cfg.seed + global_step)
     check_finite(global_step, observations=np.concatenate(split_obs(obs), -1))
     episode_return = np.zeros(n_envs)
+    episode_length = np.zeros(n_envs, dtype=int)
     autoresetting = np.zeros(n_envs, dtype=bool)
     t0 = time.perf_counter()
-    logger = ckpt.ScalarLogger(out_dir, ["return", "policy_loss", "value_loss", "entropy", "approx_kl"])
+    logger = ckpt.ScalarLogger(out_dir, ["return", "episode_length", "policy_loss", "value_loss", "entropy",
+                                         "approx_kl", "lr", "action_std", "collect_s", "update_s"])
     try:
         while global_step < cfg.total_steps:
             # 1. collect a rollout
+            t_collect = time.perf_counter()
             for t in range(T):
                 a_obs, c_obs = (torch.as_tensor(x, device=device) for x in split_obs(obs))
                 valid = ~autoresetting
@@ -139,7 +196,8 @@ def train(env: Any, config: PPOConfig, out_dir: str | Path | None = None,
                     dist = ac.actor.distribution(na)
                     action = dist.sample()
                     buf_logp[t] = dist.log_prob(action).sum(-1)
-                    buf_val[t] = ac.critic(nc)
+                    buf_mu[t] = dist.mean
+                    buf_val[t] = value(nc)
                 buf_a[t], buf_c[t], buf_act[t] = na, nc, action
                 env_action = np.clip(action.cpu().numpy(), act_space.low, act_space.high)
                 next_obs, rewards, terminated, truncated, infos = envs.step(
@@ -151,24 +209,27 @@ def train(env: Any, config: PPOConfig, out_dir: str | Path | None = None,
                     progress(global_step)
                 rewards = rewards.astype(np.float32)
                 episode_return[valid] += rewards[valid]
+                episode_length[valid] += 1
                 cut = truncated & ~terminated & valid
                 if cut.any():   # bootstrap a time limit with the value of the last observation
                     _, last_c = final_obs(next_obs, infos, done, mode)
                     with torch.no_grad():
-                        v_last = ac.critic(critic_norm(torch.as_tensor(last_c, device=device))).cpu().numpy()
+                        v_last = value(critic_norm(torch.as_tensor(last_c, device=device))).cpu().numpy()
                     rewards = rewards + cfg.gamma * v_last * cut
                 buf_rew[t] = torch.as_tensor(rewards, device=device)
                 buf_done[t] = torch.as_tensor(done, dtype=torch.float32, device=device)
                 buf_valid[t] = torch.as_tensor(valid, device=device)
                 for i in np.flatnonzero(done & valid):
                     recent_returns = (recent_returns + [float(episode_return[i])])[-20:]
-                    episode_return[i] = 0.0
+                    recent_lengths = (recent_lengths + [int(episode_length[i])])[-20:]
+                    episode_return[i], episode_length[i] = 0.0, 0
                 autoresetting = done.copy() if mode == AutoresetMode.NEXT_STEP else np.zeros(n_envs, dtype=bool)
                 obs = next_obs
 
             # 2. generalised advantage estimation
+            t_update = time.perf_counter()
             with torch.no_grad():
-                next_value = ac.critic(critic_norm(torch.as_tensor(split_obs(obs)[1], device=device)))
+                next_value = value(critic_norm(torch.as_tensor(split_obs(obs)[1], device=device)))
                 adv = torch.zeros_like(buf_rew)
                 last_gae = torch.zeros(n_envs, device=device)
                 for t in reversed(range(T)):
@@ -183,7 +244,13 @@ def train(env: Any, config: PPOConfig, out_dir: str | Path | None = None,
             keep = buf_valid.reshape(-1)
             b_a, b_c = buf_a.reshape(-1, da)[keep], buf_c.reshape(-1, dc)[keep]
             b_act, b_logp = buf_act.reshape(-1, act_dim)[keep], buf_logp.reshape(-1)[keep]
-            b_adv, b_ret = adv.reshape(-1)[keep], returns.reshape(-1)[keep]
+            b_mu = buf_mu.reshape(-1, act_dim)[keep]
+            b_adv, b_ret, b_val = adv.reshape(-1)[keep], returns.reshape(-1)[keep], buf_val.reshape(-1)[keep]
+            value_norm.update(b_ret)
+            with torch.no_grad():   # targets and rollout values in the critic's (normalised) units
+                v_mean, v_std = value_scale()
+                b_ret_n, b_val_n = (b_ret - v_mean) / v_std, (b_val - v_mean) / v_std
+                old_std = ac.actor.log_std.exp() * ac.actor.action_scale
             n = b_a.shape[0]
             mb = max(1, n // cfg.minibatches)
             stats: dict[str, list[float]] = {"policy_loss": [], "value_loss": [], "entropy": [], "approx_kl": []}
@@ -196,28 +263,48 @@ def train(env: Any, config: PPOConfig, out_dir: str | Path | None = None,
                     entropy = dist.entropy().sum(-1).mean()
                     log_ratio = logp - b_logp[idx]
                     ratio = log_ratio.exp()
+                    with torch.no_grad():   # KL(old || new) of the two Gaussians, per sample
+                        new_std = dist.stddev
+                        kl = (torch.log(new_std / old_std) + (old_std ** 2 + (b_mu[idx] - dist.mean) ** 2)
+                              / (2 * new_std ** 2) - 0.5).sum(-1).mean().item()
+                    if cfg.schedule == "adaptive":
+                        if kl > 2.0 * cfg.desired_kl:
+                            lr = max(cfg.lr_min, lr / 1.5)
+                        elif 0.0 < kl < 0.5 * cfg.desired_kl:
+                            lr = min(cfg.lr_max, lr * 1.5)
+                        for group in opt.param_groups:
+                            group["lr"] = lr
                     a = b_adv[idx]
                     if cfg.normalize_advantages and len(idx) > 1:
                         a = (a - a.mean()) / (a.std() + 1e-8)
                     policy_loss = torch.max(-a * ratio, -a * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)).mean()
-                    value_loss = 0.5 * (ac.critic(b_c[idx]) - b_ret[idx]).pow(2).mean()
+                    v = ac.critic(b_c[idx])
+                    value_loss = (v - b_ret_n[idx]).pow(2)
+                    if cfg.value_clip is not None:   # the value's own clip, apart from the policy's
+                        v_clipped = b_val_n[idx] + (v - b_val_n[idx]).clamp(-cfg.value_clip, cfg.value_clip)
+                        value_loss = torch.max(value_loss, (v_clipped - b_ret_n[idx]).pow(2))
+                    value_loss = value_loss.mean()
                     loss = policy_loss - cfg.ent_coef * entropy + cfg.vf_coef * value_loss
                     check_finite(global_step, policy_loss=policy_loss, value_loss=value_loss)
                     opt.zero_grad(set_to_none=True)
                     loss.backward()
                     torch.nn.utils.clip_grad_norm_(ac.parameters(), cfg.max_grad_norm)
                     opt.step()
-                    with torch.no_grad():
-                        stats["approx_kl"].append(((ratio - 1) - log_ratio).mean().item())
+                    stats["approx_kl"].append(kl)
                     stats["policy_loss"].append(policy_loss.item())
                     stats["value_loss"].append(value_loss.item())
                     stats["entropy"].append(entropy.item())
             n_rollouts += 1
+            t_done = time.perf_counter()
 
             # 4. log and checkpoint
             wall_s = wall_before + time.perf_counter() - t0
             scalars = {k: float(np.mean(v)) for k, v in stats.items()}
             scalars["return"] = float(np.mean(recent_returns[-10:])) if recent_returns else float("nan")
+            scalars["episode_length"] = float(np.mean(recent_lengths[-10:])) if recent_lengths else float("nan")
+            scalars["lr"] = lr
+            scalars["action_std"] = float(ac.actor.log_std.detach().exp().mean())
+            scalars["collect_s"], scalars["update_s"] = t_update - t_collect, t_done - t_update
             stop = False
             finished = global_step >= cfg.total_steps
             if n_rollouts % cfg.log_every == 0 or finished:

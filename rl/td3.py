@@ -1,6 +1,7 @@
 """TD3 in the FastTD3 manner: many parallel environments, clipped double Q, delayed actor updates,
-target policy smoothing, per-environment exploration noise, an actor that starts near zero, and
-optionally FastTD3's distributional critic (C51 heads over a fixed return support; `distributional`).
+target policy smoothing, per-environment exploration noise, an actor that starts near zero,
+LayerNorm critics, n-step returns, an update-to-data ratio of its own (`updates_per_env_step`),
+and optionally FastTD3's distributional critic (C51 heads over a fixed return support; `distributional`).
 
 Read top to bottom: config -> setup (envs, networks, optimisers, buffer, optional resume) -> the loop
 (act, step, store, update, log, checkpoint). Works on any gymnasium vector env whose observation is a
@@ -25,7 +26,7 @@ from .common import (History, autoreset_mode, check_finite, final_obs, make_vect
                      resolve_device, restore_rng_state, rng_state, seed_everything, split_obs)
 from .networks import Actor, DeployedPolicy, DistributionalTwinQ, TwinQ
 from .normalizer import IdentityNormalizer, RunningNormalizer
-from .replay_buffer import ReplayBuffer
+from .replay_buffer import NStepCollector, ReplayBuffer
 
 
 @dataclass
@@ -45,8 +46,15 @@ class TD3Config:
     noise_min: float = 0.001           # per-env exploration std sampled in [noise_min, noise_max]
     noise_max: float = 0.4             # (FastTD3), in units of half the action range
     learning_starts: int = 1_000       # env steps of uniform random actions before learning
-    updates_per_step: int = 1          # gradient updates per vector-env step
+    updates_per_step: int = 1          # gradient updates per vector-env step (when updates_per_env_step is None)
+    updates_per_env_step: float | None = None   # the update-to-data ratio: updates per env step of all
+                                       # envs together (2.0 with 32 envs: 64 updates a vector step)
+    n_step: int = 3                    # n-step returns (FastTD3: 3); 1: one-step TD
+    critic_layer_norm: bool = True     # LayerNorm after each hidden layer of the critics
     actor_hidden: tuple[int, ...] = (256, 256)
+    actor_output_gate: bool = True     # the actor's output scale starts at 0 (rl/networks.py Actor): a
+                                       # residual starts as its base controller; False for a policy
+                                       # learning from scratch, whose actions should explore at once
     critic_hidden: tuple[int, ...] = (256, 256)
     distributional: bool = False       # FastTD3's critic: C51 distributions over returns, not scalars
     num_atoms: int = 101               # atoms of the distributional critic's support
@@ -99,6 +107,10 @@ def _critic_kind(config: dict) -> tuple:
     return ("distributional", c["num_atoms"], c["v_min"], c["v_max"]) if c["distributional"] else ("scalar",)
 
 
+def _critic_layer_norm(config: dict) -> bool:
+    return bool(config.get("critic_layer_norm", False))   # checkpoints from before it have none
+
+
 def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
           callback: Callable[[int, dict], bool | None] | None = None, resume: bool = False,
           progress: Callable[[int], None] | None = None) -> History:
@@ -124,13 +136,15 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
 
     # networks, targets, optimisers, buffer
     actor_kwargs = dict(obs_dim=actor_space.shape[0], act_dim=act_dim, low=act_space.low.tolist(),
-                        high=act_space.high.tolist(), hidden=tuple(cfg.actor_hidden))
+                        high=act_space.high.tolist(), hidden=tuple(cfg.actor_hidden),
+                        output_gate=cfg.actor_output_gate)
     actor = Actor(**actor_kwargs).to(device)
     if cfg.distributional:
         critic = DistributionalTwinQ(critic_space.shape[0], act_dim, tuple(cfg.critic_hidden), cfg.num_atoms,
-                                     cfg.v_min, cfg.v_max).to(device)
+                                     cfg.v_min, cfg.v_max, layer_norm=cfg.critic_layer_norm).to(device)
     else:
-        critic = TwinQ(critic_space.shape[0], act_dim, tuple(cfg.critic_hidden)).to(device)
+        critic = TwinQ(critic_space.shape[0], act_dim, tuple(cfg.critic_hidden),
+                       layer_norm=cfg.critic_layer_norm).to(device)
     actor_target, critic_target = copy.deepcopy(actor), copy.deepcopy(critic)
     Norm = RunningNormalizer if cfg.normalize_obs else IdentityNormalizer
     actor_norm = Norm(actor_space.shape[0]).to(device)
@@ -139,6 +153,8 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
     critic_opt = torch.optim.Adam(critic.parameters(), lr=cfg.lr)
     buffer = ReplayBuffer(cfg.buffer_size, actor_space.shape[0], critic_space.shape[0], act_dim, device)
     sigma = rng.uniform(cfg.noise_min, cfg.noise_max, n_envs)
+    nstep = NStepCollector(cfg.n_step, cfg.gamma, n_envs)
+    update_credit = 0.0            # updates owed under updates_per_env_step, carried between steps
 
     global_step, n_updates, wall_before = 0, 0, 0.0
     recent_returns: list[float] = []
@@ -151,12 +167,20 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
             raise ValueError(f"{run_dir}'s checkpoint has a {_critic_kind(s['config'])} critic but the config asks "
                              f"for {_critic_kind(asdict(cfg))}; resume with the checkpoint's distributional, "
                              f"num_atoms, v_min and v_max")
+        if _critic_layer_norm(s["config"]) != cfg.critic_layer_norm:
+            old = _critic_layer_norm(s["config"])
+            raise ValueError(f"{run_dir}'s checkpoint has critics {'with' if old else 'without'} LayerNorm but the "
+                             f"config asks for {'them' if cfg.critic_layer_norm else 'none'}; resume with "
+                             f"critic_layer_norm = {str(old).lower()}")
         for module, key in ((actor, "actor"), (critic, "critic"), (actor_target, "actor_target"),
                             (critic_target, "critic_target"), (actor_norm, "actor_normalizer"),
                             (critic_norm, "critic_normalizer"), (actor_opt, "actor_opt"), (critic_opt, "critic_opt")):
             module.load_state_dict(s[key])
         if s.get("buffer") is not None:
             buffer.load_state_dict(s["buffer"])
+        if s.get("nstep") is not None:
+            nstep.load_state_dict(s["nstep"])
+        update_credit = float(s.get("update_credit", 0.0))
         global_step, n_updates, wall_before = s["global_step"], s["updates"], s["wall_s"]
         recent_returns, sigma = list(s["recent_returns"]), np.asarray(s["noise_sigma"])
         restore_rng_state(rng, s["rng"])
@@ -174,6 +198,7 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
             "critic_normalizer": critic_norm.state_dict(),
             "actor_opt": actor_opt.state_dict(), "critic_opt": critic_opt.state_dict(),
             "buffer": buffer.state_dict() if cfg.save_buffer else None,
+            "nstep": nstep.state_dict() if cfg.save_buffer else None, "update_credit": update_credit,
             "recent_returns": recent_returns[-20:], "noise_sigma": sigma.tolist(), "rng": rng_state(rng)})
 
     def update() -> dict:
@@ -183,7 +208,7 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
             next_action = actor_target(actor_norm(b.next_actor_obs))
             noise = (torch.randn_like(next_action) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
             next_action = torch.max(torch.min(next_action + noise * scale, high), low)
-            discounts = cfg.gamma * (1.0 - b.terminated)
+            discounts = cfg.gamma ** b.steps * (1.0 - b.terminated)
             q1_t, q2_t = critic_target(critic_norm(b.next_critic_obs), next_action)
             if cfg.distributional:   # a target distribution over the support
                 target = clipped_distributional_target(q1_t, q2_t, b.rewards, discounts, critic_target.support)
@@ -252,9 +277,7 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
             # store the real transitions (not the NEXT_STEP reset steps)
             valid = ~autoresetting
             real_next_a, real_next_c = final_obs(next_obs, infos, done, mode)
-            buffer.add(actor_obs=a_obs[valid], critic_obs=c_obs[valid], actions=actions[valid],
-                       rewards=rewards[valid], next_actor_obs=real_next_a[valid],
-                       next_critic_obs=real_next_c[valid], terminated=terminated[valid].astype(np.float32))
+            buffer.add(**nstep.add(a_obs, c_obs, actions, rewards, real_next_a, real_next_c, terminated, done, valid))
             actor_norm.update(torch.as_tensor(a_obs[valid], device=device))
             critic_norm.update(torch.as_tensor(c_obs[valid], device=device))
             episode_return[valid] += rewards[valid]
@@ -266,7 +289,13 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
             obs = next_obs
 
             if global_step >= cfg.learning_starts and buffer.size >= cfg.batch_size:
-                for _ in range(cfg.updates_per_step):
+                if cfg.updates_per_env_step is None:
+                    n_now = cfg.updates_per_step
+                else:
+                    update_credit += cfg.updates_per_env_step * int(valid.sum())
+                    n_now = int(update_credit)
+                    update_credit -= n_now
+                for _ in range(n_now):
                     losses.update(update())
 
             wall_s = wall_before + time.perf_counter() - t0
@@ -287,6 +316,7 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
         logger.close()
         envs.close()
     history.final_step = global_step
+    history.updates, history.critic = n_updates, critic
     history.checkpoint = str(run_dir / ckpt.CHECKPOINT_NAME) if run_dir is not None else None
     actor.eval()
     return history
