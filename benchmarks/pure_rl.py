@@ -43,12 +43,14 @@ COMMANDS = {"vx0.1": (0.1, 0.0, 0.0), "vx0.3": (0.3, 0.0, 0.0), "vy0.15": (0.0, 
 WALK_FALL_RATE, WALK_VX_ERROR = 0.0, 0.15      # what counts as walking for time_to_walk_s
 
 # name -> robot, algo, train envs, nominal command (None: the goal task), [env] and [algo] tables.
-# PPO: 128 envs x 24 steps a rollout (3072 samples, 4 minibatches of 768); TD3: 32 envs, two
-# updates per env step of batch 256 (measured on 2 cores: docs/rl.md)
+# PPO: 128 envs x 24 steps a rollout (3072 samples, 4 minibatches of 768). TD3: 32 envs, a
+# quarter of an update per env step at batch 256: on the shared 2 cores an update took ~33 ms, so
+# an update-to-data ratio of 1 held TD3 to ~30 env steps/s (80k in 45 min) while the envs alone
+# step ~2000/s; the update compute, not the samples, is what a CPU run is short of
 RUNS = {
     "littledog_ppo": dict(robot="littledog", algo="ppo", envs=128, command=(0.3, 0.0, 0.0), env={}, algo_cfg={}),
     "littledog_td3": dict(robot="littledog", algo="td3", envs=32, command=(0.3, 0.0, 0.0), env={},
-                          algo_cfg={"updates_per_env_step": 1.0, "batch_size": 256, "learning_starts": 5000,
+                          algo_cfg={"updates_per_env_step": 0.25, "batch_size": 256, "learning_starts": 5000,
                                     "actor_output_gate": False,
                                     "noise_max": 0.3, "buffer_size": 300_000, "checkpoint_every": 50_000}),
     "jidog4_ppo": dict(robot="jidog4", algo="ppo", envs=128, command=None,
@@ -293,6 +295,8 @@ def main() -> int:
         except UserError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
+        # read again: another run of this script may have written its entry meanwhile
+        result = json.loads(out.read_text()) if out.is_file() else {}
         result[name] = entry
         result["machine"] = machine_info()
         result["commit"] = _commit()

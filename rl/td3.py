@@ -249,12 +249,14 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
     obs, _ = envs.reset(seed=cfg.seed + global_step)
     check_finite(global_step, observations=np.concatenate(split_obs(obs), -1))
     episode_return = np.zeros(n_envs)
+    episode_length = np.zeros(n_envs, dtype=int)
+    recent_lengths: list[int] = []
     autoresetting = np.zeros(n_envs, dtype=bool)   # NEXT_STEP: this step only resets these envs
     losses: dict[str, float] = {}
     t0 = time.perf_counter()
     last_log, last_ckpt = global_step, global_step
 
-    logger = ckpt.ScalarLogger(out_dir, ["return", "critic_loss", "actor_loss"])
+    logger = ckpt.ScalarLogger(out_dir, ["return", "episode_length", "critic_loss", "actor_loss"])
     try:
         while global_step < cfg.total_steps:
             a_obs, c_obs = split_obs(obs)
@@ -281,9 +283,11 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
             actor_norm.update(torch.as_tensor(a_obs[valid], device=device))
             critic_norm.update(torch.as_tensor(c_obs[valid], device=device))
             episode_return[valid] += rewards[valid]
+            episode_length[valid] += 1
             for i in np.flatnonzero(done & valid):
                 recent_returns = (recent_returns + [float(episode_return[i])])[-20:]
-                episode_return[i] = 0.0
+                recent_lengths = (recent_lengths + [int(episode_length[i])])[-20:]
+                episode_return[i], episode_length[i] = 0.0, 0
                 sigma[i] = rng.uniform(cfg.noise_min, cfg.noise_max)
             autoresetting = done.copy() if mode == AutoresetMode.NEXT_STEP else np.zeros(n_envs, dtype=bool)
             obs = next_obs
@@ -303,10 +307,12 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
             if global_step - last_log >= cfg.log_every or global_step >= cfg.total_steps:
                 last_log = global_step
                 ret = float(np.mean(recent_returns[-10:])) if recent_returns else float("nan")
-                history.append(steps=global_step, wall_s=wall_s, **{"return": ret}, **losses)
-                logger.log(global_step, wall_s, **{"return": ret}, **losses)
+                length = float(np.mean(recent_lengths[-10:])) if recent_lengths else float("nan")
+                row = {"return": ret, "episode_length": length, **losses}
+                history.append(steps=global_step, wall_s=wall_s, **row)
+                logger.log(global_step, wall_s, **row)
                 if callback is not None:
-                    stop = bool(callback(global_step, {"return": ret, **losses}))
+                    stop = bool(callback(global_step, row))
             if global_step - last_ckpt >= cfg.checkpoint_every or global_step >= cfg.total_steps or stop:
                 last_ckpt = global_step
                 save_checkpoint(wall_s)
