@@ -163,23 +163,22 @@ def write_report(out_dir: Path) -> Path:
     parts.append("<p>Each value: the mean over seeds and its 95% bootstrap confidence interval "
                  f"({summary['bootstrap']['resamples']} resamples). Fall rate: the share of seeds that fell. "
                  "Timing keys (compute per tick, solve times) depend on the machine's load.</p>")
-    # summary table
-    parts.append("<h2>Summary</h2><table><tr><th class=name>controller</th>")
-    cols = []
+    # summary table: a row per scenario and headline key, a column per controller (it stays narrow
+    # however many scenarios a study has)
+    parts.append("<h2>Summary</h2><table><tr><th class=name>scenario</th><th class=name>key</th>"
+                 + "".join(f"<th>{esc(c)}</th>" for c in ctrls) + "</tr>")
     for sc in study["scenarios"]:
         available = set().union(*(summary["cells"][sc["name"]][c]["metrics"].keys() for c in ctrls))
-        for key in _keys_for(sc["kind"], available)[:TABLE_KEYS_PER_SCENARIO]:
-            cols.append((sc["name"], key))
-            parts.append(f"<th>{esc(sc['name'])}<br><span class=ci>{esc(LABEL.get(key, key))}</span></th>")
-    parts.append("</tr>")
-    for c in ctrls:
-        parts.append(f"<tr><td class=name>{esc(c)}</td>")
-        for scn, key in cols:
-            best = summary["best"].get(scn, {}).get(key) == c
-            parts.append(f"<td class={'best' if best else 'v'}>{_fmt(summary['cells'][scn][c]['metrics'].get(key))}"
-                         f"{' &#9733;' if best else ''}</td>")
-        parts.append("</tr>")
-    parts.append("</table><p>&#9733;: the best mean in its column (it may not differ significantly: see below).</p>")
+        for n, key in enumerate(_keys_for(sc["kind"], available)[:TABLE_KEYS_PER_SCENARIO]):
+            parts.append(f"<tr><td class=name>{esc(sc['name']) if n == 0 else ''}</td>"
+                         f"<td class=name>{esc(LABEL.get(key, key))}</td>")
+            for c in ctrls:
+                best = summary["best"].get(sc["name"], {}).get(key) == c
+                parts.append(f"<td class={'best' if best else 'v'}>"
+                             f"{_fmt(summary['cells'][sc['name']][c]['metrics'].get(key))}"
+                             f"{' &#9733;' if best else ''}</td>")
+            parts.append("</tr>")
+    parts.append("</table><p>&#9733;: the best mean in its row (it may not differ significantly: see below).</p>")
     # paired differences
     if len(ctrls) > 1:
         parts.append(f"<h2>Paired differences to {esc(ctrls[0])} (same seeds)</h2><table><tr><th class=name>"
