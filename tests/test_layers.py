@@ -10,7 +10,7 @@ ALLOWED = {
     "estimation": {"models"},
     "mpc": {"models"},
     "wbc": {"models"},
-    "control": {"models", "estimation", "mpc", "wbc"},
+    "control": {"models", "estimation", "mpc", "wbc", "rl"},   # rl imports no layer: its export format
     "envs": {"models", "control", "estimation", "mpc", "wbc"},
     "rl": set(),
     "sdk": {"models", "control", "envs", "estimation", "mpc", "wbc"},

@@ -44,19 +44,25 @@ TIMEOUT_S = 240
 # reading the README
 
 
+OUTPUT_FENCES = {"text", "output", "json", "toml"}     # fenced blocks that show output or files, not commands
+
+
 def code_lines(text: str) -> list[str]:
-    """Lines inside code blocks: fenced (``` or ~~~) or indented by four spaces / a tab."""
-    out, fence, indented_ok = [], None, True
+    """Lines inside code blocks: fenced (``` or ~~~) or indented by four spaces / a tab. Fenced
+    blocks tagged as output (```text, ...) are left out: a program's output may start with its
+    own name ("stridelab train: writing to ...") without being a command."""
+    out, fence, indented_ok, showing_output = [], None, True, False
     for line in text.splitlines():
         stripped = line.strip()
         if fence is not None:
             if stripped.startswith(fence):
                 fence = None
-            else:
+            elif not showing_output:
                 out.append(stripped)
             continue
         if stripped.startswith(("```", "~~~")):
             fence = stripped[:3]
+            showing_output = stripped[3:].strip().lower() in OUTPUT_FENCES
             continue
         if line.startswith(("    ", "\t")) and indented_ok and stripped:
             out.append(stripped)      # an indented block: starts after a blank line
