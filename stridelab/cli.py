@@ -206,14 +206,8 @@ def _apply_config(args, keys) -> None:
     flags given on the command line win."""
     if not getattr(args, "config", None):
         return
-    import tomllib
-    path = Path(args.config)
-    if not path.is_file():
-        raise UserError(f"config file '{path}' does not exist")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"config file '{path}' is not valid TOML: {exc}") from None
+    from stridelab.models import read_toml
+    raw = read_toml(args.config, "config file")
     unknown = set(raw) - set(keys)
     if unknown:
         raise UserError(f"config file '{path}': unknown key(s) {sorted(unknown)}; valid: {', '.join(keys)}")

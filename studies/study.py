@@ -31,12 +31,11 @@ import platform
 import subprocess
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
-from stridelab.models import UserError
+from stridelab.models import UserError, read_toml
 
 from .cells import cell_key, run_cell
 
@@ -92,6 +91,16 @@ def _unknown(table: dict, allowed: set, where: str) -> None:
         raise UserError(f"{where}: unknown key(s) {', '.join(extra)}; allowed: {', '.join(sorted(allowed))}")
 
 
+def _unique_name(entry: dict, where: str, seen: set, what: str) -> str:
+    name = entry.get("name")
+    if not isinstance(name, str) or not name.strip():
+        raise UserError(f"{where}: needs a name (the {what}'s label in the report)")
+    if name in seen:
+        raise UserError(f"{where}: the name '{name}' is used twice; {what} names must differ")
+    seen.add(name)
+    return name
+
+
 def load_study(path: str | Path) -> dict:
     """Read and check a study file; every mistake is one UserError naming the entry and the fix.
     Returns the study with defaults filled in and paths made absolute."""
@@ -102,12 +111,7 @@ def load_study(path: str | Path) -> dict:
     from stridelab.models import Command
 
     path = Path(path)
-    if not path.is_file():
-        raise UserError(f"study file '{path}' not found")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"study file '{path}' is not valid TOML: {exc}") from None
+    raw = read_toml(path, "study file")
     _unknown(raw, {"study", "controllers", "scenarios"}, str(path))
     head = raw.get("study")
     if not isinstance(head, dict):
@@ -132,12 +136,7 @@ def load_study(path: str | Path) -> dict:
     for i, c in enumerate(controllers):
         where = f"[[controllers]] #{i + 1}"
         _unknown(c, {"name", "kind", "checkpoint", "gait"}, where)
-        cname = c.get("name")
-        if not isinstance(cname, str) or not cname.strip():
-            raise UserError(f"{where}: needs a name (the label in the report)")
-        if cname in seen:
-            raise UserError(f"{where}: the name '{cname}' is used twice; controller names must differ")
-        seen.add(cname)
+        cname = _unique_name(c, where, seen, "controller")
         kind = c.get("kind")
         if kind not in CONTROLLER_KINDS:
             raise UserError(f"controller '{cname}': kind must be one of {', '.join(CONTROLLER_KINDS)}, got {kind!r}")
@@ -164,12 +163,7 @@ def load_study(path: str | Path) -> dict:
     out_sc = []
     for i, s in enumerate(scenarios):
         where = f"[[scenarios]] #{i + 1}"
-        sname = s.get("name")
-        if not isinstance(sname, str) or not sname.strip():
-            raise UserError(f"{where}: needs a name")
-        if sname in seen:
-            raise UserError(f"{where}: the name '{sname}' is used twice; scenario names must differ")
-        seen.add(sname)
+        sname = _unique_name(s, where, seen, "scenario")
         kind = s.get("kind")
         if kind not in SCENARIO_KINDS:
             raise UserError(f"scenario '{sname}': kind must be one of {', '.join(SCENARIO_KINDS)}, got {kind!r}")

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 import time
-import tomllib
 from dataclasses import fields
 from pathlib import Path
 from typing import Callable
@@ -27,7 +26,7 @@ from typing import Callable
 import numpy as np
 
 from stridelab.envs import EnvConfig, LocomotionEnv
-from stridelab.models import UserError
+from stridelab.models import UserError, read_toml
 from stridelab.rl import ppo, td3
 from stridelab.rl.checkpoint import CHECKPOINT_NAME, RESUME_NAME
 
@@ -40,13 +39,7 @@ EVAL_SEED = 100_000
 def load_train_config(path: str | Path | None) -> dict:
     if path is None:
         return {}
-    p = Path(path)
-    if not p.is_file():
-        raise UserError(f"config file '{path}' not found; give the path of a .toml file")
-    try:
-        raw = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"config file '{path}' is not valid TOML: {exc}") from None
+    raw = read_toml(path, "config file")
     unknown = sorted(set(raw) - {"env", "td3", "ppo"})
     if unknown:
         raise UserError(f"config file '{path}': unknown table(s) {', '.join(unknown)}; use [env], [td3], [ppo]")

@@ -145,7 +145,7 @@ def test_walk_from_a_config_file(tmp_path):
     (["walk", "--robot", "littledog", "--vx", "5"], "beyond littledog's limit of +-0.5"),
     (["walk", "--robot", "littledog", "--push-at", "1"], "needs both --push-at"),
     (["walk", "--robot", "littledog", "--video", "a.avi"], "must end in .mp4"),
-    (["walk", "--config", "/nonexistent.toml"], "does not exist"),
+    (["walk", "--config", "/nonexistent.toml"], "not found"),
 ])
 def test_walk_user_errors(args, message, capsys):
     assert main(args) == 2
