@@ -135,12 +135,15 @@ def load_study(path: str | Path) -> dict:
     out_ctrl = []
     for i, c in enumerate(controllers):
         where = f"[[controllers]] #{i + 1}"
-        _unknown(c, {"name", "kind", "checkpoint", "gait"}, where)
+        _unknown(c, {"name", "kind", "checkpoint", "gait", "robots"}, where)
         cname = _unique_name(c, where, seen, "controller")
         kind = c.get("kind")
         if kind not in CONTROLLER_KINDS:
             raise UserError(f"controller '{cname}': kind must be one of {', '.join(CONTROLLER_KINDS)}, got {kind!r}")
-        entry = {"name": cname, "kind": kind, "gait": c.get("gait"), "checkpoint": None}
+        only = c.get("robots")
+        if only is not None and not (isinstance(only, list) and only and all(isinstance(r, str) for r in only)):
+            raise UserError(f"controller '{cname}': robots must be a list of robot names, got {only!r}")
+        entry = {"name": cname, "kind": kind, "gait": c.get("gait"), "checkpoint": None, "robots": only}
         if kind in ("policy", "residual"):
             ck = c.get("checkpoint")
             if not isinstance(ck, str):
@@ -208,6 +211,11 @@ def load_study(path: str | Path) -> dict:
         if kind == "push_sweep" and entry["push_at"] + 2.5 > 600:
             raise UserError(f"scenario '{sname}': push_at must leave 2.5 s to recover")
         out_sc.append(entry)
+    used = {sc["robot"] for sc in out_sc}
+    for c in out_ctrl:
+        if c["robots"] is not None and not set(c["robots"]) & used:
+            raise UserError(f"controller '{c['name']}': robots {c['robots']} match no scenario's robot "
+                            f"({', '.join(sorted(used))})")
     return {"name": name.strip(), "description": head.get("description", ""), "seeds": list(seeds),
             "seconds": float(seconds), "controllers": out_ctrl, "scenarios": out_sc, "file": str(path.resolve())}
 
@@ -246,6 +254,8 @@ def prepare_policies(study: dict, out: Path) -> None:
                 export(ck, policy)
         c["policy"], c["policy_sha256"] = str(policy), _sha256(policy)
         for sc in study["scenarios"]:
+            if not runs_on(c, sc):
+                continue
             try:
                 controller = load_policy_controller(policy, load_robot(sc["robot"], sc["variant"]))
             except UserError as exc:
@@ -256,10 +266,17 @@ def prepare_policies(study: dict, out: Path) -> None:
                 raise UserError(f"controller '{c['name']}': its checkpoint holds a {other} policy; set kind = \"{other}\"")
 
 
+def runs_on(controller: dict, scenario: dict) -> bool:
+    """A controller with `robots` runs only the scenarios of those robots (a policy is trained for one)."""
+    return controller.get("robots") is None or scenario["robot"] in controller["robots"]
+
+
 def plan_cells(study: dict) -> list[dict]:
     cells = []
     for sc in study["scenarios"]:
         for c in study["controllers"]:
+            if not runs_on(c, sc):
+                continue
             scenario = dict(sc)
             if c.get("gait"):
                 scenario["gait"] = c["gait"]

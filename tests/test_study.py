@@ -234,3 +234,23 @@ def test_a_policy_for_another_robot_is_refused_before_anything_runs(tmp_path, ca
     err = capsys.readouterr().err
     assert "controller 'zero-residual' cannot run scenario 'nominal'" in err and "robot" in err
     assert not list((tmp_path / "out" / "cells").glob("*.json"))
+
+
+def test_a_controller_limited_to_some_robots_gets_cells_only_on_their_scenarios(tmp_path):
+    from stridelab.models import UserError
+    from stridelab.studies.study import load_study, plan_cells
+
+    text = SMALL.replace('checkpoint = "zero.pt"', 'checkpoint = "zero.pt"\nrobots = ["littledog"]') + """
+[[scenarios]]
+name = "biped"
+kind = "tracking"
+robot = "t1"
+command = [0.3, 0.0, 0.0]
+"""
+    path = study_file(tmp_path, text=text)
+    cells = plan_cells(load_study(path))
+    on_t1 = {c["controller"]["name"] for c in cells if c["robot"] == "t1"}
+    assert on_t1 == {"mpc"} and len(cells) == 2 * 2 * 2 + 1 * 2
+    path.write_text(path.read_text().replace('robots = ["littledog"]', 'robots = ["jidog8"]'))
+    with pytest.raises(UserError, match="match no scenario's robot"):
+        load_study(path)
