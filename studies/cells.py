@@ -133,13 +133,12 @@ class _Probe:
 
 
 def _build(cell: dict):
-    """The simulator, the controller, the command schedule and the gait of a cell."""
+    """The simulator, the controller and the command schedule of a cell."""
     from stridelab.control.estimated import EstimatedController
     from stridelab.envs import Simulator
     from stridelab.envs.randomization import Perturbation
     from stridelab.estimation.kalman import LegKinematicsKF
     from stridelab.models import Command, load_robot
-    from stridelab.mpc import make_gait
     from stridelab.studies import CommandSchedule, load_commands
 
     sc, seed = cell["scenario"], int(cell["seed"])
@@ -170,13 +169,13 @@ def _build(cell: dict):
         schedule = load_commands(sc["commands"], robot.spec, command)
     else:
         schedule = CommandSchedule.constant_command(command)
-    return sim, controller, schedule, make_gait(gait, robot.spec)
+    return sim, controller, schedule
 
 
 def _one_run(cell: dict, seconds: float, push_at: float | None = None, push_vel=None, trace: dict | None = None):
     from stridelab.studies.runner import RunOptions, run_controller
 
-    sim, controller, schedule, _ = _build(cell)
+    sim, controller, schedule = _build(cell)
     probe = _Probe(sim, controller.control_dt, settle_s=2.0)
     options = RunOptions(seconds=seconds, push_at=push_at, push_vel=push_vel, on_tick=probe,
                          trace=trace if trace is not None else {})
@@ -188,8 +187,11 @@ def _one_run(cell: dict, seconds: float, push_at: float | None = None, push_vel=
 def _push_sweep(cell: dict) -> dict:
     """For each of `phases` kick times spread over one gait period (plus a seeded jitter), the
     largest kick speed along `direction` that the robot survives, by bisection on [0, max_speed]."""
+    from stridelab.models import load_robot
+    from stridelab.mpc import make_gait
+
     sc = cell["scenario"]
-    _, _, _, gait = _build(cell)
+    gait = make_gait(sc["gait"], load_robot(cell["robot"], cell.get("variant")).spec)
     period = float(gait.period) if gait.period > 0 else 0.5
     rng = np.random.default_rng(int(cell["seed"]) + 104_729)
     direction = np.asarray(sc.get("direction", [0.0, 1.0]), dtype=float)
