@@ -1,6 +1,6 @@
 """Pure RL from scratch: how long PPO and TD3 take to learn to walk on this machine's CPUs.
 
-    python benchmarks/pure_rl.py [--only littledog_ppo] [--budget-s 2700] [--resume] [--episodes 20]
+    python benchmarks/pure_rl.py [--only littledog_ppo] [--budget-s S] [--resume] [--episodes 20]
 
 Each entry trains one learner in direct mode (the policy gives the joint position targets, no
 reference controller underneath) under the default reward for learning from scratch
@@ -40,6 +40,7 @@ from stridelab.studies.training import checkpoint_env_config, evaluate, policy_f
 REPO = Path(__file__).resolve().parents[1]
 COMMANDS = {"vx0.1": (0.1, 0.0, 0.0), "vx0.3": (0.3, 0.0, 0.0), "vy0.15": (0.0, 0.15, 0.0),
             "vx0.2_yaw0.5": (0.2, 0.0, 0.5), "stand": (0.0, 0.0, 0.0)}
+DEFAULT_BUDGET_S = 2700.0
 WALK_FALL_RATE, WALK_VX_ERROR = 0.0, 0.15      # what counts as walking for time_to_walk_s
 
 # name -> robot, algo, train envs, nominal command (None: the goal task), [env] and [algo] tables.
@@ -53,6 +54,19 @@ RUNS = {
                           algo_cfg={"updates_per_env_step": 0.25, "batch_size": 256, "learning_starts": 5000,
                                     "actor_output_gate": False,
                                     "noise_max": 0.3, "buffer_size": 300_000, "checkpoint_every": 50_000}),
+    # The T1 as its thesis trains it: the 12 leg joints driven, arms, waist and head held by PD at the
+    # variant's pose (EnvConfig.action_joints "legs", the biped default), velocity commands over the
+    # spec's limits, the gait clock, actor noise and the privileged critic, table A.1's randomisation,
+    # table A.2's rewards scaled per second and clipped at 0 as legged_gym (and booster_gym after it)
+    # shape them. The clock steps at 1.25 Hz with 40% swing, where published T1 policies step at
+    # 1-2 Hz (the model-based walk's 0.83 Hz is slower than any of them). Both variants from the same
+    # budget and seed, for the thesis's question: do rested arms converge faster?
+    **{f"t1_{variant}_ppo": dict(robot="t1", algo="ppo", envs=128, command=(0.3, 0.0, 0.0), budget_s=10800.0,
+                                 env={"variant": variant, "action_joints": "legs", "clock_period": 0.8,
+                                      "clock_duty": 0.6, "randomization": {"preset": "thesis"},
+                                      "reward_per_second": True, "reward_clip_min": 0.0},
+                                 algo_cfg={"checkpoint_every": 20})
+       for variant in ("retracted", "rested")},
     "jidog4_ppo": dict(robot="jidog4", algo="ppo", envs=128, command=None,
                        env={"task": "goal", "action_kind": "position"}, algo_cfg={}),
     "jidog4_ppo_velocity": dict(robot="jidog4", algo="ppo", envs=128, command=None, init_from="jidog4_ppo",
@@ -161,7 +175,7 @@ def run_one(name: str, args, log) -> dict:
             raise UserError(f"{name} starts from {spec['init_from']}'s policy, which has no checkpoint in {src}; "
                             f"run --only {spec['init_from']} first")
         config[spec["algo"]]["init_checkpoint"] = str(src / "resume.pt")   # with the critic
-    budget = args.budget_s
+    budget = budget_of(name, args)
     while state["wall_s"] < budget - 1.0:
         segment = min(args.eval_every_s, budget - state["wall_s"])
         t_seg = time.time()
@@ -215,12 +229,16 @@ def partial_entry(name: str, args) -> dict | None:
     state = json.loads(path.read_text())
     last = state["evals"][-1] if state["evals"] else {}
     return {"robot": spec["robot"], "algo": spec["algo"], "train_envs": spec["envs"], "partial": True,
-            "wall_s": round(state["wall_s"], 1), "env_steps": state["env_steps"], "budget_s": args.budget_s,
+            "wall_s": round(state["wall_s"], 1), "env_steps": state["env_steps"], "budget_s": budget_of(name, args),
             "time_to_walk_s": state["time_to_walk_s"],
             "nominal_command": list(spec["command"]) if spec["command"] is not None else "goal",
             **{k: v for k, v in last.items() if k not in ("wall_s", "env_steps")}, "commands": {},
             "checks": state["evals"], "curve": read_curve(run_dir), "eval_wall_s": round(state["eval_wall_s"], 1),
             "segments": state["segments"], "env": spec["env"], "config": spec["algo_cfg"], "run": str(run_dir)}
+
+
+def budget_of(name: str, args) -> float:
+    return args.budget_s or RUNS[name].get("budget_s", DEFAULT_BUDGET_S)
 
 
 def plot(result: dict, robot: str, path: Path) -> None:
@@ -254,7 +272,8 @@ def plot(result: dict, robot: str, path: Path) -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--only", nargs="*", default=None, help="subset of: " + ",".join(RUNS))
-    ap.add_argument("--budget-s", type=float, default=2700.0, help="training wall time per run (s)")
+    ap.add_argument("--budget-s", type=float, default=None,
+                    help=f"training wall time per run (s); default: the run's own (the T1's 3 h), else {DEFAULT_BUDGET_S:.0f}")
     ap.add_argument("--eval-every-s", type=float, default=300.0, help="training seconds between walking checks")
     ap.add_argument("--episodes", type=int, default=20, help="final held-out episodes at the nominal command")
     ap.add_argument("--check-episodes", type=int, default=5, help="held-out episodes of each walking check")

@@ -11,8 +11,8 @@ Groups, in order (names from `actor_names`):
     command (3)     vx, vy, yaw_rate (velocity task) or goal dx, dy in the heading frame and
                     distance (goal task)
     phase (2)       cos, sin of the gait phase (the reference's scheduler, or a clock)
-    q (n)           joint positions minus the home pose (rad)
-    dq (n)          joint velocities (rad/s)
+    q (n)           joint positions minus the home pose (rad), of the joints the policy drives
+    dq (n)          joint velocities (rad/s), the same joints
     last_action (m) the previous action, in [-1, 1]
     base_vel (3)    optional (`base_velocity=True`): base linear velocity in the heading frame, for
                     robots that measure it (LittleDog's motion capture; the Ji-Dog proposal's state
@@ -36,11 +36,14 @@ def actor_names(joint_names: list[str], action_dim: int, base_velocity: bool = F
 
 
 def actor_observation(state: RobotState, home_q: np.ndarray, command_vec: np.ndarray, phase: float,
-                      last_action: np.ndarray, base_velocity: bool = False) -> np.ndarray:
-    """Float32 vector in the order of `actor_names`."""
+                      last_action: np.ndarray, base_velocity: bool = False, joints=None) -> np.ndarray:
+    """Float32 vector in the order of `actor_names`; `joints`: the indices of the observed joints
+    (None: all)."""
+    q_rel, dq = state.q - home_q, state.dq
+    if joints is not None:
+        q_rel, dq = q_rel[joints], dq[joints]
     return actor_features(state.gravity_body, state.imu_gyro, state.base_ang_vel, command_vec, phase,
-                          state.q - home_q, state.dq, last_action, state.yaw if base_velocity else None,
-                          state.base_lin_vel)
+                          q_rel, dq, last_action, state.yaw if base_velocity else None, state.base_lin_vel)
 
 
 def actor_features(gravity_body, imu_gyro, base_ang_vel, command_vec, phase, q_rel, dq, last_action,

@@ -7,6 +7,8 @@ direct mode (the Ji-Dog proposal's three action stages)
     position   q* = home + scale a,        kp, kd from the spec           (legged_gym style)
     velocity   dq* = scale a,              kp = 0, kd from the spec
     torque     tau_ff = scale a effort,    kp = kd = 0
+`joints` names the joints a direct policy drives and observes (the T1 thesis's 12 leg joints);
+every other joint is held by its PD at the home pose. None: all of them.
 residual mode (the ReferenceController acts; the policy adds a bounded correction)
     joint_targets   q* += scale a (rad) on the reference's own joint targets and gains
     torques         tau_ff += scale a effort
@@ -39,6 +41,7 @@ class ActionConfig:
     scale: float | None = None             # None: the kind's default below
     # reference-kind scales: velocity (m/s), yaw rate (rad/s), body height (share of nominal)
     reference_scales: tuple[float, float, float, float] = (0.2, 0.2, 0.4, 0.1)
+    joints: tuple[str, ...] | None = None  # direct mode: the joints the policy drives; None: all
 
     DEFAULT_SCALE = {"position": 0.4, "velocity": 4.0, "torque": 0.5,
                      "joint_targets": 0.1, "torques": 0.15, "reference": 1.0}
@@ -51,10 +54,25 @@ class ActionConfig:
         if kind not in allowed:
             raise UserError(f"{self.mode} action kind must be one of {', '.join(allowed)}; got {kind!r}")
         scale = self.DEFAULT_SCALE[kind] if self.scale is None else float(self.scale)
-        return replace(self, kind=kind, scale=scale, reference_scales=tuple(self.reference_scales))
+        joints = tuple(self.joints) if self.joints is not None else None
+        if joints is not None and self.mode != "direct":
+            raise UserError("only a direct policy drives a subset of the joints; a residual corrects them all")
+        return replace(self, kind=kind, scale=scale, reference_scales=tuple(self.reference_scales), joints=joints)
 
     def dim(self, n_joints: int) -> int:
-        return 4 if self.kind == "reference" else n_joints
+        if self.kind == "reference":
+            return 4
+        return n_joints if self.joints is None else len(self.joints)
+
+    def joint_index(self, joint_names) -> np.ndarray:
+        """Indices (into the spec's joint order) of the joints the policy drives and observes."""
+        names = list(joint_names)
+        if self.joints is None:
+            return np.arange(len(names))
+        unknown = [j for j in self.joints if j not in names]
+        if unknown:
+            raise UserError(f"action joints {', '.join(unknown)} are not joints of this robot")
+        return np.array([names.index(j) for j in self.joints])
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -71,19 +89,34 @@ class ActionMap:
         self.kp = np.asarray(spec.kp, dtype=float)
         self.kd = np.asarray(spec.kd, dtype=float)
         self.dim = self.config.dim(len(self.home))
+        self.joint_idx = self.config.joint_index(spec.joint_names)    # driven and observed
+        self.driven = np.zeros(len(self.home), dtype=bool)
+        self.driven[self.joint_idx] = True
         self._residual_key, self._residual = None, None     # residual(): the last action's correction
 
+    def _on_driven(self, values: np.ndarray) -> np.ndarray:
+        """Per-joint values of the driven joints (one row or a batch) spread over all joints, 0 on the held."""
+        if self.config.joints is None:
+            return values
+        out = np.zeros(np.shape(values)[:-1] + (len(self.home),))
+        out[..., self.joint_idx] = values
+        return out
+
     def position_targets(self, action: np.ndarray) -> np.ndarray:
-        """The position kind's q* = home + scale a, for one action or a batch (K x n)."""
-        return self.home + self.config.scale * np.clip(action, -1.0, 1.0)
+        """The position kind's q* = home + scale a, for one action or a batch (K x n); a held joint's
+        target is its home."""
+        return self.home + self._on_driven(self.config.scale * np.clip(action, -1.0, 1.0))
 
     def direct(self, action: np.ndarray) -> JointCommand:
         c, a, n = self.config, np.clip(action, -1.0, 1.0), len(self.home)
         if c.kind == "position":
             return JointCommand(self.position_targets(a), np.zeros(n), np.zeros(n), self.kp.copy(), self.kd.copy())
+        held = ~self.driven          # held joints keep their PD about home under every kind
         if c.kind == "velocity":
-            return JointCommand(self.home.copy(), c.scale * a, np.zeros(n), np.zeros(n), self.kd.copy())
-        return JointCommand(self.home.copy(), np.zeros(n), c.scale * a * self.effort, np.zeros(n), np.zeros(n))
+            return JointCommand(self.home.copy(), self._on_driven(c.scale * a), np.zeros(n),
+                                np.where(held, self.kp, 0.0), self.kd.copy())
+        return JointCommand(self.home.copy(), np.zeros(n), self._on_driven(c.scale * a * self.effort[self.joint_idx]),
+                            np.where(held, self.kp, 0.0), np.where(held, self.kd, 0.0))
 
     def command(self, command: Command, action: np.ndarray, height: float | None = None) -> Command:
         """The reference kind: the corrected command the reference controller is given. The
@@ -176,7 +209,7 @@ class _LearnedController(Controller):
     def _run_policy_if_due(self, state: RobotState, command: Command) -> None:
         if self.clock is not None and self.clock.due():
             obs = actor_observation(state, self.map.home, command_vector(command), self.phase, self.action,
-                                    self.base_velocity)
+                                    self.base_velocity, joints=self.map.joint_idx)
             self.set_action(self.clock.evaluate(obs))
 
 
@@ -285,7 +318,9 @@ def load_policy_controller(path, robot) -> Controller:
     if meta.get("variant") != spec.variant:
         diffs.append(f"variant: policy {meta.get('variant')!r}, config {spec.variant!r}")
     base_velocity = bool(meta.get("actor_base_velocity", False))
-    expected = actor_names(list(spec.joint_names), action.resolved().dim(len(spec.joint_names)), base_velocity)
+    resolved = action.resolved()
+    observed = [spec.joint_names[i] for i in resolved.joint_index(spec.joint_names)]
+    expected = actor_names(observed, resolved.dim(len(spec.joint_names)), base_velocity)
     names = list(layout.get("actor_obs_names") or [])
     if names != expected:
         diffs.append(f"actor observation: policy has {len(names)} entries, this robot gives {len(expected)}"

@@ -57,9 +57,14 @@ class EnvConfig:
     action_kind: str | None = None          # control/policy.py ActionConfig.kind
     action_scale: float | None = None
     action_reference_scales: tuple[float, float, float, float] | None = None   # "reference" kind bounds
+    action_joints: str | tuple[str, ...] | None = None   # direct mode: "all", "legs" (the joints of the
+                                            # feet's chains) or joint names; the rest held by PD at home.
+                                            # None: "legs" on a biped (the T1 thesis), else "all"
     base_controller: str = "reference"      # residual mode: "reference" | "reference_integral" (control/factory.py)
     task: str = "velocity"
     gait: str | None = None                 # None: trot (quadrupeds), walk (bipeds)
+    clock_period: float | None = None       # direct mode: the gait clock's period (s); None: the gait's
+    clock_duty: float | None = None         # direct mode: the clock's stance share; None: the gait's
     policy_dt: float = 0.02
     control_dt: float = 0.002               # direct mode; residual uses the reference's own rate
     physics_dt: float | None = None         # None: direct mode the control period, residual the MJCF's step
@@ -156,7 +161,8 @@ class LocomotionEnv(gym.Env):
         self.tracking_sigma = tracking_sigma(float(lim.get("max_vx", 0.5)), float(lim.get("max_vy", 0.0)),
                                              float(lim.get("max_yaw_rate", 0.0)))
         self.joystick = c.mode == "direct" if c.joystick is None else bool(c.joystick)
-        action = ActionConfig(mode=c.mode, kind=c.action_kind, scale=c.action_scale)
+        action = ActionConfig(mode=c.mode, kind=c.action_kind, scale=c.action_scale,
+                              joints=self._action_joints() if c.mode == "direct" else None)
         if c.action_reference_scales is not None:
             action.reference_scales = tuple(c.action_reference_scales)
         self.action_config = action.resolved()
@@ -168,6 +174,10 @@ class LocomotionEnv(gym.Env):
         else:
             from stridelab.mpc import make_gait
             gait = make_gait(self.gait_name, spec)
+            if c.clock_period is not None or c.clock_duty is not None:
+                if not (0.1 <= (c.clock_period or gait.period) <= 5.0 and 0.0 < (c.clock_duty or gait.duty) < 1.0):
+                    raise UserError("clock_period must be in [0.1, 5] s and clock_duty in (0, 1)")
+                gait = replace(gait, period=c.clock_period or gait.period, duty=c.clock_duty or gait.duty)
             self.controller = PolicyController(self.robot, self.action_config, control_dt=c.control_dt,
                                                phase_period=gait.period)
             self._clock_gait = gait
@@ -184,12 +194,14 @@ class LocomotionEnv(gym.Env):
         self.n = len(spec.joint_names)
         self.nf = len(spec.feet)
         self.act_dim = self.controller.map.dim
+        self.obs_joint_idx = self.controller.map.joint_idx      # the joints the actor observes
         self.home = np.asarray(spec.home, dtype=float)
         self.q_low, self.q_high = self._joint_ranges()
         self.tau_max = np.asarray(spec.effort, dtype=float)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (self.act_dim,), dtype=np.float32)
         self.actor_base_velocity = (not self.biped) if c.actor_base_velocity is None else bool(c.actor_base_velocity)
-        names = self.obs_names = {"actor": actor_names(spec.joint_names, self.act_dim, self.actor_base_velocity),
+        observed = [spec.joint_names[i] for i in self.obs_joint_idx]
+        names = self.obs_names = {"actor": actor_names(observed, self.act_dim, self.actor_base_velocity),
                                   "critic": [], "action": self._action_names()}
         names["critic"] = names["actor"] + self._privileged_names()
         self.observation_space = gym.spaces.Dict({
@@ -213,6 +225,24 @@ class LocomotionEnv(gym.Env):
         if self.spec_.name.startswith("jidog"):
             return "jidog_proposal"
         return "locomotion" if self.config.mode == "direct" else "velocity_tracking"
+
+    def _action_joints(self) -> tuple[str, ...] | None:
+        """The direct policy's joints from `action_joints` (None: all)."""
+        spec, want = self.spec_, self.config.action_joints
+        if want is None:
+            want = "legs" if self.biped else "all"
+        if want == "all":
+            return None
+        if want == "legs":
+            chain = {j for foot in spec.feet for j in foot.joints}
+            return tuple(j for j in spec.joint_names if j in chain)
+        if isinstance(want, str):
+            raise UserError(f"action_joints must be 'all', 'legs' or a list of joint names; got {want!r}")
+        unknown = [j for j in want if j not in spec.joint_names]
+        if unknown:
+            raise UserError(f"action_joints: {', '.join(unknown)} not joints of {spec.name}; "
+                            f"its joints: {', '.join(spec.joint_names)}")
+        return tuple(want)
 
     def _command_ranges(self) -> None:
         c, lim = self.config, self.spec_.limits
@@ -255,7 +285,7 @@ class LocomotionEnv(gym.Env):
     def _noise_vector(self) -> np.ndarray:
         noise = np.zeros(len(self.obs_names["actor"]), dtype=np.float32)
         cfg = self.config.obs_noise or {}
-        n = self.n
+        n = len(self.obs_joint_idx)
         slices = {"gravity": slice(0, 3), "gyro": slice(3, 6), "q": slice(11, 11 + n), "dq": slice(11 + n, 11 + 2 * n),
                   "base_vel": slice(len(noise) - 3, len(noise))}
         for k, v in cfg.items():
@@ -698,7 +728,8 @@ def observe(envs: list[LocomotionEnv], rows: _StateRows | None = None) -> dict:
     rows = rows or _StateRows.of(envs)
     yaw, lin = rows.yaw, rows.lin
     clean = actor_features(-rows.rot[:, 2, :], rows.gyro, rows.ang, _rows([e._command_obs() for e in envs]),
-                           _rows([e._phase() for e in envs]), rows.q - e0.home, rows.dq,
+                           _rows([e._phase() for e in envs]), (rows.q - e0.home)[:, e0.obs_joint_idx],
+                           rows.dq[:, e0.obs_joint_idx],
                            _rows([e.controller.action for e in envs]), yaw if e0.actor_base_velocity else None, lin)
     noise = np.array([e.np_random.standard_normal(clean.shape[1]) for e in envs]).astype(np.float32)
     noisy = clean + e0._noise * noise

@@ -421,3 +421,33 @@ def test_batched_infos_merge_keys_one_worker_lacks_with_zeros_and_false_masks():
     np.testing.assert_array_equal(m["_fault"], [True, False, False])
     assert list(m["fault"][:2]) == ["nan", ""] and m["fault"].shape == (3,)
     np.testing.assert_array_equal(m["reward_terms"]["x"], [1.0, 2.0, 3.0])
+
+
+def test_a_t1_direct_policy_drives_its_legs_and_holds_the_rest_at_the_variants_pose():
+    """The T1 thesis's policy: 12 leg joints in the action and the actor's joint groups, arms,
+    waist and head held by their PD at the variant's home; deploy builds the same observation."""
+    from stridelab.control.observation import actor_observation
+    from stridelab.control.policy import command_vector
+    env = make("t1", "direct", variant="rested", obs_noise={}, episode_s=1.0, command=(0.2, 0.0, 0.0))
+    spec = env.spec_
+    legs = [j for j in spec.joint_names if j.startswith(("L_hip", "R_hip", "L_knee", "R_knee", "L_ankle", "R_ankle"))]
+    assert env.act_dim == 12 == len(legs)
+    assert [n[2:] for n in env.obs_names["actor"] if n.startswith("q_")] == legs
+    home = np.asarray(spec.home)
+    jc = env.controller.map.direct(np.ones(12))
+    held = np.array([j not in legs for j in spec.joint_names])
+    np.testing.assert_allclose(jc.q_des[held], home[held])
+    np.testing.assert_allclose(jc.q_des[~held], home[~held] + env.action_config.scale)
+    np.testing.assert_allclose(jc.kp, spec.kp)
+    obs, _ = env.reset(seed=1)
+    rng = np.random.default_rng(0)
+    for _ in range(25):                      # 0.5 s of shaking legs
+        obs, *_ = env.step(rng.uniform(-0.3, 0.3, 12))
+    state = env.sim.state()
+    assert np.max(np.abs(state.q[held] - home[held])) < 0.1       # the arms stay where the variant holds them
+    deployed = actor_observation(state, home, command_vector(Command(vx=0.2)), env.controller.phase,
+                                 env.controller.action, joints=env.controller.map.joint_idx)
+    np.testing.assert_allclose(deployed, obs["actor"], atol=1e-5)
+    # all joints on request; a quadruped drives all its joints by default
+    assert make("t1", "direct", action_joints="all", episode_s=0.2).act_dim == len(spec.joint_names)
+    assert make("littledog", "direct", episode_s=0.2).act_dim == 12
