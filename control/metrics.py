@@ -13,6 +13,7 @@ SETTLE_AFTER_START_S = 2.0
 SETTLE_AFTER_GAIT_S = 2.0
 SETTLE_AFTER_VELOCITY_S = 1.0
 RMSE_SAMPLE_S = 0.02
+ON_STOP_RAD = 0.01          # a joint this close to a position limit (or past it) is on its stop
 
 
 @dataclass
@@ -30,6 +31,12 @@ class MetricsRecorder:
     scored: list = field(default_factory=list)    # sample outside every settle window
     settle_until: float = SETTLE_AFTER_START_S
     end_xy: np.ndarray | None = None
+    # the joints' position limits (spec order) and names: with them the summary has the joint-limit keys
+    q_low: np.ndarray | None = None
+    q_high: np.ndarray | None = None
+    joint_names: list | None = None
+    _excess_max: np.ndarray | None = None     # per joint, the most it passed a limit (every tick)
+    _on_stop: np.ndarray | None = None        # per joint, scored ticks on a stop
 
     def command_changed(self, t: float, gait_changed: bool, velocity_changed: bool) -> None:
         if gait_changed:
@@ -50,6 +57,15 @@ class MetricsRecorder:
         self.margin.append(stability_margin(point, support_points) if enough else np.nan)
         self.end_xy = np.asarray(state.base_pos[:2], dtype=float)
         self.scored.append(t >= self.settle_until)
+        if self.q_low is not None:
+            q = state.q
+            excess = np.maximum(np.maximum(q - self.q_high, self.q_low - q), 0.0)
+            if self._excess_max is None:
+                self._excess_max, self._on_stop = excess, np.zeros(len(q))
+            else:
+                self._excess_max = np.maximum(self._excess_max, excess)
+            if self.scored[-1]:
+                self._on_stop += (q >= self.q_high - ON_STOP_RAD) | (q <= self.q_low + ON_STOP_RAD)
 
     def summary(self, constant_command: tuple | None) -> dict:
         t = np.array(self.t)
@@ -87,4 +103,11 @@ class MetricsRecorder:
         one_up = valid & (down == self.n_feet - 1)
         out["min_stability_margin_leg_up_m"] = float(margin[one_up].min()) if one_up.any() else None
         out["scored_seconds"] = float(scored.sum() * dt)
+        if self._excess_max is not None:
+            worst, busiest = int(np.argmax(self._excess_max)), int(np.argmax(self._on_stop))
+            names = self.joint_names or [str(i) for i in range(len(self._on_stop))]
+            out["joint_limit_excess_max_rad"] = float(self._excess_max[worst])
+            out["joint_limit_excess_joint"] = names[worst] if self._excess_max[worst] > 0 else None
+            out["joint_on_stop_share_max"] = float(self._on_stop[busiest] / scored.sum())
+            out["joint_on_stop_joint"] = names[busiest] if self._on_stop[busiest] > 0 else None
         return out

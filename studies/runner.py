@@ -42,7 +42,10 @@ def run_controller(sim, controller, schedule: CommandSchedule, options: RunOptio
         raise UserError(f"control period {controller.control_dt} s must be a multiple of the physics step {sim.dt} s")
     state = sim.state()
     controller.reset(state)
-    recorder = MetricsRecorder(len(robot.spec.feet), state.base_pos[:2].copy())
+    ids = [sim.model.joint(j).id for j in robot.spec.joint_names]
+    ranges = np.where(sim.model.jnt_limited[ids, None].astype(bool), sim.model.jnt_range[ids], [-np.inf, np.inf])
+    recorder = MetricsRecorder(len(robot.spec.feet), state.base_pos[:2].copy(), q_low=ranges[:, 0],
+                               q_high=ranges[:, 1], joint_names=list(robot.spec.joint_names))
     renderer = writer = None
     if options.video:
         from stridelab.envs.render import SceneRenderer, VideoWriter

@@ -71,12 +71,13 @@ def test_terms_that_do_not_fit_the_core_are_refused():
                            np.zeros((4, 9)))
 
 
-def _captured_ticks(name, gait, vx, ticks):
+def _captured_ticks(name, gait, vx, ticks, joint_limit_horizon=None):
     """Closed-loop ticks of the Python path: state, stance, references, task weights, limits."""
     robot = load_robot(name)
     sim = Simulator(robot)
     config = ReferenceConfig()
     config.wbc.backend = "python"
+    config.wbc.joint_limit_horizon = joint_limit_horizon
     controller = ReferenceController(robot, gait, config=config)
     assert type(controller.dyn) is RobotDynamics
     controller.reset(sim.state())
@@ -102,9 +103,11 @@ def _captured_ticks(name, gait, vx, ticks):
     ("littledog", "pace", 0.15, "support_axis"),
     ("jidog8", "trot", 0.3, "projected"),
     ("t1", "walk", 0.3, "flat"),
+    ("t1", "walk", 0.3, "joint_limits"),       # its ankles reach their stops within a second
 ])
 def test_native_qp_matrices_and_solutions_equal_the_python_ones(name, gait, vx, branch):
-    robot, controller, captured = _captured_ticks(name, gait, vx, 700)
+    robot, controller, captured = _captured_ticks(name, gait, vx, 700,
+                                                  joint_limit_horizon=0.04 if branch == "joint_limits" else None)
     wbc = controller.wbc
     python_dyn, native_dyn = wbc.dynamics, make_robot_dynamics(robot, "native")
     run_qp = wbc._run_qp
@@ -115,7 +118,7 @@ def test_native_qp_matrices_and_solutions_equal_the_python_ones(name, gait, vx, 
         return run_qp(key, dims, H, g, C, lo, up, sense, solver)
 
     wbc._run_qp = grab
-    reached = compared = 0
+    reached = compared = cold_fallbacks = 0
     solver = wbc.config.solver
     for state, stance, references, torque_limits, weights, contact in captured[::5]:
         for task, (weight, tangential) in zip(controller.tasks, weights):
@@ -136,6 +139,12 @@ def test_native_qp_matrices_and_solutions_equal_the_python_ones(name, gait, vx, 
         wbc.reset()
         in_core = wbc._solve(stance, references, torque_limits)
         x, _ = solve_active_set(*matrices[0][:5], matrices[0][5] == 5, np.zeros(len(matrices[0][3]), int))
+        if x is None and branch == "joint_limits":
+            # from a cold start the active set can hold dependent rows (an ankle's limit row with
+            # its sole's rows): no certified answer, the tick goes to DAQP, counted (1 in 140 here;
+            # warm-started in the closed loop, none)
+            cold_fallbacks += 1
+            continue
         assert in_core.ok == results[0].ok == (x is not None)
         if in_core.ok:
             assert np.allclose(in_core.qdd, results[0].qdd, atol=1e-5)
@@ -152,6 +161,11 @@ def test_native_qp_matrices_and_solutions_equal_the_python_ones(name, gait, vx, 
             assert np.allclose(py.tau, nat.tau, atol=1e-5)
             for i in py.wrenches:
                 assert np.allclose(py.wrenches[i], nat.wrenches[i], atol=1e-5)
+        if branch == "joint_limits" and py.ok:      # some joint's acceleration on its bound
+            lo, hi = wbc.joint_accel_bounds()
+            qdd = py.qdd[6:]
+            reached += bool(np.any(np.isclose(qdd, lo, atol=1e-6) | np.isclose(qdd, hi, atol=1e-6)))
+            continue
         reached += {"tangential": any(t and t > 0 for _, t in weights),
                     "support_axis": "support_axis" in references,
                     "projected": bool(references.get("swing")),
@@ -159,7 +173,8 @@ def test_native_qp_matrices_and_solutions_equal_the_python_ones(name, gait, vx, 
     wbc.dynamics = python_dyn
     wbc.config.solver = solver
     del wbc._run_qp
-    assert wbc.fallbacks == 0
+    # cold starts that reach no certified answer go to DAQP, counted: none but on joint-limit ticks
+    assert wbc.fallbacks <= (2 if branch == "joint_limits" else 0) and cold_fallbacks <= wbc.fallbacks
     assert compared > 50
     assert reached > 10, f"the {branch} branch was not exercised"
 

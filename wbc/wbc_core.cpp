@@ -225,10 +225,11 @@ class WBCCore {
   }
 
   // whole_body_qp.py _solve: the stance-feet cost, then all constraint rows in one matrix
-  // (contacts, torque limits if asked, the 6 floating-base equalities last), kept for `solve`
-  // and `matrices`.
+  // (contacts, torque limits if asked, joint-acceleration bounds where qdd_lo is not empty, the
+  // 6 floating-base equalities last), kept for `solve` and `matrices`.
   void finish(bool torque_limits, double contact_weight, double mu, double fz_min, double fz_max,
-                   double toe, double heel, double half_width, double mu_z, const Vec& effort) {
+                   double toe, double heel, double half_width, double mu_z, const Vec& effort,
+                   const Vec& qdd_lo, const Vec& qdd_hi) {
     if (Js_.rows() > 0) {
       H_.topLeftCorner(nv_, nv_) += contact_weight * (Js_.transpose() * Js_);
       g_.head(nv_) += contact_weight * (Js_.transpose() * Jdot_v_s_);
@@ -236,7 +237,8 @@ class WBCCore {
     int n_contact = 0;
     for (size_t i = 0; i < flat_.size(); ++i)
       if (offsets_[i] >= 0) n_contact += flat_[i] ? 11 : 5;
-    const int n_in = n_contact + (torque_limits ? nj_ : 0);
+    const int joint_rows = qdd_lo.size() > 0 ? nj_ : 0;
+    const int n_in = n_contact + (torque_limits ? nj_ : 0) + joint_rows;
     C_ = MatR::Zero(n_in + 6, n_);
     lo_ = Vec::Zero(n_in + 6);
     up_ = Vec::Zero(n_in + 6);
@@ -278,6 +280,12 @@ class WBCCore {
       if (nw) C.block(r, nv_, nj_, nw) = -Js_.rightCols(nj_).transpose();
       lo.segment(r, nj_) = -effort - h_.tail(nj_);
       up.segment(r, nj_) = effort - h_.tail(nj_);
+    }
+    if (joint_rows) {
+      const int j = n_in - joint_rows;
+      C.block(j, 6, nj_, nj_).setIdentity();
+      lo.segment(j, nj_) = qdd_lo;
+      up.segment(j, nj_) = qdd_hi;
     }
     // the floating-base rows of the equation of motion, M_b qdd - J_b^T w = -h_b
     C.block(n_in, 0, 6, nv_) = M_.topRows(6);

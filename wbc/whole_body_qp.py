@@ -7,9 +7,17 @@ moment (6) for flat soles, world axes at the foot site). Torques are eliminated:
     stance feet:              J_i qdd + Jdot_i v = 0            (cost, weight contact_weight)
     friction, CoP, fz bounds on each w_i                                           (inequality)
     torque limits:            -tau_max <= M_j qdd + h_j - sum J_i,j^T w_i <= tau_max (inequality)
+    joint limits:             qdd_lo <= qdd_j <= qdd_hi                            (inequality)
     cost:                     sum_k weight_k ||A_k x - b_k||^2 + eps ||x||^2
 
 and recovered as tau = M_j qdd + h_j - sum J_i,j^T w_i.
+
+Joint limits are bounds on the joint accelerations (`joint_accel_bounds`): the acceleration that,
+held over `joint_limit_horizon`, brings the joint from (q, dq) exactly to its position limit, and
+where the model has a finite velocity limit, the one that reaches it within the horizon. A joint
+already past its limit gets a bound that accelerates it back. The rows never make a QP
+infeasible on their own: with the base acceleration free, any joint accelerations and wrenches
+meet the floating-base equations, so the retry without torque limits always has an answer.
 
 Solvers (`WBCConfig.solver`):
 - "active_set" (default): a small primal-dual active-set method (active_set.py; the compiled
@@ -40,7 +48,7 @@ from stridelab.models import solve_time_log
 from stridelab.models.contact import ContactLimits
 
 from .active_set import solve_active_set
-from .contacts import flat_contact_rows, point_contact_rows
+from .contacts import INF, flat_contact_rows, point_contact_rows
 from .dynamics import RobotDynamics
 from .tasks import Task, TaskContext
 
@@ -50,6 +58,7 @@ _DAQP_EQUALITY = 5                              # DAQP's constraint sense for an
 SOLVERS = ("active_set", "daqp", "proxqp")
 _N_EQ = 6                                       # floating-base rows of the equation of motion
 _SOLE_AXES = [1, 1, 0, 0, 2, 2]                 # rows of R^T: the sole's y, x and z axes
+_NONE = np.zeros(0)                             # the core's "no joint-limit rows"
 _SOLE_SIGNS = np.array([[1.0], [-1.0], [1.0], [-1.0], [1.0], [-1.0]])
 
 
@@ -70,6 +79,18 @@ class WBCConfig:
     # wbc/native.py), "python" (the reference code in this package) or "auto" (native where it
     # can be built). The solver call is the same Python for all.
     backend: str = "auto"
+    # Joint limits as acceleration bounds (module docstring) over this horizon (s; 0.04 works);
+    # None: no joint-limit rows. Off by default, because two reference walks lean on their stops
+    # (docs/metrics.md's joint-limit keys, measured): the T1 stands and walks on bent knees with flat
+    # soles, which needs more dorsiflexion than the ankle pitch's -0.40 rad stop, and rests on it
+    # (60% of ticks at 0.3 m/s, up to 0.019 rad past it); with the rows the QP asks the 20 N m motor
+    # for the torque the stop gave and the T1 falls within 2.3 s. LittleDog's stand -> crawl script
+    # shifts the body 7.8 cm ahead before the front-left foot steps, that knee straightens and flips
+    # through to its far stop (0.26 rad past it); with the rows the crawl falls at 4.2 s. Where
+    # nothing leans on a stop they change nothing (the trot, to the bit) or help (the bound: the
+    # front knee 0.04 rad past its stop instead of 0.145).
+    joint_limit_horizon: float | None = None
+    joint_limit_margin: float = 0.0   # rad inside the position limits
 
 
 @dataclass
@@ -101,6 +122,9 @@ class WholeBodyQP:
         self.fallbacks = 0         # active-set solves handed to DAQP (not failures)
         self.failures = 0
         self.solve_times = solve_time_log()
+        model = self.dynamics.model
+        self._q_lo, self._q_hi = (np.clip(lim[7:], -INF, INF) for lim in (model.lowerPositionLimit, model.upperPositionLimit))
+        self._v_max = np.clip(np.asarray(model.velocityLimit[6:], dtype=float), 0.0, INF)
 
     def reset(self) -> None:
         """Forget the warm starts (DAQP's last solutions, proxqp's solver objects), so a new run
@@ -126,7 +150,8 @@ class WholeBodyQP:
             blocks.append((col, Ci, li, ui))
             r += len(li)
         n_contact_rows = r
-        n_in = n_contact_rows + (nj if torque_limits else 0)
+        joint_rows = nj if self.config.joint_limit_horizon is not None else 0
+        n_in = n_contact_rows + (nj if torque_limits else 0) + joint_rows
         # the 6 floating-base equality rows go last, in the same arrays: DAQP takes all rows in
         # one matrix (sense says which are equalities), so nothing is stacked per tick
         C = np.zeros((n_in + _N_EQ, n))
@@ -137,6 +162,9 @@ class WholeBodyQP:
             C[r:r + len(li), col:col + Ci.shape[1]] = Ci
             lo[r:r + len(li)], up[r:r + len(li)] = li, ui
             r += len(li)
+        # the joint-limit rows, the last inequalities: qdd_j alone (bounds filled per tick)
+        if joint_rows:
+            C[n_in - joint_rows:n_in, 6:nv] = np.eye(joint_rows)
         sense = np.zeros(n_in + _N_EQ, dtype=np.intc)
         sense[n_in:] = _DAQP_EQUALITY
         return C, lo, up, r, soles, sense
@@ -230,6 +258,18 @@ class WholeBodyQP:
         for i, row, col in soles:
             C[row:row + 6, col:col + 3] = self.dynamics.foot_rot[i].T[_SOLE_AXES] * _SOLE_SIGNS
 
+    def joint_accel_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(qdd_lo, qdd_hi) of the joints at the dynamics' current state (module docstring)."""
+        T, margin = self.config.joint_limit_horizon, self.config.joint_limit_margin
+        q, dq = self.dynamics.q[7:], self.dynamics.v[6:]
+        drift = q + dq * T
+        hi = 2.0 * (self._q_hi - margin - drift) / (T * T)
+        lo = 2.0 * (self._q_lo + margin - drift) / (T * T)
+        hi = np.minimum(hi, (self._v_max - dq) / T)
+        lo = np.maximum(lo, (-self._v_max - dq) / T)
+        # a joint past both (a limit range narrower than the margins): the upper bound decides
+        return np.clip(np.minimum(lo, hi), -INF, INF), np.clip(hi, -INF, INF)
+
     def solve(self, stance: np.ndarray, references: dict) -> WBCResult:
         """One tick. If the QP is infeasible (usually the torque limits, with stretched legs), it
         is solved once more without the torque-limit rows and the torques are clipped, which is
@@ -311,10 +351,12 @@ class WholeBodyQP:
             self._turn_soles(C, soles)
         n_in = len(lo) - _N_EQ
         if torque_limits:
-            C[r:n_in, :nv] = dyn.M[6:]
-            C[r:n_in, nv:] = -Js[:, 6:].T
-            lo[r:n_in] = -self.effort - dyn.h[6:]
-            up[r:n_in] = self.effort - dyn.h[6:]
+            C[r:r + nj, :nv] = dyn.M[6:]
+            C[r:r + nj, nv:] = -Js[:, 6:].T
+            lo[r:r + nj] = -self.effort - dyn.h[6:]
+            up[r:r + nj] = self.effort - dyn.h[6:]
+        if c.joint_limit_horizon is not None:
+            lo[n_in - nj:n_in], up[n_in - nj:n_in] = self.joint_accel_bounds()
         # equality: the floating-base rows of the equation of motion, M_b qdd - J_b^T w = -h_b
         C[n_in:, :nv] = dyn.M[:6]
         C[n_in:, nv:] = -Js[:, :6].T
@@ -342,8 +384,10 @@ class WholeBodyQP:
             task.add_native(core, references)
         lim = c.contact
         weight = self.mass * GRAVITY
+        qdd_lo, qdd_hi = self.joint_accel_bounds() if c.joint_limit_horizon is not None else (_NONE, _NONE)
         core.finish(torque_limits, c.contact_weight, lim.mu, lim.fz_min_weight_share * weight,
-                    lim.fz_max_weight_share * weight, lim.toe, lim.heel, lim.half_width, lim.mu_z, self.effort)
+                    lim.fz_max_weight_share * weight, lim.toe, lim.heel, lim.half_width, lim.mu_z, self.effort,
+                    qdd_lo, qdd_hi)
         key = (stance_key, torque_limits, id(lim))
         x, status = None, "solved"
         if c.solver == "active_set":    # solved inside the core: no matrices cross to Python
