@@ -10,7 +10,8 @@ in segments of `--eval-every-s`; after each, the deterministic policy is evaluat
 seeds (100000 + i) at the nominal command, and `time_to_walk_s` is the training wall time at the
 first evaluation with fall_rate 0 and vx_tracking_error <= 0.15. The last policy is then
 evaluated on `--episodes` held-out 10 s episodes at the nominal command and on each command of
-COMMANDS (`--command-episodes` each).
+COMMANDS (`--command-episodes` each), and once more without observation noise from starts
+0.03 rad off home (`noise_free`: what the study's run loop gives the policy).
 
 Resumable: each run's folder (runs/pure_rl/NAME) keeps the checkpoint and the benchmark's own
 progress (bench.json: evaluations, training wall time so far); `--resume` continues an
@@ -208,12 +209,20 @@ def run_one(name: str, args, log) -> dict:
         for key, cmd in COMMANDS.items():
             commands[key] = metrics(evaluate(eval_config(run_dir, cmd), policy, episodes=args.command_episodes))
             log(f"{name}: {key}: fall_rate {commands[key]['fall_rate']:.2f}, mean_vx {commands[key]['mean_vx']}")
+    noise_free = None
+    if spec["command"] is not None:
+        # as the study's run loop sees it: no observation noise, the joints started +-0.03 rad off
+        # home (training's noise can hide a fall that a noise-free start meets; docs/rl.md)
+        d = eval_config(run_dir, spec["command"]).to_dict()
+        d.update(obs_noise={}, init_joint_noise=0.03)
+        noise_free = metrics(evaluate(EnvConfig.from_dict(d), policy_from_checkpoint(run_dir), episodes=args.episodes))
+        log(f"{name}: noise-free: fall_rate {noise_free['fall_rate']:.2f}, mean_vx {noise_free['mean_vx']}")
     state["eval_wall_s"] += time.time() - t_eval
     state_path.write_text(json.dumps(state, indent=1))
     entry = {"robot": spec["robot"], "algo": spec["algo"], "train_envs": spec["envs"], "wall_s": round(state["wall_s"], 1),
              "env_steps": state["env_steps"], "budget_s": budget, "time_to_walk_s": state["time_to_walk_s"],
              "nominal_command": list(spec["command"]) if spec["command"] is not None else "goal",
-             **final, "commands": commands, "checks": state["evals"], "curve": read_curve(run_dir),
+             **final, "commands": commands, "noise_free": noise_free, "checks": state["evals"], "curve": read_curve(run_dir),
              "eval_wall_s": round(state["eval_wall_s"], 1), "segments": state["segments"],
              "env": spec["env"], "config": spec["algo_cfg"], "run": str(run_dir)}
     return entry

@@ -451,3 +451,30 @@ def test_a_t1_direct_policy_drives_its_legs_and_holds_the_rest_at_the_variants_p
     # all joints on request; a quadruped drives all its joints by default
     assert make("t1", "direct", action_joints="all", episode_s=0.2).act_dim == len(spec.joint_names)
     assert make("littledog", "direct", episode_s=0.2).act_dim == 12
+
+
+def test_the_run_loop_steps_a_direct_policy_exactly_as_its_training_env_does():
+    """A direct LittleDog policy (random weights) from the home pose, no observation noise: the
+    env's batched servo path and `run_controller`'s PolicyController at the env's physics step
+    give the same states to the bit, so what a study measures is what training saw."""
+    import torch
+    from stridelab.control.policy import PolicyController
+    torch.manual_seed(0)
+    net = torch.nn.Sequential(torch.nn.Linear(50, 12), torch.nn.Tanh())
+    env = make("littledog", "direct", obs_noise={}, command=(0.3, 0.0, 0.0), episode_s=2.0)
+    obs, _ = env.reset(seed=0)
+    robot = load_robot("littledog")
+    sim = Simulator(robot, dt=env.sim.dt)
+    sim.reset(perturb=0.0, seed=0)
+    controller = PolicyController(robot, env.action_config, policy=net, control_dt=env.control_dt,
+                                  phase_period=env.controller.phase_period, base_velocity=True)
+    controller.reset(sim.state())
+    np.testing.assert_array_equal(sim.data.qpos, env.sim.data.qpos)
+    for _ in range(30):
+        with torch.no_grad():
+            action = net(torch.as_tensor(obs["actor"]).unsqueeze(0)).squeeze(0).numpy()
+        obs, *_ = env.step(action)
+        for _ in range(env.n_control):
+            sim.step(controller.act(sim.state(), Command(vx=0.3)), env.n_sub)
+    np.testing.assert_array_equal(controller.action, np.clip(action, -1, 1))
+    np.testing.assert_array_equal(sim.data.qpos, env.sim.data.qpos)
