@@ -21,7 +21,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
@@ -73,6 +73,14 @@ class ReferenceConfig:
         # (each re-solve applied the small first one) and the CoM lagged the LIPM's sway
         q_weights=(150.0, 150.0, 250.0, 100.0, 100.0, 500.0, 1.0, 1.0, 5.0, 50.0, 50.0, 1.0)))
     wbc: WBCConfig = field(default_factory=WBCConfig)
+    # The QP's joint-limit rows on a biped: off. The T1 stands and walks on bent knees with flat
+    # soles, which needs more dorsiflexion than the ankle pitch's -0.40 rad stop, and rests on it
+    # (60% of ticks at 0.3 m/s, up to 0.019 rad past it; the stop's reaction is ankle torque the
+    # 20 N m motor lacks). With the rows the QP keeps the ankle off the stop, asks the motor for
+    # that torque instead, and the T1 falls within 2.3 s, stepping or walking (measured; with the
+    # trunk at 0.65 m it walks, 23% slow, 14% of ticks on the stop). A posture that fits the
+    # ankle's range is what turns them on.
+    biped_joint_limit_rows: bool = False
     mu: float = 0.4                          # friction coefficient assumed by MPC and QP
     sole_margin_share: float = 0.2           # CoP limits inset from the sole's edges (flat feet)
 
@@ -93,6 +101,8 @@ class ReferenceConfig:
     crawl_margin_share: float = 0.12         # CoM margin inside the support triangle / height
     crawl_ready_share: float = 0.5           # lift only once this share of the margin is reached
     crawl_max_hold_s: float = 0.3            # ... or after waiting this long for it
+    crawl_reach_share: float | None = 0.6   # each staying foot within this (/ height) of its hip
+                                             # after a shift (_crawl_project); None: no such bound
 
     # --- bipeds ---------------------------------------------------------------------------------
     # Body reference moved this far toward the stance foot. Off (0): with a horizon that sees the
@@ -276,7 +286,10 @@ class ReferenceController(Controller):
                         joint_weights=self._posture_joint_weights()),
             ForceTrackingTask(cfg.force_weight),
         ]
-        self.wbc = WholeBodyQP(self.dyn, self.tasks, self.spec.effort, self.mass, cfg.wbc)
+        wbc_config = cfg.wbc
+        if self.biped and not cfg.biped_joint_limit_rows:
+            wbc_config = replace(cfg.wbc, joint_limit_horizon=None)
+        self.wbc = WholeBodyQP(self.dyn, self.tasks, self.spec.effort, self.mass, wbc_config)
         self.leg_joints = [np.array([self.spec.joint_names.index(j) for j in f.joints]) for f in self.spec.feet]
         self._logged: set[str] = set()
         self._gains: dict = {}           # contact pattern -> the joint gains (_joint_command)
@@ -393,7 +406,7 @@ class ReferenceController(Controller):
         """The CoP limits MPC and QP share: the double-support ones while the whole horizon is in
         double support (standing, re-centring), else those one foot can hold under the weight."""
         limits = self.limits_double if double_support_ahead else self.limits_single
-        self.mpc_config.contact = self.config.wbc.contact = limits
+        self.mpc_config.contact = self.wbc.config.contact = limits
 
     def _log_once(self, key: str, message: str) -> None:
         if key not in self._logged:
@@ -826,11 +839,38 @@ class ReferenceController(Controller):
         return margin >= need
 
     def _crawl_project(self, contact, nxt) -> None:
-        """CoM target: the aim, moved into the triangle of the feet that stay, inset by the margin."""
+        """CoM target: the aim, moved into the triangle of the feet that stay, inset by the margin,
+        and no farther from any of them than its leg reaches: each staying foot within
+        `crawl_reach_share` of the base height of its hip (horizontally). Without the reach a
+        shift could carry the body a whole stride past a foot that had not stepped yet: the leg
+        straightened behind its hip and its knee flipped through to its far stop (LittleDog's
+        stand -> crawl start, the front-left knee 0.26 rad past its limit). Alternating the two
+        projections finds a point of both sets where they meet; where they do not, the last
+        (the triangle) wins, since the margin is what keeps a crawl standing."""
         feet = np.where(contact[:, None], self.dyn.foot_pos, self.landing)
-        support = np.delete(feet, nxt, axis=0)
+        keep = np.delete(np.arange(self.n_feet), nxt)
+        support = feet[keep]
         margin = self.config.crawl_margin_share * self.h_nominal
-        self.crawl_target = inset_polygon_projection(self.crawl_aim, support, margin)
+        target = inset_polygon_projection(self.crawl_aim, support, margin)
+        reach = self.config.crawl_reach_share
+        if reach is not None:
+            c, s = np.cos(self.yaw_des), np.sin(self.yaw_des)
+            # each staying foot's hip relative to the CoM, turned to the heading
+            hips = self.foothold_nominal[keep, :2] @ np.array([[c, s], [-s, c]]) \
+                + (self.dyn.data.oMi[1].translation[:2] - self.dyn.com[:2])
+            radius = reach * self.h_nominal
+            for _ in range(20):
+                moved = False
+                for hip, foot in zip(hips, support[:, :2]):
+                    d = target + hip - foot
+                    n = float(np.hypot(*d))
+                    if n > radius:
+                        target = target - d * (1.0 - radius / n)
+                        moved = True
+                if not moved:
+                    break
+                target = inset_polygon_projection(target, support, margin)
+        self.crawl_target = target
 
     def _crawl_reference(self, state, contact, v_cmd):
         """Static crawl: before each lift, move the CoM (min-jerk) to the nearest point that keeps

@@ -283,3 +283,21 @@ def test_solve_time_logs_stay_bounded_over_a_long_run(monkeypatch):
         assert len(log) == 50
     assert len(controller.mpc_times) == len(controller.mpc.solve_times) == 300 // controller.config.mpc_every
     assert controller.stats()["wbc_solve_ms_median"] > 0
+
+
+@pytest.mark.parametrize("reach", [0.6, None])
+def test_a_crawl_started_from_a_stand_keeps_its_stance_knees_inside_their_limits(reach):
+    """Stand 2 s, then crawl: the first shifts keep every staying foot within reach of its hip.
+    Without that bound the body ran 7.8 cm ahead of the front-left foot before it stepped, and
+    its knee straightened and flipped through to its far stop (and past it)."""
+    from stridelab.control.reference import ReferenceConfig
+    robot = load_robot("littledog")
+    schedule = CommandSchedule([(0.0, Command(gait="stand")), (2.0, Command(vx=0.08, gait="crawl"))])
+    config = ReferenceConfig(crawl_reach_share=reach)
+    config.wbc.joint_limit_horizon = None       # what the bound alone does, the QP's rows aside
+    result = run_controller(Simulator(robot), ReferenceController(robot, "stand", config=config), schedule,
+                            RunOptions(seconds=4.5))
+    if reach is None:
+        assert result["joint_limit_excess_max_rad"] > 0.1 and result["joint_limit_excess_joint"] == "FL_knee"
+    else:
+        assert not result["fell"] and result["joint_limit_excess_max_rad"] < 0.005

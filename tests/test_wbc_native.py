@@ -71,13 +71,13 @@ def test_terms_that_do_not_fit_the_core_are_refused():
                            np.zeros((4, 9)))
 
 
-def _captured_ticks(name, gait, vx, ticks, joint_limit_horizon=None):
+def _captured_ticks(name, gait, vx, ticks, biped_joint_limits=False):
     """Closed-loop ticks of the Python path: state, stance, references, task weights, limits."""
     robot = load_robot(name)
     sim = Simulator(robot)
     config = ReferenceConfig()
     config.wbc.backend = "python"
-    config.wbc.joint_limit_horizon = joint_limit_horizon
+    config.biped_joint_limit_rows = biped_joint_limits
     controller = ReferenceController(robot, gait, config=config)
     assert type(controller.dyn) is RobotDynamics
     controller.reset(sim.state())
@@ -106,8 +106,7 @@ def _captured_ticks(name, gait, vx, ticks, joint_limit_horizon=None):
     ("t1", "walk", 0.3, "joint_limits"),       # its ankles reach their stops within a second
 ])
 def test_native_qp_matrices_and_solutions_equal_the_python_ones(name, gait, vx, branch):
-    robot, controller, captured = _captured_ticks(name, gait, vx, 700,
-                                                  joint_limit_horizon=0.04 if branch == "joint_limits" else None)
+    robot, controller, captured = _captured_ticks(name, gait, vx, 700, biped_joint_limits=branch == "joint_limits")
     wbc = controller.wbc
     python_dyn, native_dyn = wbc.dynamics, make_robot_dynamics(robot, "native")
     run_qp = wbc._run_qp

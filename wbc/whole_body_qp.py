@@ -79,17 +79,11 @@ class WBCConfig:
     # wbc/native.py), "python" (the reference code in this package) or "auto" (native where it
     # can be built). The solver call is the same Python for all.
     backend: str = "auto"
-    # Joint limits as acceleration bounds (module docstring) over this horizon (s; 0.04 works);
-    # None: no joint-limit rows. Off by default, because two reference walks lean on their stops
-    # (docs/metrics.md's joint-limit keys, measured): the T1 stands and walks on bent knees with flat
-    # soles, which needs more dorsiflexion than the ankle pitch's -0.40 rad stop, and rests on it
-    # (60% of ticks at 0.3 m/s, up to 0.019 rad past it); with the rows the QP asks the 20 N m motor
-    # for the torque the stop gave and the T1 falls within 2.3 s. LittleDog's stand -> crawl script
-    # shifts the body 7.8 cm ahead before the front-left foot steps, that knee straightens and flips
-    # through to its far stop (0.26 rad past it); with the rows the crawl falls at 4.2 s. Where
-    # nothing leans on a stop they change nothing (the trot, to the bit) or help (the bound: the
-    # front knee 0.04 rad past its stop instead of 0.145).
-    joint_limit_horizon: float | None = None
+    # Joint limits as acceleration bounds (module docstring) over this horizon (s); None: no
+    # joint-limit rows. Where nothing leans on a stop they change nothing (LittleDog's trot, to the
+    # bit) or help (its bound: the front knee 0.04 rad past its stop on 1% of ticks instead of
+    # 0.145 rad on 17%). Bipeds have them off (ReferenceConfig.biped_joint_limit_rows).
+    joint_limit_horizon: float | None = 0.04
     joint_limit_margin: float = 0.0   # rad inside the position limits
 
 
