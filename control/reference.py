@@ -1,9 +1,16 @@
 """ReferenceController: the model-based baseline (gait -> footholds -> convex MPC -> whole-body QP).
 
-Every control tick (500 Hz by default):
+Every control tick (500 Hz by default), one `act`, one method per stage:
 
-    state -> RobotDynamics (Pinocchio) -> gait phase -> swing targets -> [MPC if due] -> WBC QP
-          -> JointCommand (tau_ff from the QP, plus low-gain joint targets integrated from its qdd)
+    state -> RobotDynamics (Pinocchio)
+          -> _schedule_contacts   gait, contact pattern (a crawl waits for its CoM, a biped settles)
+          -> _body_reference      the command integrated in the heading; crawl shifts, biped DCM
+          -> _swing_feet          footholds (Raibert / capture point; DCM on bipeds), swing samples
+          -> _mpc_stage           the convex MPC at its rate
+          -> _planned_wrenches    this tick's forces and moments from the plan
+          -> _wbc_references      the QP's task references, stance feet, task weights
+          -> _wbc_stage           the whole-body QP -> JointCommand (tau_ff from the QP, plus
+                                  low-gain joint targets integrated from its qdd), or a fallback
 
 Nothing here names a robot: feet, masses, heights, gains and gaits come from the spec.
 
@@ -198,6 +205,22 @@ class ReferenceConfig:
 
 _STEP_INDEX = np.arange(4)
 _STEP_SIDE = np.array([-1.0, 1.0, -1.0, 1.0])     # the lateral offset alternates with the foot
+
+
+@dataclass
+class _Tick:
+    """What the stages of one `ReferenceController.act` tick hand on to the next."""
+    dt: float
+    dyn_ms: float                       # the dynamics update's wall time
+    gait: object = None                 # the scheduler's gait this tick
+    contact: np.ndarray | None = None   # scheduled stance per foot
+    progress: list | None = None        # swing progress per foot (< 0: stance)
+    in_contact: list | None = None
+    n_down: int = 0
+    command: Command | None = None      # the command the body follows (zeroed, ramped)
+    Rz: np.ndarray | None = None        # the heading reference
+    v_cmd: np.ndarray | None = None     # the commanded velocity in the world
+    ground: float = 0.0                 # terrain height under the robot
 
 
 def _rz(yaw: float) -> np.ndarray:
@@ -421,16 +444,32 @@ class ReferenceController(Controller):
             self._solve_mpc(*due, aged=True)
 
     def act(self, state: RobotState, command: Command) -> JointCommand:
+        """One control tick, stage by stage: the contact schedule, the body reference, the swing
+        feet, the MPC at its rate, the planned wrenches, the whole-body QP and its joint command."""
         if not state.is_finite():
             raise ControllerFault(f"t={state.t:.3f} s: the robot state contains NaN or inf; stopping")
         self.after_command()    # a deferred solve whose runner did not call after_command
-        cfg = self.config
-        dt = self.control_dt
-        dyn = self.dyn
         t_dyn = time.perf_counter()
-        dyn.update(state)
-        dyn_ms = (time.perf_counter() - t_dyn) * 1e3
+        self.dyn.update(state)
+        tick = _Tick(dt=self.control_dt, dyn_ms=(time.perf_counter() - t_dyn) * 1e3)
+        self._schedule_contacts(state, command, tick)
+        self._body_reference(state, command, tick)
+        swing_refs = self._swing_feet(state, tick)
+        self._mpc_stage(state, tick)
+        f_ref, m_ref, plan_lost = self._planned_wrenches(tick)
+        references, stance = self._wbc_references(state, tick, swing_refs, f_ref, m_ref, plan_lost)
+        cmd = self._wbc_stage(state, tick, references, stance, f_ref)
+        self.tick += 1
+        self.t += tick.dt
+        self.last_cmd = cmd
+        return cmd
 
+    # --- the stages of a tick ------------------------------------------------------------------
+    def _schedule_contacts(self, state: RobotState, command: Command, tick: "_Tick") -> None:
+        """Gait and contact schedule: the requested gait, a biped's re-centring and settle, a
+        crawl's wait for its CoM, the scheduler's advance and early touchdowns; fills the tick's
+        gait and contact pattern."""
+        cfg, dt, dyn = self.config, tick.dt, self.dyn
         if self.fault_stand and self.consecutive_mpc_failures == 0 and self.consecutive_wbc_failures == 0:
             self.fault_stand = False          # solves succeed again: the user's gait is back
         if not self.fault_stand and command.gait is not None and command.gait != self.scheduler.target.name:
@@ -453,7 +492,7 @@ class ReferenceController(Controller):
                                        f"{cfg.crawl_max_hold_s} s for the CoM shift (logged once)")
             self.hold_s = 0.0
             self.scheduler.advance(dt, self.t)
-        gait = self.scheduler.gait
+        tick.gait = self.scheduler.gait
         if self.biped:
             # a biped's swing foot that lands early starts its stance there and then: its weight
             # is in the MPC's plan from this tick (on the schedule, the MPC kept it at zero while
@@ -462,16 +501,20 @@ class ReferenceController(Controller):
             for i in np.nonzero((swing_u > cfg.early_contact_after) & state.foot_contact)[0]:
                 self.scheduler.touch_down(int(i))
         swing_u = self.scheduler.swing_progress()
-        contact = swing_u < 0              # the scheduler's contact(), from the same progress
+        tick.contact = swing_u < 0         # the scheduler's contact(), from the same progress
         # the same in Python lists and counts, for the per-foot logic below (numpy's per-element
         # reads and reductions on four entries cost more than the logic)
-        progress = swing_u.tolist()
-        in_contact = [u < 0 for u in progress]
-        n_down = sum(in_contact)
+        tick.progress = swing_u.tolist()
+        tick.in_contact = [u < 0 for u in tick.progress]
+        tick.n_down = sum(tick.in_contact)
         # feet on the ground now: their positions feed the crawl's support triangle and the MPC
-        np.copyto(self.stance_pos, dyn.foot_pos, where=contact[:, None])
+        np.copyto(self.stance_pos, dyn.foot_pos, where=tick.contact[:, None])
 
-        # --- body reference: integrate the command, stay near the robot ----------------------
+    def _body_reference(self, state: RobotState, command: Command, tick: "_Tick") -> None:
+        """The body reference: the command (held at zero while standing or settling, ramped on a
+        biped), integrated in the heading, kept near the robot; the crawl's CoM shifts, a biped's
+        DCM or sway. Fills the tick's command, heading and height."""
+        cfg, dt, dyn, gait = self.config, tick.dt, self.dyn, tick.gait
         settling = self._settling()
         self._select_contact_limits(self.recentring or gait.duty >= 1.0)
         if gait.duty >= 1.0 or settling:   # standing, or a biped settling before its first step:
@@ -485,16 +528,16 @@ class ReferenceController(Controller):
             self.cmd_ramped = self.cmd_ramped + np.clip(target - self.cmd_ramped, -step, step)
             command = Command(vx=float(self.cmd_ramped[0]), vy=float(self.cmd_ramped[1]),
                               yaw_rate=float(self.cmd_ramped[2]), gait=command.gait, body_height=command.body_height)
+        tick.command = command
         self.yaw_des += command.yaw_rate * dt
         yaw_err = (self.yaw_des - state.yaw + np.pi) % (2 * np.pi) - np.pi
         if abs(yaw_err) > 0.3:
             self.yaw_des = state.yaw + np.sign(yaw_err) * 0.3
-        Rz = _rz(self.yaw_des)
+        tick.Rz = _rz(self.yaw_des)
         c_yaw, s_yaw = math.cos(self.yaw_des), math.sin(self.yaw_des)     # Rz's entries, as floats
         vcx, vcy = c_yaw * command.vx - s_yaw * command.vy, s_yaw * command.vx + c_yaw * command.vy
-        v_cmd = np.array((vcx, vcy, 0.0))
+        v_cmd = tick.v_cmd = np.array((vcx, vcy, 0.0))
         com = dyn.com
-        ox, oy, oz = self.com_offset.tolist()      # base minus CoM, fixed at reset
         height = command.body_height
         if height is None:
             height = self.gait_body_height()
@@ -503,9 +546,9 @@ class ReferenceController(Controller):
         step = cfg.body_height_rate * dt
         self.height_ref += min(max(float(height - self.height_ref), -step), step)
         height = self.height_ref
-        ground = self._ground_height()
+        tick.ground = ground = self._ground_height()
         if gait.static:
-            p_xy, v_xy = self._crawl_reference(state, contact, v_cmd)
+            p_xy, v_xy = self._crawl_reference(state, tick.contact, v_cmd)
             self.p_des[:2], self.v_des[:2] = p_xy, v_xy
         else:
             self.p_des[0] += vcx * dt          # v_cmd's x and y, as floats
@@ -529,7 +572,7 @@ class ReferenceController(Controller):
             self.sway = np.zeros(2)     # the reference starts at the measured CoM (above)
             self.sway_rate = self._dcm_velocity_now(command) - self.v_des[:2]
         elif self.biped:
-            self._biped_sway(contact, dt)
+            self._biped_sway(tick.contact, dt)
         err = self.p_des[:2] + self.sway - com[:2]
         limit = cfg.max_position_error_share * self.h_nominal
         err_norm = math.sqrt(float(err @ err))      # np.linalg.norm's arithmetic, without its overhead
@@ -538,18 +581,23 @@ class ReferenceController(Controller):
         self.p_des[2] = ground + height - self.com_offset[2]
         self.v_des[2] = 0.0
 
-        # --- swing feet ------------------------------------------------------------------------
+    def _swing_feet(self, state: RobotState, tick: "_Tick") -> dict:
+        """Footholds (Raibert and capture point on quadrupeds, the DCM on bipeds) and each swinging
+        foot's trajectory sample for this tick: {foot: swing reference}."""
+        cfg, dt, dyn, gait = self.config, tick.dt, self.dyn, tick.gait
+        progress, in_contact, command = tick.progress, tick.in_contact, tick.command
         swing_height = gait.swing_height if gait.swing_height is not None else cfg.swing_height_share * self.h_nominal
         time_to_td = [(1 - u) * gait.swing_time if u >= 0 else gait.swing_time for u in progress]
         v_world = state.base_lin_vel
         targets = None
-        if n_down < self.n_feet:   # footholds matter only for the feet in the air
+        if tick.n_down < self.n_feet:   # footholds matter only for the feet in the air
             if self.biped:
-                targets = self._biped_footholds(contact, time_to_td, command, ground)
+                targets = self._biped_footholds(tick.contact, time_to_td, command, tick.ground)
             else:
-                cx, cy, _ = com.tolist()
+                cx, cy, _ = dyn.com.tolist()
+                ox, oy, _ = self.com_offset.tolist()      # base minus CoM, fixed at reset
                 targets = self.footholds.plan((cx + ox, cy + oy, 0.0), state.yaw, v_world,
-                                              v_cmd, command.yaw_rate, time_to_td, gait.stance_time,
+                                              tick.v_cmd, command.yaw_rate, time_to_td, gait.stance_time,
                                               self._terrain_fn(), static=gait.static,
                                               width_share=gait.stance_width,
                                               capture_lateral=gait.capture_lateral)
@@ -569,45 +617,59 @@ class ReferenceController(Controller):
             elif not self.prev_contact[i]:
                 self.swing.pop(i, None)
         self.prev_contact = in_contact
+        return swing_refs
 
-        # --- MPC at its rate ---------------------------------------------------------------------
-        mpc_due = self.tick % cfg.mpc_every == 0
-        if mpc_due and not cfg.defer_mpc:
-            self._solve_mpc(state, command, v_cmd, contact)
+    def _mpc_stage(self, state: RobotState, tick: "_Tick") -> None:
+        """The MPC at its rate (or deferred to after_command, the deploy runner's choice)."""
+        mpc_due = self.tick % self.config.mpc_every == 0
+        if mpc_due and not self.config.defer_mpc:
+            self._solve_mpc(state, tick.command, tick.v_cmd, tick.contact)
         else:
             if mpc_due:    # deferred to after_command: this tick runs on the last plan
-                self._mpc_due = (state, command, v_cmd, contact.copy())
+                self._mpc_due = (state, tick.command, tick.v_cmd, tick.contact.copy())
             self.plan_age += 1
-        k = min(int(self.plan_age * dt / self.mpc_config.dt), self.mpc_config.horizon - 1)
+
+    def _planned_wrenches(self, tick: "_Tick") -> tuple[np.ndarray, np.ndarray, bool]:
+        """This tick's forces and moments from the MPC's plan (its age in plan steps), the weight
+        shared over the stance feet where the plan has none or is lost: (f_ref, m_ref, plan_lost)."""
+        cfg = self.config
+        k = min(int(self.plan_age * tick.dt / self.mpc_config.dt), self.mpc_config.horizon - 1)
         f_ref = self.force_plan[k].copy()
         m_ref = self.moment_plan[k].copy()
         plan_lost = self.consecutive_mpc_failures >= cfg.max_consecutive_mpc_failures
         if plan_lost:   # no usable plan: share the weight over the stance feet, base tasks lead
             f_ref[:] = 0.0
             m_ref[:] = 0.0
-        down = max(n_down, 1)
+        down = max(tick.n_down, 1)
         for i in range(self.n_feet):
-            if not in_contact[i]:
+            if not tick.in_contact[i]:
                 f_ref[i] = 0.0
             elif f_ref[i, 2] <= 1e-6:
                 f_ref[i] = (0.0, 0.0, self.mass * GRAVITY / down)
+        return f_ref, m_ref, plan_lost
+
+    def _wbc_references(self, state: RobotState, tick: "_Tick", swing_refs: dict, f_ref, m_ref,
+                        plan_lost: bool) -> tuple[dict, np.ndarray]:
+        """What the whole-body QP's tasks track this tick, its stance feet (early touchdowns
+        included) and the task weights of a dynamic or a position-led (static, plan lost) gait."""
+        cfg, gait, in_contact, progress = self.config, tick.gait, tick.in_contact, tick.progress
         # The planned base acceleration: the forces' sum over the mass, plus gravity, clipped to
         # +-2 g (the feet in the air hold zeros: the sum over all is the stance feet's). In
         # floats, summed foot by foot as numpy's sum over the rows.
-        if n_down:
+        if tick.n_down:
             fx, fy, fz = (sum(column) for column in zip(*f_ref.tolist()))
             base_acc = (fx / self.mass, fy / self.mass, fz / self.mass - GRAVITY)
         else:
             base_acc = (0.0, 0.0, 0.0)
         feedforward = cfg.static_mpc_feedforward if gait.static else cfg.mpc_feedforward
         a_max = 2 * GRAVITY
-
-        # --- WBC every tick --------------------------------------------------------------------
+        ox, oy, oz = self.com_offset.tolist()      # base minus CoM, fixed at reset
         (px, py, pz), (sx, sy) = self.p_des.tolist(), self.sway.tolist()
         (vx, vy, vz), (wx, wy) = self.v_des.tolist(), self.sway_rate.tolist()
+        Rz = tick.Rz
         references = {
             "base_rotation": Rz @ self.R_home_tilt,      # Rz: the heading reference of this tick
-            "base_omega": np.array([0.0, 0.0, command.yaw_rate]),
+            "base_omega": np.array([0.0, 0.0, tick.command.yaw_rate]),
             "base_position": np.array((px + ox + sx, py + oy + sy, pz + oz)),
             "base_velocity": np.array((vx + wx, vy + wy, vz)),
             # the MPC's planned acceleration, executed by the QP; the PD only corrects around it
@@ -628,9 +690,9 @@ class ReferenceController(Controller):
             for i, e in enumerate(early):
                 if e:
                     references["swing"].pop(i, None)
-            stance = contact | np.array(early)
+            stance = tick.contact | np.array(early)
         else:
-            stance = contact
+            stance = tick.contact
         down = [i for i, (c, e) in enumerate(zip(in_contact, early)) if c or e]
         if len(down) == 2 and not any(self.dyn.flat[i] for i in down):
             axis = self._unheld_support_axis(down)
@@ -642,6 +704,13 @@ class ReferenceController(Controller):
         self.tasks[4].tangential_weight = cfg.static_tangential_weight if position_led else 0.0
         if plan_lost:
             references["base_acceleration"] = np.zeros(3)
+        return references, stance
+
+    def _wbc_stage(self, state: RobotState, tick: "_Tick", references: dict, stance: np.ndarray,
+                   f_ref: np.ndarray) -> JointCommand:
+        """The whole-body QP and the joint command from it, or the fallbacks: torque limits
+        relaxed, then J^T f on the stance legs, then a stand after repeated failures."""
+        cfg = self.config
         result = self.wbc.solve(stance, references)
         t_cmd = time.perf_counter()
         if result.ok:
@@ -658,14 +727,11 @@ class ReferenceController(Controller):
             else:
                 self._log_once("wbc", f"t={state.t:.3f} s: whole-body QP failed ({result.status}); "
                                       "falling back to J^T f on stance legs (logged once)")
-                cmd = self._fallback_command(state, f_ref, contact)
+                cmd = self._fallback_command(state, f_ref, tick.contact)
             if self.consecutive_wbc_failures >= cfg.max_consecutive_wbc_failures:
                 self._to_stand("whole-body QP failed repeatedly")
         # docs/metrics.md: one whole WBC tick is the dynamics terms, the QP and the joint command
-        self.wbc_times.append(dyn_ms + result.solve_ms + (time.perf_counter() - t_cmd) * 1e3)
-        self.tick += 1
-        self.t += dt
-        self.last_cmd = cmd
+        self.wbc_times.append(tick.dyn_ms + result.solve_ms + (time.perf_counter() - t_cmd) * 1e3)
         return cmd
 
     # --- pieces ------------------------------------------------------------------------------
