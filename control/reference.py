@@ -38,12 +38,12 @@ from stridelab.models.contact import ContactLimits
 from stridelab.mpc import (CapturePointPlanner, Contact, ConvexMPC, FootholdPlanner, GaitScheduler, MPCConfig,
                            SwingTrajectory, foot_roles, make_gait)
 from stridelab.mpc.dcm import lipm_reference
-from stridelab.mpc.support import inset_polygon_projection, stability_margin
 from stridelab.wbc import WBCConfig, WholeBodyQP, make_robot_dynamics
 from stridelab.wbc.tasks import (BaseOrientationTask, BasePositionTask, ForceTrackingTask, PostureTask,
                                  SwingFootTask)
 
 from .base import Controller, ControllerFault
+from .crawl import StaticCrawl
 
 log = logging.getLogger("stridelab.control")
 GRAVITY = 9.81
@@ -228,11 +228,6 @@ def _rz(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def _min_jerk(u: float) -> tuple[float, float]:
-    u = min(max(u, 0.0), 1.0)
-    return u ** 3 * (10 - 15 * u + 6 * u * u), 30 * u * u * (1 - u) ** 2
-
-
 class ReferenceController(Controller):
     def __init__(self, robot: Robot, gait: str = "trot", config: ReferenceConfig | None = None, terrain=None):
         self.robot = robot
@@ -271,6 +266,7 @@ class ReferenceController(Controller):
                                        settle_before_first_lift=self.spec.kind == "biped")
         self.biped = self.spec.kind == "biped"
         self.any_flat = any(f.type == "flat" for f in self.spec.feet)
+        self.crawl = StaticCrawl(cfg, self.h_nominal, self.foothold_nominal, self.control_dt)
         self.footholds = FootholdPlanner(self.foothold_nominal, self.h_nominal, cfg.reach_share * self.h_nominal,
                                          k_velocity=cfg.foothold_gain)
         # Bipeds place feet by the LIPM's DCM (capture point) for a periodic gait
@@ -386,8 +382,6 @@ class ReferenceController(Controller):
         self._mpc_due = None            # (state, command, v_cmd, contact) of a deferred solve
         self.consecutive_mpc_failures = 0
         self.consecutive_wbc_failures = 0
-        self.crawl_holds = 0
-        self.hold_s = 0.0
         self.fault_stand = False
         self.sway = np.zeros(2)
         self.sway_rate = np.zeros(2)
@@ -396,12 +390,7 @@ class ReferenceController(Controller):
         self.v_int = np.zeros(2)
         self.v_step = np.zeros(2)
         self.height_ref = float(state.base_pos[2])
-        self.crawl_target = self.dyn.com[:2].copy()
-        self.crawl_ref = self.dyn.com[:2].copy()
-        self.crawl_aim = self.dyn.com[:2].copy()
-        self.crawl_start = self.dyn.com[:2].copy()
-        self.crawl_window = (0.0, 1e-6)
-        self.crawl_next = -1
+        self.crawl.reset(self.dyn.com)
         self.last_cmd = JointCommand.hold(self.spec.home, self.spec.kp, self.spec.kd)
 
     def _off_balance(self, share: float) -> bool:
@@ -482,15 +471,16 @@ class ReferenceController(Controller):
             self.recentring, self.settle_t0 = False, self.t
         if self._settling():
             pass   # bipeds first settle their weight over the soles, in double support
-        elif (self.scheduler.gait.static and self.hold_s < cfg.crawl_max_hold_s
-                and not self._ready_to_lift(state, dt)):
-            self.crawl_holds += 1          # static gait: wait for the CoM before the next lift
-            self.hold_s += dt
+        elif (self.scheduler.gait.static and self.crawl.hold_s < cfg.crawl_max_hold_s
+                and not self.crawl.ready_to_lift(self.scheduler, state, dyn, dt)):
+            self.crawl.holds += 1          # static gait: wait for the CoM before the next lift
+            self.crawl.hold_s += dt
         else:
-            if self.hold_s > 0 and self.scheduler.gait.static and not self._ready_to_lift(state, dt):
+            if (self.crawl.hold_s > 0 and self.scheduler.gait.static
+                    and not self.crawl.ready_to_lift(self.scheduler, state, dyn, dt)):
                 self._log_once("hold", f"t={state.t:.3f} s: crawl lifted a leg after waiting "
                                        f"{cfg.crawl_max_hold_s} s for the CoM shift (logged once)")
-            self.hold_s = 0.0
+            self.crawl.hold_s = 0.0
             self.scheduler.advance(dt, self.t)
         tick.gait = self.scheduler.gait
         if self.biped:
@@ -548,7 +538,8 @@ class ReferenceController(Controller):
         height = self.height_ref
         tick.ground = ground = self._ground_height()
         if gait.static:
-            p_xy, v_xy = self._crawl_reference(state, tick.contact, v_cmd)
+            p_xy, v_xy = self.crawl.reference(self.scheduler, dyn, tick.contact, v_cmd, self.p_des[:2], self.landing,
+                                              self.yaw_des, self.t)
             self.p_des[:2], self.v_des[:2] = p_xy, v_xy
         else:
             self.p_des[0] += vcx * dt          # v_cmd's x and y, as floats
@@ -887,89 +878,6 @@ class ReferenceController(Controller):
         rate = (target - self.sway) / cfg.biped_sway_tau
         self.sway = self.sway + rate * dt
         self.sway_rate = rate
-
-    def _ready_to_lift(self, state: RobotState, dt: float) -> bool:
-        """Static gait: may the phase advance past the next lift-off? Only when the three feet
-        that stay are on the ground (measured contact) and the CoM is inside their triangle with
-        the required share of the margin (the seed's crawl: shift first, then lift)."""
-        sched = self.scheduler
-        ttl = sched.time_to_next_liftoff()
-        lifting = np.nonzero((ttl > 0) & (ttl <= dt / sched.gait.period * sched.gait.period + 1e-12))[0]
-        if lifting.size == 0:
-            return True
-        support = np.delete(np.arange(self.n_feet), lifting)
-        if not np.all(state.foot_contact[support]):
-            return False
-        margin = stability_margin(self.dyn.com[:2], self.dyn.foot_pos[support])
-        need = self.config.crawl_ready_share * self.config.crawl_margin_share * self.h_nominal
-        return margin >= need
-
-    def _crawl_project(self, contact, nxt) -> None:
-        """CoM target: the aim, moved into the triangle of the feet that stay, inset by the margin,
-        and no farther from any of them than its leg reaches: each staying foot within
-        `crawl_reach_share` of the base height of its hip (horizontally). Without the reach a
-        shift could carry the body a whole stride past a foot that had not stepped yet: the leg
-        straightened behind its hip and its knee flipped through to its far stop (LittleDog's
-        stand -> crawl start, the front-left knee 0.26 rad past its limit). Alternating the two
-        projections finds a point of both sets where they meet; where they do not, the last
-        (the triangle) wins, since the margin is what keeps a crawl standing."""
-        feet = np.where(contact[:, None], self.dyn.foot_pos, self.landing)
-        keep = np.delete(np.arange(self.n_feet), nxt)
-        support = feet[keep]
-        margin = self.config.crawl_margin_share * self.h_nominal
-        target = inset_polygon_projection(self.crawl_aim, support, margin)
-        reach = self.config.crawl_reach_share
-        if reach is not None:
-            c, s = np.cos(self.yaw_des), np.sin(self.yaw_des)
-            # each staying foot's hip relative to the CoM, turned to the heading
-            hips = self.foothold_nominal[keep, :2] @ np.array([[c, s], [-s, c]]) \
-                + (self.dyn.data.oMi[1].translation[:2] - self.dyn.com[:2])
-            radius = reach * self.h_nominal
-            for _ in range(20):
-                moved = False
-                for hip, foot in zip(hips, support[:, :2]):
-                    d = target + hip - foot
-                    n = float(np.hypot(*d))
-                    if n > radius:
-                        target = target - d * (1.0 - radius / n)
-                        moved = True
-                if not moved:
-                    break
-                target = inset_polygon_projection(target, support, margin)
-        self.crawl_target = target
-
-    def _crawl_reference(self, state, contact, v_cmd):
-        """Static crawl: before each lift, move the CoM (min-jerk) to the nearest point that keeps
-        the margin inside the triangle of the three feet that stay down."""
-        sched = self.scheduler
-        # the command's trajectory, kept within reach of the robot (no wind-up while it waits)
-        self.crawl_ref += v_cmd[:2] * self.control_dt
-        lag = self.crawl_ref - self.dyn.com[:2]
-        limit = 0.5 * self.h_nominal
-        if np.linalg.norm(lag) > limit:
-            self.crawl_ref = self.dyn.com[:2] + lag * (limit / np.linalg.norm(lag))
-        swinging = np.nonzero(~contact)[0]
-        if swinging.size:
-            nxt = int(swinging[0])
-            window = None
-        else:
-            ttl = sched.time_to_next_liftoff()
-            nxt = int(np.argmin(ttl))
-            window = float(ttl[nxt])
-        if nxt != self.crawl_next:
-            # a new shift: from where the reference is now, toward where the command's own
-            # trajectory will be in the middle of the coming swing
-            self.crawl_next = nxt
-            lead = (window or 0.0) + sched.gait.swing_time / 2
-            self.crawl_aim = self.crawl_ref + v_cmd[:2] * lead
-            self.crawl_start = self.p_des[:2].copy()
-            self.crawl_window = (self.t, max(window if window is not None else 1e-6, 1e-6))
-            self._crawl_project(contact, nxt)
-        t0, dur = self.crawl_window
-        s, ds = _min_jerk((self.t - t0) / dur)
-        p = self.crawl_start + s * (self.crawl_target - self.crawl_start)
-        v = ds / dur * (self.crawl_target - self.crawl_start)
-        return p, v
 
     def _solve_mpc(self, state: RobotState, command: Command, v_cmd: np.ndarray, contact: np.ndarray,
                    aged: bool = False) -> None:
