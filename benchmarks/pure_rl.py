@@ -44,6 +44,8 @@ COMMANDS = {"vx0.1": (0.1, 0.0, 0.0), "vx0.3": (0.3, 0.0, 0.0), "vy0.15": (0.0, 
 DEFAULT_BUDGET_S = 2700.0
 WALK_FALL_RATE, WALK_VX_ERROR = 0.0, 0.15      # what counts as walking for time_to_walk_s
 
+T1_TRACKING = {"tracking_vx": 0.0, "tracking_vy": 0.0, "tracking_yaw": 0.0,
+               "tracking_lin_vel": 2.0, "tracking_ang_vel": 2.0}
 # name -> robot, algo, train envs, nominal command (None: the goal task), [env] and [algo] tables.
 # PPO: 128 envs x 24 steps a rollout (3072 samples, 4 minibatches of 768). TD3: 32 envs, a
 # quarter of an update per env step at batch 256: on the shared 2 cores an update took ~33 ms, so
@@ -59,13 +61,19 @@ RUNS = {
     # variant's pose (EnvConfig.action_joints "legs", the biped default), velocity commands over the
     # spec's limits, the gait clock, actor noise and the privileged critic, table A.1's randomisation,
     # table A.2's rewards scaled per second and clipped at 0 as legged_gym (and booster_gym after it)
-    # shape them. The clock steps at 1.25 Hz with 40% swing, where published T1 policies step at
+    # shape them. Its three tracking kernels have legged_gym's fixed width 0.25 (m/s)^2, which pays a
+    # T1 standing still under the 0.3 m/s command 93% of a perfect walk's tracking and survival
+    # (0.70 + 1 + 2 + 0.25 of 4.25): a policy trained under it for an hour stood still. They are
+    # replaced by the default set's kernels, widths from the T1's command limits, at the table's
+    # weights (vx and vy together 2, yaw 2): standing still then earns 64% (0.47 + 2 + 0.25).
+    # The clock steps at 1.25 Hz with 40% swing, where published T1 policies step at
     # 1-2 Hz (the model-based walk's 0.83 Hz is slower than any of them). Both variants from the same
     # budget and seed, for the thesis's question: do rested arms converge faster?
     **{f"t1_{variant}_ppo": dict(robot="t1", algo="ppo", envs=128, command=(0.3, 0.0, 0.0), budget_s=10800.0,
                                  env={"variant": variant, "action_joints": "legs", "clock_period": 0.8,
                                       "clock_duty": 0.6, "randomization": {"preset": "thesis"},
-                                      "reward_per_second": True, "reward_clip_min": 0.0},
+                                      "reward_per_second": True, "reward_clip_min": 0.0,
+                                      "reward_weights": T1_TRACKING},
                                  algo_cfg={"checkpoint_every": 20})
        for variant in ("retracted", "rested")},
     "jidog4_ppo": dict(robot="jidog4", algo="ppo", envs=128, command=None,
