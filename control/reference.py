@@ -12,6 +12,11 @@ Every control tick (500 Hz by default), one `act`, one method per stage:
           -> _wbc_stage           the whole-body QP -> JointCommand (tau_ff from the QP, plus
                                   low-gain joint targets integrated from its qdd), or a fallback
 
+Gait-specific strategies are their own units, asked by the stages: `StaticCrawl`
+(control/crawl.py: a crawl's CoM shifts and lift gating) and `DcmStepping` (control/biped.py: a
+biped's ramped command, velocity integral, DCM reference and capture-point footholds); the
+quadrupeds' footholds are mpc/footholds.py's FootholdPlanner.
+
 Nothing here names a robot: feet, masses, heights, gains and gaits come from the spec.
 
 Faults and fallbacks (counted in `qp_failures`, logged once each):
@@ -35,14 +40,14 @@ import pinocchio as pin
 
 from stridelab.models import Command, JointCommand, Robot, RobotState, solve_time_log
 from stridelab.models.contact import ContactLimits
-from stridelab.mpc import (CapturePointPlanner, Contact, ConvexMPC, FootholdPlanner, GaitScheduler, MPCConfig,
+from stridelab.mpc import (Contact, ConvexMPC, FootholdPlanner, GaitScheduler, MPCConfig,
                            SwingTrajectory, foot_roles, make_gait)
-from stridelab.mpc.dcm import lipm_reference
 from stridelab.wbc import WBCConfig, WholeBodyQP, make_robot_dynamics
 from stridelab.wbc.tasks import (BaseOrientationTask, BasePositionTask, ForceTrackingTask, PostureTask,
                                  SwingFootTask)
 
 from .base import Controller, ControllerFault
+from .biped import DcmStepping
 from .crawl import StaticCrawl
 
 log = logging.getLogger("stridelab.control")
@@ -203,10 +208,6 @@ class ReferenceConfig:
     max_consecutive_wbc_failures: int = 25
 
 
-_STEP_INDEX = np.arange(4)
-_STEP_SIDE = np.array([-1.0, 1.0, -1.0, 1.0])     # the lateral offset alternates with the foot
-
-
 @dataclass
 class _Tick:
     """What the stages of one `ReferenceController.act` tick hand on to the next."""
@@ -269,11 +270,21 @@ class ReferenceController(Controller):
         self.crawl = StaticCrawl(cfg, self.h_nominal, self.foothold_nominal, self.control_dt)
         self.footholds = FootholdPlanner(self.foothold_nominal, self.h_nominal, cfg.reach_share * self.h_nominal,
                                          k_velocity=cfg.foothold_gain)
-        # Bipeds place feet by the LIPM's DCM (capture point) for a periodic gait
-        separation = float(np.ptp(self.nominal_feet[:, 1]))
-        self.capture = CapturePointPlanner(self.nominal_feet, cfg.reach_share * self.h_nominal,
-                                           cfg.biped_min_width_share * separation, cfg.biped_step_gain)
-        # one contact model for plan and execution; sole limits from the spec
+        limits = self._make_contact_limits(q, data)
+        # bipeds step by the LIPM's DCM (capture point): control/biped.py
+        self.stepping = DcmStepping(cfg, self.spec, self.nominal_feet, self.h_nominal, limits)
+        self.mpc_config = cfg.mpc_biped if self.spec.kind == "biped" else cfg.mpc
+        self.mpc = ConvexMPC(self.mass, self.mpc_config)
+        self.wbc = self._make_wbc()
+        self.leg_joints = [np.array([self.spec.joint_names.index(j) for j in f.joints]) for f in self.spec.feet]
+        self._logged: set[str] = set()
+        self._gains: dict = {}           # contact pattern -> the joint gains (_joint_command)
+        self.reset_counters()
+
+    def _make_contact_limits(self, q, data) -> ContactLimits:
+        """One contact model for plan and execution, sole limits from the spec, the CoP bounded by
+        what the ankles can hold (single support); sets `limits_single` and `limits_double`."""
+        cfg = self.config
         limits = ContactLimits.for_spec(self.spec, cfg.sole_margin_share, mu=cfg.mu)
         self._limit_cop_by_torque(limits, q, data)
         cfg.mpc.contact = cfg.mpc_biped.contact = cfg.wbc.contact = limits
@@ -284,17 +295,12 @@ class ReferenceController(Controller):
         if any(f.type == "flat" for f in self.spec.feet) and self.n_feet == 2:
             self.limits_double = ContactLimits.for_spec(self.spec, cfg.sole_margin_share, mu=cfg.mu)
             self._limit_cop_by_torque(self.limits_double, q, data, load_share=0.5)
-        self.capture.cop_range = (limits.toe, limits.heel, limits.half_width)
-        self.capture.ankle_share = cfg.biped_ankle_share
-        # tandem steps (push recovery): clear of the stance sole by its length plus a clearance
-        soles = [f.size[0] for f in self.spec.feet if f.type == "flat"]
-        if soles and cfg.biped_tandem_width_share is not None:
-            self.capture.tandem_length = max(soles) + cfg.biped_sole_clearance_share * self.h_nominal
-            self.capture.tandem_width = cfg.biped_tandem_width_share * separation
-        if cfg.biped_max_step_share is not None:
-            self.capture.max_step = cfg.biped_max_step_share * self.h_nominal
-        self.mpc_config = cfg.mpc_biped if self.spec.kind == "biped" else cfg.mpc
-        self.mpc = ConvexMPC(self.mass, self.mpc_config)
+        return limits
+
+    def _make_wbc(self) -> WholeBodyQP:
+        """The whole-body QP and its tasks (a biped without joint-limit rows unless
+        `biped_joint_limit_rows`)."""
+        cfg = self.config
         self.tasks = [
             BaseOrientationTask(cfg.orientation_kp, cfg.orientation_kd, cfg.base_weight),
             BasePositionTask(cfg.base_kp, cfg.base_kd, cfg.base_weight),
@@ -308,11 +314,7 @@ class ReferenceController(Controller):
         wbc_config = cfg.wbc
         if self.biped and not cfg.biped_joint_limit_rows:
             wbc_config = replace(cfg.wbc, joint_limit_horizon=None)
-        self.wbc = WholeBodyQP(self.dyn, self.tasks, self.spec.effort, self.mass, wbc_config)
-        self.leg_joints = [np.array([self.spec.joint_names.index(j) for j in f.joints]) for f in self.spec.feet]
-        self._logged: set[str] = set()
-        self._gains: dict = {}           # contact pattern -> the joint gains (_joint_command)
-        self.reset_counters()
+        return WholeBodyQP(self.dyn, self.tasks, self.spec.effort, self.mass, wbc_config)
 
     def _limit_cop_by_torque(self, limits, q, data, load_share: float = 1.0) -> None:
         """Flat soles: a centre of pressure is only reachable if the leg's motors can hold the
@@ -383,12 +385,8 @@ class ReferenceController(Controller):
         self.consecutive_mpc_failures = 0
         self.consecutive_wbc_failures = 0
         self.fault_stand = False
-        self.sway = np.zeros(2)
-        self.sway_rate = np.zeros(2)
         self.dcm_walk = False
-        self.cmd_ramped = np.zeros(3)
-        self.v_int = np.zeros(2)
-        self.v_step = np.zeros(2)
+        self.stepping.reset()
         self.height_ref = float(state.base_pos[2])
         self.crawl.reset(self.dyn.com)
         self.last_cmd = JointCommand.hold(self.spec.home, self.spec.kp, self.spec.kd)
@@ -510,14 +508,8 @@ class ReferenceController(Controller):
         if gait.duty >= 1.0 or settling:   # standing, or a biped settling before its first step:
             # no body velocity (a reference that walks off while the feet stay falls forward)
             command = Command(vx=0.0, vy=0.0, yaw_rate=0.0, gait=command.gait, body_height=command.body_height)
-        if self.biped:
-            # a biped's first steps out of a stand cannot take a velocity step: the command is
-            # ramped at `biped_accel` (m/s^2, rad/s^2 for the yaw rate)
-            target = np.array([command.vx, command.vy, command.yaw_rate])
-            step = cfg.biped_accel * dt
-            self.cmd_ramped = self.cmd_ramped + np.clip(target - self.cmd_ramped, -step, step)
-            command = Command(vx=float(self.cmd_ramped[0]), vy=float(self.cmd_ramped[1]),
-                              yaw_rate=float(self.cmd_ramped[2]), gait=command.gait, body_height=command.body_height)
+        if self.biped:   # no velocity step out of a stand: the command is ramped
+            command = self.stepping.ramp(command, dt)
         tick.command = command
         self.yaw_des += command.yaw_rate * dt
         yaw_err = (self.yaw_des - state.yaw + np.pi) % (2 * np.pi) - np.pi
@@ -546,29 +538,19 @@ class ReferenceController(Controller):
             self.p_des[1] += vcy * dt
             self.v_des = v_cmd.copy()
         self.dcm_walk = self.biped and gait.duty < 1.0 and not settling
+        stepping = self.stepping
         if self.dcm_walk:
-            # Steps are planned for the command plus an integral of the velocity error (heading
-            # frame): the LIPM reference is re-anchored at every support foot, so nothing else
-            # corrects a steady bias (measured: 0.18 m/s, even backward, under a 0.3 m/s command)
-            c_, s_ = np.cos(state.yaw), np.sin(state.yaw)
-            v_head = np.array([c_ * dyn.vcom[0] + s_ * dyn.vcom[1], -s_ * dyn.vcom[0] + c_ * dyn.vcom[1]])
-            err_v = np.array([command.vx, command.vy]) - v_head
-            self.v_int = np.clip(self.v_int + cfg.biped_velocity_ki * err_v * dt,
-                                 -cfg.biped_velocity_int_max, cfg.biped_velocity_int_max)
-            self.v_step = np.array([command.vx, command.vy]) + self.v_int
-            # the CoM reference follows the footsteps' DCM (mpc/dcm.py): it starts at the
-            # measured CoM, so the error the QP and MPC see is the DCM's, as a velocity error
+            # the CoM reference follows the footsteps' DCM (control/biped.py), from the measured CoM
             self.p_des[:2] = com[:2]
             self.v_des[:2] = v_cmd[:2]
-            self.sway = np.zeros(2)     # the reference starts at the measured CoM (above)
-            self.sway_rate = self._dcm_velocity_now(command) - self.v_des[:2]
+            stepping.walk_tick(command, state.yaw, dyn, self.scheduler, self.yaw_des, self.v_des[:2], ground, dt)
         elif self.biped:
-            self._biped_sway(tick.contact, dt)
-        err = self.p_des[:2] + self.sway - com[:2]
+            stepping.update_sway(self.scheduler, tick.contact, self.stance_pos, self.p_des[:2], dt)
+        err = self.p_des[:2] + stepping.sway - com[:2]
         limit = cfg.max_position_error_share * self.h_nominal
         err_norm = math.sqrt(float(err @ err))      # np.linalg.norm's arithmetic, without its overhead
         if err_norm > limit:
-            self.p_des[:2] = com[:2] - self.sway + err * (limit / err_norm)
+            self.p_des[:2] = com[:2] - stepping.sway + err * (limit / err_norm)
         self.p_des[2] = ground + height - self.com_offset[2]
         self.v_des[2] = 0.0
 
@@ -583,7 +565,10 @@ class ReferenceController(Controller):
         targets = None
         if tick.n_down < self.n_feet:   # footholds matter only for the feet in the air
             if self.biped:
-                targets = self._biped_footholds(tick.contact, time_to_td, command, tick.ground)
+                liftoffs = {i: traj.start for i, traj in self.swing.items() if not self.prev_contact[i]}
+                targets = self.stepping.footholds(dyn, self.scheduler, tick.contact, time_to_td, command,
+                                                  self.yaw_des, tick.ground, self.stance_pos, liftoffs,
+                                                  self._terrain_fn(), flat_ground=self.terrain is None)
             else:
                 cx, cy, _ = dyn.com.tolist()
                 ox, oy, _ = self.com_offset.tolist()      # base minus CoM, fixed at reset
@@ -655,8 +640,8 @@ class ReferenceController(Controller):
         feedforward = cfg.static_mpc_feedforward if gait.static else cfg.mpc_feedforward
         a_max = 2 * GRAVITY
         ox, oy, oz = self.com_offset.tolist()      # base minus CoM, fixed at reset
-        (px, py, pz), (sx, sy) = self.p_des.tolist(), self.sway.tolist()
-        (vx, vy, vz), (wx, wy) = self.v_des.tolist(), self.sway_rate.tolist()
+        (px, py, pz), (sx, sy) = self.p_des.tolist(), self.stepping.sway.tolist()
+        (vx, vy, vz), (wx, wy) = self.v_des.tolist(), self.stepping.sway_rate.tolist()
         Rz = tick.Rz
         references = {
             "base_rotation": Rz @ self.R_home_tilt,      # Rz: the heading reference of this tick
@@ -768,117 +753,6 @@ class ReferenceController(Controller):
             self._log_once("stand:" + reason, f"{reason}: switching to stand")
             self.scheduler.request(make_gait("stand", self.spec))
 
-    def _dcm_step_timing(self) -> tuple[int, int, float, float, float]:
-        """(support foot, the other foot, step time, time to the other's touch-down, time since
-        the support's): the support foot is the one that touched down last."""
-        sched = self.scheduler
-        gait = sched.gait
-        swing_u = sched.swing_progress()
-        # time to each foot's next touch-down
-        next_td = np.where(swing_u >= 0, (1 - swing_u) * gait.swing_time,
-                           sched.time_to_next_liftoff() + gait.swing_time)
-        support = int(np.argmax(next_td))
-        other = 1 - support if self.n_feet == 2 else int(np.argmin(next_td))
-        step_time = gait.period / self.n_feet
-        remaining = float(next_td[other])
-        return support, other, step_time, remaining, max(step_time - remaining, 0.0)
-
-    def _dcm_reference(self, command: Command, times: np.ndarray):
-        """CoM position and velocity references (len(times), 2) from the DCM of the coming
-        footsteps: the support foot is the one that touched down last, the next ones go where
-        the gait's nominal steps (home foot spacing, commanded velocity and yaw rate) put them."""
-        dyn = self.dyn
-        support, other, step_time, remaining, elapsed = self._dcm_step_timing()
-        travel = self.v_step * step_time
-        lateral = self.nominal_feet[other, :2] - self.nominal_feet[support, :2]
-        # steps[k]: the nominal step k (k = 0 the one that put `support` down), heading-rotated
-        yaw = self.yaw_des + command.yaw_rate * (remaining + (_STEP_INDEX - 1) * step_time)
-        yaw[0] = self.yaw_des
-        d = travel + _STEP_SIDE[:, None] * lateral
-        c, s_ = np.cos(yaw), np.sin(yaw)
-        steps = np.stack((c * d[:, 0] - s_ * d[:, 1], s_ * d[:, 0] + c * d[:, 1]), axis=1)
-        ground = self._ground_height()
-        omega = np.sqrt(GRAVITY / max(dyn.com[2] - ground, 0.1 * self.h_nominal))
-        c_ref, v_ref, _ = lipm_reference(dyn.com[:2], dyn.foot_pos[support, :2], elapsed, step_time, steps,
-                                         omega, times)
-        return c_ref, v_ref
-
-    def _dcm_velocity_now(self, command: Command) -> np.ndarray:
-        """_dcm_reference's CoM velocity reference at time 0 (every tick of a biped walk), in
-        floats: omega (xi_ref - c) needs only the support foot's step and the next two of the
-        chain, and the vectorised form cost ~0.15 ms a tick in small array operations."""
-        dyn = self.dyn
-        support, other, step_time, remaining, elapsed = self._dcm_step_timing()
-        tx, ty = (self.v_step * step_time).tolist()
-        lx, ly = (self.nominal_feet[other, :2] - self.nominal_feet[support, :2]).tolist()
-        last = len(_STEP_INDEX) - 2                      # the last step with a DCM offset
-
-        def step(j: int) -> tuple[float, float]:
-            yaw = self.yaw_des if j == 0 else self.yaw_des + command.yaw_rate * (remaining + (j - 1) * step_time)
-            side = float(_STEP_SIDE[j])
-            dx, dy = tx + side * lx, ty + side * ly
-            c, s_ = math.cos(yaw), math.sin(yaw)
-            return c * dx - s_ * dy, s_ * dx + c * dy
-
-        ground = self._ground_height()
-        cx, cy, cz = dyn.com.tolist()
-        omega = math.sqrt(GRAVITY / max(cz - ground, 0.1 * self.h_nominal))
-        a = math.exp(omega * step_time)
-        k = min(int(elapsed // step_time), last)
-        steps = [step(j) for j in range(k + 2)]
-        fx, fy = dyn.foot_pos[support, :2].tolist()      # the foot of step k: support + steps 1..k
-        for sx, sy in steps[1:k + 1]:
-            fx, fy = fx + sx, fy + sy
-        (kx, ky), (nx, ny) = steps[k], steps[k + 1]
-        grow = math.exp(omega * (elapsed - k * step_time))
-        xi_x = fx + (a * nx + kx) / (a * a - 1.0) * grow
-        xi_y = fy + (a * ny + ky) / (a * a - 1.0) * grow
-        return np.array([omega * (xi_x - cx), omega * (xi_y - cy)])
-
-    def _biped_footholds(self, contact, time_to_td, command: Command, ground: float) -> np.ndarray:
-        """Landing places of the swinging feet from the DCM (CapturePointPlanner); a foot in
-        stance keeps its place. The measured CoM state, not the reference: where the DCM goes
-        is what the next foot has to catch."""
-        dyn = self.dyn
-        targets = self.stance_pos.copy()
-        down = np.nonzero(contact)[0]
-        if down.size == 0:
-            return targets
-        stance = int(down[0])
-        omega = np.sqrt(GRAVITY / max(dyn.com[2] - ground, 0.1 * self.h_nominal))
-        dcm = dyn.com[:2] + dyn.vcom[:2] / omega
-        step_time = self.scheduler.gait.period / self.n_feet
-        for i in np.nonzero(~contact)[0]:
-            yaw_td = self.yaw_des + command.yaw_rate * time_to_td[i]
-            traj = self.swing.get(int(i)) if not self.prev_contact[i] else None
-            liftoff = traj.start if traj is not None else dyn.foot_pos[i]
-            targets[i] = self.capture.plan(int(i), stance, dyn.foot_pos[stance], dcm, omega, float(time_to_td[i]),
-                                           step_time, yaw_td, self.v_step,
-                                           self._terrain_fn(), liftoff=liftoff)
-            if self.terrain is None:
-                targets[i, 2] = ground
-        return targets
-
-    def _biped_sway(self, contact, dt: float) -> None:
-        """Bipeds: the body reference sways toward the foot that carries the robot through the
-        coming single support, `biped_sway_share` of the way, filtered with `biped_sway_tau`;
-        without it the MPC's position weight holds the CoM between the feet and the robot tips
-        over the lifted foot."""
-        cfg = self.config
-        sched = self.scheduler
-        if sched.gait.duty >= 1.0:
-            target = np.zeros(2)
-        else:
-            if contact.all():
-                ttl = sched.time_to_next_liftoff()
-                stance = int(np.argmax(ttl))          # the foot that stays down next
-            else:
-                stance = int(np.nonzero(contact)[0][0])
-            target = cfg.biped_sway_share * (self.stance_pos[stance, :2] - self.p_des[:2])
-        rate = (target - self.sway) / cfg.biped_sway_tau
-        self.sway = self.sway + rate * dt
-        self.sway_rate = rate
-
     def _solve_mpc(self, state: RobotState, command: Command, v_cmd: np.ndarray, contact: np.ndarray,
                    aged: bool = False) -> None:
         """One MPC solve from this tick's state. `aged`: the tick already aged the last plan
@@ -892,7 +766,8 @@ class ReferenceController(Controller):
         vcom = state.base_lin_vel   # base velocity as the CoM's (single rigid body)
         x0 = np.concatenate((rpy, com, omega_w, vcom, (-GRAVITY,)))
         if self.dcm_walk:
-            dcm_c, dcm_v = self._dcm_reference(command, (np.arange(N) + 1) * dt)
+            dcm_c, dcm_v = self.stepping.reference(command, (np.arange(N) + 1) * dt, dyn, self.scheduler,
+                                                   self.yaw_des, self._ground_height())
         x_ref = np.zeros((N, 13))
         x_ref[:, 0:2] = self.home_roll_pitch
         tk = (np.arange(N) + 1) * dt
@@ -902,11 +777,11 @@ class ReferenceController(Controller):
         elif self.scheduler.gait.static:
             x_ref[:, 3:5] = self.p_des[:2] + self.v_des[:2] * np.minimum(tk, 0.05)[:, None]
         else:
-            x_ref[:, 3:5] = self.p_des[:2] + self.sway + v_cmd[:2] * tk[:, None]
+            x_ref[:, 3:5] = self.p_des[:2] + self.stepping.sway + v_cmd[:2] * tk[:, None]
         x_ref[:, 5] = self.p_des[2]
         x_ref[:, 8] = command.yaw_rate
         if not self.dcm_walk:
-            x_ref[:, 9:11] = self.v_des[:2] + self.sway_rate
+            x_ref[:, 9:11] = self.v_des[:2] + self.stepping.sway_rate
         x_ref[:, 12] = -GRAVITY
         # unwrap yaw reference around the measured yaw
         x_ref[:, 2] = rpy[2] + (x_ref[:, 2] - rpy[2] + np.pi) % (2 * np.pi) - np.pi

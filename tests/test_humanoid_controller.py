@@ -291,8 +291,8 @@ def test_early_touch_down_starts_the_stance():
 
 
 def test_the_per_tick_dcm_velocity_is_the_horizon_references_first_sample():
-    """_dcm_velocity_now (floats, every tick of a biped walk) against _dcm_reference at time 0
-    (the vectorised horizon form the MPC uses), along a turning walk."""
+    """DcmStepping.velocity_now (floats, every tick of a biped walk) against its reference at
+    time 0 (the vectorised horizon form the MPC uses), along a turning walk."""
     robot = load_robot("t1", "retracted")
     sim = Simulator(robot)
     controller = ReferenceController(robot, "walk")
@@ -305,7 +305,9 @@ def test_the_per_tick_dcm_velocity_is_the_horizon_references_first_sample():
         sim.step(controller.act(state, command), n_sub)
         state = sim.state()
         if controller.dcm_walk:
-            _, v_ref = controller._dcm_reference(command, np.zeros(1))
-            np.testing.assert_allclose(controller._dcm_velocity_now(command), v_ref[0], atol=1e-12)
+            stepping, args = controller.stepping, (controller.dyn, controller.scheduler, controller.yaw_des,
+                                                   controller._ground_height())
+            _, v_ref = stepping.reference(command, np.zeros(1), *args)
+            np.testing.assert_allclose(stepping.velocity_now(command, *args), v_ref[0], atol=1e-12)
             compared += 1
     assert compared > 500 and sim.fell() is None
