@@ -258,14 +258,56 @@ def budget_of(name: str, args) -> float:
     return args.budget_s or RUNS[name].get("budget_s", DEFAULT_BUDGET_S)
 
 
+BASELINE_SECONDS = 10.0
+
+
+def baselines(robot: str, command, variants=(None,)) -> dict:
+    """The model-based baselines at a run's nominal command, as the learners are judged: a 10 s
+    episode from the home pose (docs/metrics.md's keys; the first 2 s not scored). The reference
+    controllers are deterministic from a given start, so one episode is their value."""
+    from stridelab.control import make_reference_controller
+    from stridelab.envs import Simulator
+    from stridelab.models import Command, load_robot
+    from stridelab.studies import CommandSchedule, RunOptions, run_controller
+    out = {}
+    for kind in ("reference", "reference_integral"):
+        for variant in variants:
+            rob = load_robot(robot, variant)
+            gait = "walk" if rob.spec.kind == "biped" else "trot"
+            ctrl = make_reference_controller(rob, gait, kind=kind)
+            sched = CommandSchedule.constant_command(Command(vx=command[0], vy=command[1], yaw_rate=command[2], gait=gait))
+            r = run_controller(Simulator(rob), ctrl, sched, RunOptions(seconds=BASELINE_SECONDS))
+            key = kind if variant is None else f"{kind}_{variant}"
+            out[key] = {"fall_rate": float(bool(r["fell"])), **{k: r.get(k) for k in METRIC_KEYS[1:] if k in r}}
+    return out
+
+
+def add_baselines(result: dict, names, log) -> None:
+    """result["baselines"][robot]: the reference controllers at the nominal command of the named
+    runs' robots (the T1 in each variant its runs train), computed once per robot."""
+    table = result.setdefault("baselines", {})
+    for name in names:
+        spec = RUNS[name]
+        if spec["command"] is None or spec["robot"] in table:
+            continue
+        variants = sorted({RUNS[n]["env"].get("variant") for n in RUNS if RUNS[n]["robot"] == spec["robot"]
+                           and RUNS[n]["command"] is not None}, key=str)
+        table[spec["robot"]] = baselines(spec["robot"], spec["command"], variants)
+        log(f"baselines for {spec['robot']}: " + ", ".join(f"{k} vx error {v.get('vx_tracking_error')}"
+                                                          for k, v in table[spec["robot"]].items()))
+
+
 def plot(result: dict, robot: str, path: Path) -> None:
+    """Per robot: training return against wall time and env steps, and the held-out walking
+    checks' vx tracking error against wall time with the model-based baselines as lines."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     entries = {k: v for k, v in result.items() if isinstance(v, dict) and v.get("robot") == robot}
     if not entries:
         return
-    fig, axes = plt.subplots(1, 2, figsize=(9.6, 3.6), sharey=True)
+    fig, axes = plt.subplots(1, 3, figsize=(14.0, 3.6))
+    axes[1].sharey(axes[0])
     for name, e in entries.items():
         c = e["curve"]
         pts = [(s, w, r) for s, w, r in zip(c["steps"], c["wall_s"], c["return"]) if r is not None]
@@ -275,11 +317,26 @@ def plot(result: dict, robot: str, path: Path) -> None:
         axes[1].plot([p[0] / 1e6 for p in pts], [p[2] for p in pts], label=name)
         if e.get("time_to_walk_s"):
             axes[0].axvline(e["time_to_walk_s"] / 60, ls=":", lw=1, color=axes[0].lines[-1].get_color())
+        checks = [c for c in e.get("checks", []) if c.get("vx_tracking_error") is not None]
+        if checks:
+            axes[2].plot([c["wall_s"] / 60 for c in checks], [c["vx_tracking_error"] for c in checks], "o-", ms=3,
+                         label=name, color=axes[0].lines[-1].get_color() if axes[0].lines else None)
+    styles = iter(["--", ":", "-.", (0, (5, 1))])
+    for key, b in sorted(result.get("baselines", {}).get(robot, {}).items()):
+        if b.get("vx_tracking_error") is not None:
+            axes[2].axhline(b["vx_tracking_error"], color="k", lw=1, ls=next(styles, "--"),
+                            label=f"{key} ({'falls' if b['fall_rate'] else 'walks'})")
+    axes[2].axhline(WALK_VX_ERROR, color="tab:red", lw=0.8, alpha=0.6, label="walking threshold")
     axes[0].set_xlabel("training wall time (min, 2 cores)")
     axes[1].set_xlabel("env steps (millions)")
+    axes[2].set_xlabel("training wall time (min, 2 cores)")
     axes[0].set_ylabel("episode return (training envs)")
+    axes[2].set_ylabel("vx_tracking_error (held-out checks)")
+    axes[2].set_ylim(0, 1.2)
     axes[0].set_title(f"{robot}: pure RL from scratch (dotted: time to walk)", fontsize=9)
+    axes[2].set_title("deterministic policy vs the model-based baselines", fontsize=9)
     axes[1].legend(fontsize=8)
+    axes[2].legend(fontsize=7)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -322,6 +379,8 @@ def main() -> int:
                 log(f"{name}: partial: {entry['wall_s']} s, {entry['env_steps']} steps")
         result["machine"], result["commit"] = machine_info(), _commit()
         out.write_text(json.dumps(result, indent=1) + "\n")
+        add_baselines(result, names, log)
+        out.write_text(json.dumps(result, indent=1) + "\n")
         for robot in {e["robot"] for e in result.values() if isinstance(e, dict) and "robot" in e}:
             plot(result, robot, REPO / f"docs/pure_rl_{robot}.png")
         return 0
@@ -337,6 +396,7 @@ def main() -> int:
         result["machine"] = machine_info()
         result["commit"] = _commit()
         out.parent.mkdir(parents=True, exist_ok=True)
+        add_baselines(result, [name], log)
         out.write_text(json.dumps(result, indent=1) + "\n")
         plot(result, entry["robot"], REPO / f"docs/pure_rl_{entry['robot']}.png")
         log(f"{name}: done: wall_s {entry['wall_s']}, time_to_walk_s {entry['time_to_walk_s']}, "
