@@ -93,6 +93,9 @@ class ReferenceConfig:
     # trunk at 0.65 m it walks, 23% slow, 14% of ticks on the stop). A posture that fits the
     # ankle's range is what turns them on.
     biped_joint_limit_rows: bool = False
+    # A gait's own trunk pitch (its spec's `trunk_pitch`, e.g. the T1's walking lean) is taken at
+    # this rate (rad/s) while the biped settles into the gait, and the home pose's given back
+    trunk_pitch_rate: float = 0.5
     mu: float = 0.4                          # friction coefficient assumed by MPC and QP
     sole_margin_share: float = 0.2           # CoP limits inset from the sole's edges (flat feet)
 
@@ -253,6 +256,7 @@ class ReferenceController(Controller):
         # the body's reference attitude: the home pose's roll and pitch (a humanoid's trunk leans)
         rpy_home = pin.rpy.matrixToRpy(base.rotation)
         self.home_roll_pitch = np.array([rpy_home[0], rpy_home[1]])
+        self._home_pitch = float(rpy_home[1])
         self.R_home_tilt = pin.rpy.rpyToMatrix(rpy_home[0], rpy_home[1], 0.0)
         self.nominal_feet = np.array([base.actInv(data.oMf[f]).translation for f in robot.foot_frame_ids])
         # Footholds are planned around the hips (FACTS: p = p_hip + v T/2 + ...): x of each leg's
@@ -388,6 +392,8 @@ class ReferenceController(Controller):
         self.dcm_walk = False
         self.stepping.reset()
         self.height_ref = float(state.base_pos[2])
+        self.pitch_ref = self._home_pitch
+        self._lean_trunk(None, 0.0)             # the home pose's pitch (a reused controller)
         self.crawl.reset(self.dyn.com)
         self.last_cmd = JointCommand.hold(self.spec.home, self.spec.kp, self.spec.kd)
 
@@ -528,6 +534,8 @@ class ReferenceController(Controller):
         step = cfg.body_height_rate * dt
         self.height_ref += min(max(float(height - self.height_ref), -step), step)
         height = self.height_ref
+        if gait.trunk_pitch is not None or self.pitch_ref != self._home_pitch:
+            self._lean_trunk(gait.trunk_pitch, dt)
         tick.ground = ground = self._ground_height()
         if gait.static:
             p_xy, v_xy = self.crawl.reference(self.scheduler, dyn, tick.contact, v_cmd, self.p_des[:2], self.landing,
@@ -733,6 +741,15 @@ class ReferenceController(Controller):
         d = abs(ux * ry - uy * rx) / max(math.hypot(ux, uy), 1e-9)   # across the line, in the ground plane
         h = rz - uz * (ux * rx + uy * ry + uz * rz)                  # above the line
         return np.array([ux, uy, uz]) if d > self.config.mu * max(h, 1e-6) else None
+
+    def _lean_trunk(self, pitch: float | None, dt: float) -> None:
+        """The trunk's pitch reference toward the gait's `pitch` (None: the home pose's), at a
+        bounded rate; MPC and QP read it from home_roll_pitch and R_home_tilt."""
+        target = self._home_pitch if pitch is None else pitch
+        step = self.config.trunk_pitch_rate * dt
+        self.pitch_ref += min(max(target - self.pitch_ref, -step), step)
+        self.home_roll_pitch[1] = self.pitch_ref
+        self.R_home_tilt = pin.rpy.rpyToMatrix(float(self.home_roll_pitch[0]), self.pitch_ref, 0.0)
 
     def _terrain_fn(self):
         return None if self.terrain is None else self.terrain.height

@@ -33,6 +33,8 @@ class Gait:
     nominal_vx: float = 0.0         # m/s, the speed used when the user gives none
     swing_height: float | None = None  # m; None = the spec's / controller's default
     body_height: float | None = None   # m, base height while in this gait; None = the spec's nominal
+    trunk_pitch: float | None = None   # rad (forward positive), a biped's trunk while in this gait;
+                                       # None = the home pose's
     # lateral foothold offsets from the body's centre line, as a share of the home stance's
     stance_width: float = 1.0
     # a gait that cannot start from the home stance first runs this one for a period, at its own
@@ -83,7 +85,7 @@ def make_gait(name: str, spec) -> Gait:
         raise UserError(f"unknown gait '{name}' for {spec.kind} '{spec.name}'; choose one of: {', '.join(table)}")
     params = dict(table[name])
     override = dict(spec.gaits.get(name, {}))
-    valid = ("period", "duty", "nominal_vx", "swing_height", "body_height", "stance_width")
+    valid = ("period", "duty", "nominal_vx", "swing_height", "body_height", "stance_width", "trunk_pitch")
     unknown = set(override) - set(valid)
     if unknown:
         raise UserError(f"robot spec '{spec.name}', [gaits.{name}]: unknown key(s) {sorted(unknown)}; "

@@ -311,3 +311,31 @@ def test_the_per_tick_dcm_velocity_is_the_horizon_references_first_sample():
             np.testing.assert_allclose(stepping.velocity_now(command, *args), v_ref[0], atol=1e-12)
             compared += 1
     assert compared > 500 and sim.fell() is None
+
+
+def test_a_gaits_trunk_pitch_is_taken_while_walking_and_given_back_on_a_stand():
+    """A spec's [gaits.walk] trunk_pitch: the MPC's pitch reference and the QP's base attitude
+    reach it at `trunk_pitch_rate`, the trunk follows it in the simulator, and a stand returns them
+    to the home pose's pitch."""
+    import pinocchio as pin
+    robot = load_robot("t1", "retracted")
+    robot.spec.gaits["walk"] = dict(robot.spec.gaits["walk"], trunk_pitch=0.3)
+    sim = Simulator(robot)
+    controller = ReferenceController(robot, "walk")
+    home_pitch = float(controller.home_roll_pitch[1])
+    controller.reset(sim.state())
+    n_sub = int(round(controller.control_dt / sim.dt))
+    pitches = []
+    for k in range(2000):                               # 4 s: the settle, then walking
+        gait = "walk" if k < 1500 else "stand"
+        sim.step(controller.act(sim.state(), Command(vx=0.1, gait=gait)), n_sub)
+        pitches.append(controller.home_roll_pitch[1])
+        if k == 1400:
+            assert controller.home_roll_pitch[1] == pytest.approx(0.3)
+            assert sim.state().rpy[1] == pytest.approx(0.3, abs=0.06)
+            np.testing.assert_allclose(controller.R_home_tilt,
+                                       pin.rpy.rpyToMatrix(controller.home_roll_pitch[0], 0.3, 0.0))
+    rate = np.max(np.abs(np.diff(pitches))) / controller.control_dt
+    assert rate <= controller.config.trunk_pitch_rate + 1e-9
+    assert sim.fell() is None
+    assert controller.home_roll_pitch[1] == pytest.approx(home_pitch)     # 1 s of stand: back home
