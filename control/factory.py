@@ -15,15 +15,23 @@ from .base import Controller
 BASE_CONTROLLERS = ("reference", "reference_integral")
 
 
-def make_reference_controller(robot: Robot, gait: str, terrain=None, kind: str = "reference") -> Controller:
+def make_reference_controller(robot: Robot, gait: str, terrain=None, kind: str = "reference",
+                              mpc: str = "convex") -> Controller:
+    """`mpc`: the stack's MPC, "convex" or "nonlinear" (ReferenceConfig.mpc_kind); the joint gait
+    has none."""
+    from stridelab.mpc import MPC_KINDS
     if kind not in BASE_CONTROLLERS:
         raise UserError(f"unknown controller {kind!r}; choose one of {', '.join(BASE_CONTROLLERS)}")
+    if mpc not in MPC_KINDS:
+        raise UserError(f"unknown MPC {mpc!r}; choose one of {', '.join(MPC_KINDS)}")
     if all(len(f.joints) >= 2 for f in robot.spec.feet):
+        from .reference import ReferenceConfig
+        config = ReferenceConfig(mpc_kind=mpc)
         if kind == "reference_integral":
             from .integral import IntegralReferenceController
-            return IntegralReferenceController(robot, gait, terrain=terrain)
+            return IntegralReferenceController(robot, gait, config, terrain=terrain)
         from .reference import ReferenceController
-        return ReferenceController(robot, gait, terrain=terrain)
+        return ReferenceController(robot, gait, config, terrain=terrain)
     if kind == "reference_integral":
         raise UserError(f"reference_integral needs the MPC + WBC stack, which {robot.spec.name} (one joint per "
                         f"leg, a joint-space gait) does not run; use the controller 'reference'")

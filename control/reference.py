@@ -40,8 +40,8 @@ import pinocchio as pin
 
 from stridelab.models import Command, JointCommand, Robot, RobotState, solve_time_log
 from stridelab.models.contact import ContactLimits
-from stridelab.mpc import (Contact, ConvexMPC, FootholdPlanner, GaitScheduler, MPCConfig,
-                           SwingTrajectory, foot_roles, make_gait)
+from stridelab.mpc import (Contact, FootholdPlanner, GaitScheduler, MPCConfig, NonlinearMPCConfig,
+                           SwingTrajectory, foot_roles, make_gait, make_mpc)
 from stridelab.wbc import WBCConfig, WholeBodyQP, make_robot_dynamics
 from stridelab.wbc.tasks import (BaseOrientationTask, BasePositionTask, ForceTrackingTask, PostureTask,
                                  SwingFootTask)
@@ -70,6 +70,10 @@ class ReferenceConfig:
 
     # --- MPC (quadrupeds; bipeds use mpc_biped) ---------------------------------------------------
     mpc: MPCConfig = field(default_factory=MPCConfig)
+    # which MPC plans the forces: "convex" (ConvexMPC) or "nonlinear" (NonlinearMPC: the exact
+    # rotation dynamics by a real-time SQP, mpc/nonlinear_mpc.py); both read `mpc` (or `mpc_biped`)
+    mpc_kind: str = "convex"
+    mpc_nonlinear: NonlinearMPCConfig = field(default_factory=NonlinearMPCConfig)
     # bipeds: the hardware-tuned weights of the force-and-moment biped MPC (as published for the Hector biped);
     # Cheetah's soft position weights let a humanoid's CoM drift over its toes and tip
     # Horizon 10 x 60 ms = 0.6 s: a biped's plan must see the next support. With 10 x 25 ms the
@@ -278,7 +282,7 @@ class ReferenceController(Controller):
         # bipeds step by the LIPM's DCM (capture point): control/biped.py
         self.stepping = DcmStepping(cfg, self.spec, self.nominal_feet, self.h_nominal, limits)
         self.mpc_config = cfg.mpc_biped if self.spec.kind == "biped" else cfg.mpc
-        self.mpc = ConvexMPC(self.mass, self.mpc_config)
+        self.mpc = make_mpc(cfg.mpc_kind, self.mass, self.mpc_config, cfg.mpc_nonlinear)
         self.wbc = self._make_wbc()
         self.leg_joints = [np.array([self.spec.joint_names.index(j) for j in f.joints]) for f in self.spec.feet]
         self._logged: set[str] = set()

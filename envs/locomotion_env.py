@@ -61,6 +61,7 @@ class EnvConfig:
                                             # feet's chains) or joint names; the rest held by PD at home.
                                             # None: "legs" on a biped (the T1 thesis), else "all"
     base_controller: str = "reference"      # residual mode: "reference" | "reference_integral" (control/factory.py)
+    base_mpc: str = "convex"                # residual mode: the base controller's MPC, "convex" | "nonlinear"
     task: str = "velocity"
     gait: str | None = None                 # None: trot (quadrupeds), walk (bipeds)
     clock_period: float | None = None       # direct mode: the gait clock's period (s); None: the gait's
@@ -169,7 +170,7 @@ class LocomotionEnv(gym.Env):
 
         if c.mode == "residual":
             reference = make_reference_controller(self.robot, self.gait_name, terrain=self.sim.terrain,
-                                                  kind=c.base_controller)
+                                                  kind=c.base_controller, mpc=c.base_mpc)
             self.controller = ResidualController(reference, self.action_config)
         else:
             from stridelab.mpc import make_gait

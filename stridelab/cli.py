@@ -198,7 +198,7 @@ def _vector2(text: str) -> tuple[float, float]:
 
 
 WALK_KEYS = ("robot", "variant", "gait", "vx", "vy", "yaw_rate", "seconds", "commands", "push_at", "push_vel",
-             "video", "plot", "json", "terrain", "controller")
+             "video", "plot", "json", "terrain", "controller", "mpc")
 
 
 def _apply_config(args, keys) -> None:
@@ -250,7 +250,7 @@ def cmd_walk(args) -> int:
     sim = Simulator(robot, terrain=args.terrain)
     first = schedule.at(0.0)
     controller = make_reference_controller(robot, first.gait or gait_name, terrain=sim.terrain,
-                                           kind=args.controller or "reference")
+                                           kind=args.controller or "reference", mpc=args.mpc or "convex")
     with progress(seconds, f"walk {spec.label} {gait_name}") as bar:
         done = [0.0]
 
@@ -267,6 +267,7 @@ def cmd_walk(args) -> int:
             return 3
     result["gait"] = gait_name
     result["controller"] = args.controller or "reference"
+    result["mpc"] = args.mpc or "convex"
     result["command"] = {"vx": command.vx, "vy": command.vy, "yaw_rate": command.yaw_rate}
     write_json(args.json, result)
     _print_summary(result)
@@ -516,6 +517,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", default=None, choices=("reference", "reference_integral"),
                    help="reference (default): MPC + WBC; reference_integral: the same with an integral of the "
                         "velocity error on its command (offset-free tracking)")
+    p.add_argument("--mpc", default=None, metavar="KIND",
+                   help="the stack's MPC: convex (default) or nonlinear (exact rotation dynamics, real-time SQP; "
+                        "needs casadi)")
     p.add_argument("--vx", type=_finite, default=None, help="forward speed (m/s); default: the gait's nominal speed")
     p.add_argument("--vy", type=_finite, default=None, help="lateral speed (m/s); default 0")
     p.add_argument("--yaw-rate", dest="yaw_rate", type=_finite, default=None, help="yaw rate (rad/s); default 0")

@@ -86,7 +86,7 @@ def make_controller(ctrl: dict, robot, gait: str, terrain):
 
     kind = ctrl["kind"]
     if kind in ("reference", "reference_integral"):
-        return make_reference_controller(robot, gait, terrain=terrain, kind=kind)
+        return make_reference_controller(robot, gait, terrain=terrain, kind=kind, mpc=ctrl.get("mpc") or "convex")
     from stridelab.control.policy import load_policy_controller
     return load_policy_controller(ctrl["policy"], robot)
 

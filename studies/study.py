@@ -135,7 +135,7 @@ def load_study(path: str | Path) -> dict:
     out_ctrl = []
     for i, c in enumerate(controllers):
         where = f"[[controllers]] #{i + 1}"
-        _unknown(c, {"name", "kind", "checkpoint", "gait", "robots"}, where)
+        _unknown(c, {"name", "kind", "checkpoint", "gait", "robots", "mpc"}, where)
         cname = _unique_name(c, where, seen, "controller")
         kind = c.get("kind")
         if kind not in CONTROLLER_KINDS:
@@ -144,6 +144,12 @@ def load_study(path: str | Path) -> dict:
         if only is not None and not (isinstance(only, list) and only and all(isinstance(r, str) for r in only)):
             raise UserError(f"controller '{cname}': robots must be a list of robot names, got {only!r}")
         entry = {"name": cname, "kind": kind, "gait": c.get("gait"), "checkpoint": None, "robots": only}
+        if c.get("mpc") is not None:       # the reference stack's MPC (control/factory.py)
+            from stridelab.mpc import MPC_KINDS
+            if kind not in ("reference", "reference_integral") or c["mpc"] not in MPC_KINDS:
+                raise UserError(f"controller '{cname}': mpc must be one of {', '.join(MPC_KINDS)}, on a reference "
+                                f"controller; got {c['mpc']!r} on {kind}")
+            entry["mpc"] = c["mpc"]
         if kind in ("policy", "residual"):
             ck = c.get("checkpoint")
             if not isinstance(ck, str):
@@ -281,6 +287,8 @@ def plan_cells(study: dict) -> list[dict]:
             if c.get("gait"):
                 scenario["gait"] = c["gait"]
             ctrl = {k: c.get(k) for k in ("name", "kind", "policy", "policy_sha256")}
+            if c.get("mpc"):
+                ctrl["mpc"] = c["mpc"]
             for seed in study["seeds"]:
                 cells.append({"study": study["name"], "robot": sc["robot"], "variant": sc["variant"], "seed": seed,
                               "seconds": sc["seconds"], "controller": ctrl, "scenario": scenario})
