@@ -23,6 +23,11 @@ states). When the newest LowCmd is older than `command_timeout`, or does not fit
 finite, the bridge holds a damping command (zero stiffness, the spec's kd) instead, as a motor driver
 does when its controller goes silent.
 
+With the booster transport (`--transport booster`, sdk/booster.py) the bridge speaks Booster's own
+wire to the official SDK's clients and obeys robot modes as a T1 does: it starts in prepare mode
+(holding the home pose), answers the SDK's ChangeMode / GetMode calls, applies LowCmds only in
+custom mode (MotorCmd.mode is then not read) and damps in damping mode.
+
 Only LowState is published: the Booster message has no fields for the ground-truth base pose, so the
 deploy side works from what a real robot reports. A test that wants the truth reads `bridge.sim`.
 
@@ -87,6 +92,8 @@ class Bridge:
         self.clock = clock
         self.state_pub = factory.publisher(TOPIC_LOW_STATE, LowState)
         self.cmd_sub = factory.subscriber(TOPIC_JOINT_CTRL, LowCmd)
+        # a transport with a robot-mode service (booster): the robot's mode, not MotorCmd.mode, decides
+        self.robot_modes = getattr(factory, "robot_modes", None)
         self.damping = JointCommand.damping(robot.spec.n_joints, robot.spec.kd)
         self.hold_until_command = hold_until_command
         self.stand = JointCommand.hold(robot.spec.home, robot.spec.kp, robot.spec.kd)
@@ -125,11 +132,21 @@ class Bridge:
             try:
                 cmd = joint_command_from_low_cmd(low, self.robot)
                 self._cmd = cmd if cmd.is_finite() else None
-                self._cmd_mode = int(low.motor_cmd[0].mode) if low.motor_cmd else None
+                if self.robot_modes is None:
+                    self._cmd_mode = int(low.motor_cmd[0].mode) if low.motor_cmd else None
             except (UserError, ValueError):
                 self._cmd = None
             if self._cmd is None:
                 self.rejected += 1
+        if self.robot_modes is not None:
+            mode = self.robot_modes.mode
+            if mode == MODE_PREPARE:        # the robot's own controller holds its pose; LowCmds wait
+                self._applied = "hold"
+                return self.stand
+            if mode != MODE_CUSTOM:
+                self._applied = "damping"
+                return self.damping
+            self._cmd_mode = MODE_CUSTOM
         if self._seen == 0:
             self._applied = "hold" if self.hold_until_command else "damping"
             return self.stand if self.hold_until_command else self.damping
@@ -368,12 +385,14 @@ def main(argv=None) -> int:
         if args.json:
             check_output_path(args.json, "--json")
         robot = load_robot(args.robot, args.variant)
-        factory = make_channel_factory(args.transport, args.domain, args.interface)
+        factory = make_channel_factory(args.transport, args.domain, args.interface, robot=robot, side="robot")
         bridge = Bridge(robot, factory, terrain=args.terrain, command_timeout=args.command_timeout,
                         latency=args.latency, freeze_after=args.freeze_after, nan_after=args.nan_after,
                         fast=args.fast)
         print(f"bridge: {robot.spec.label} on {args.transport}"
-              + (f" domain {args.domain}" if args.transport == "dds" else "")
+              + (f" domain {args.domain}" if args.transport != "inprocess" else "")
+              + (" (Booster's topics and types; mode calls answered, LowCmds obeyed in custom mode)"
+                 if args.transport == "booster" else "")
               + f", LowState every {bridge.tick_dt * 1000:.1f} ms, "
               + ("simulated time (fast)" if args.fast else "paced to the wall clock")
               + ", home pose until the first LowCmd; "
@@ -384,6 +403,12 @@ def main(argv=None) -> int:
             bridge.close()
         if stop.is_set():
             summary["stopped_by"] = stop.signal_name
+        modes = getattr(factory, "robot_modes", None)
+        if modes is not None:
+            summary["robot_modes"] = modes.changes
+            summary["mode_requests"] = modes.requests
+        if hasattr(factory, "close"):
+            factory.close()
         truth = bridge.ground_truth()
         truth["bridge_run"] = summary
         if args.json:

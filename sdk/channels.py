@@ -13,6 +13,8 @@ every message they receive (`sub.count`).
 Transports
 - "inprocess": topics live in a dict of this process; no dependencies. Messages cross as packed
   arrays (copies), exactly as they do over DDS, so a reader never shares memory with the writer.
+- "booster": the official Booster SDK's wire (sdk/booster.py): the deploy runner talks through the
+  SDK itself (the `booster` extra), the bridge through CycloneDDS types laid out as Booster's.
 - "dds": CycloneDDS through the `cyclonedds` package (the `dds` extra), imported only when this
   transport is made. Each message travels as an IDL struct holding its packed float64 array
   (messages.py documents the layouts); QoS best effort, keep last 1 (the SDKs' choice for
@@ -38,7 +40,7 @@ from .messages import LowCmd, LowState
 
 TOPIC_LOW_STATE = "rt/low_state"   # LowState, robot -> controller
 TOPIC_JOINT_CTRL = "rt/joint_ctrl"  # LowCmd, controller -> robot
-TRANSPORTS = ("inprocess", "dds")
+TRANSPORTS = ("inprocess", "dds", "booster")
 DEFAULT_DOMAIN_ID = 1
 MESSAGE_TYPES = {"LowState": LowState, "LowCmd": LowCmd}
 
@@ -346,11 +348,17 @@ class DdsFactory:
 
 
 def make_channel_factory(transport: str = "inprocess", domain_id: int = DEFAULT_DOMAIN_ID,
-                         interface: str = "lo"):
-    """A factory of publishers and subscribers on `transport` ("inprocess" or "dds"). For "dds",
-    `domain_id` (default 1, the simulation's) and `interface` (default the loopback) apply."""
+                         interface: str = "lo", robot=None, side: str = "controller"):
+    """A factory of publishers and subscribers on `transport` ("inprocess", "dds" or "booster").
+    For "dds" and "booster", `domain_id` (default 1, the simulation's) and `interface` (default the
+    loopback) apply. "booster" (sdk/booster.py) also needs the `robot` (its motor order is mapped at
+    the wire) and the `side`: "controller" (the deploy runner, on the official Booster SDK) or
+    "robot" (the bridge, on Booster's wire through CycloneDDS)."""
     if transport == "inprocess":
         return InProcessFactory()
     if transport == "dds":
         return DdsFactory(domain_id, interface)
+    if transport == "booster":
+        from .booster import make_booster_factory
+        return make_booster_factory(robot, side, domain_id, interface)
     raise UserError(f"unknown transport {transport!r}; choose one of {', '.join(TRANSPORTS)}")

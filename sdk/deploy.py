@@ -25,7 +25,13 @@ Modes (robot-mode numbers of the Booster SDK, messages.MODE_*):
 Safety trips, each recorded as {time_s, reason, mode, state_age_s} in `safety_trips`:
 |roll| or |pitch| above the limit (1 rad), a LowState older than `safety.stale_s` (50 ms: no new
 message, or messages whose stamp no longer advances), a NaN / undecodable LowState, a joint outside its
-MJCF range by more than `safety.joint_limit_margin_rad` (0.1 rad), a controller error.
+MJCF range by more than `safety.joint_limit_margin_rad` (0.1 rad), a controller error, and (on a
+transport with robot-mode calls) the robot refusing or not answering a mode change.
+
+Robot modes on the robot itself (the booster transport, docs/deploy_t1.md): on the first good
+LowState the runner asks for prepare then custom mode (B1LocoClient.ChangeMode, on a worker thread)
+and holds the measured pose until the robot is in custom mode, then ramps; damping mode is asked
+for on exit and on every trip. Other transports carry the runner's mode in MotorCmd.mode instead.
 
 Effort limits: before publishing, every command is made safe for the measured state: tau_ff is clipped
 to +-effort, and when tau_ff + kp (q* - q) + kd (dq* - dq) at the newest measured q, dq would exceed the
@@ -493,6 +499,11 @@ class DeployRunner:
         self.q_high = np.where(limited, rng[:, 1], np.inf)
         self.state_sub = factory.subscriber(TOPIC_LOW_STATE, LowState)
         self.cmd_pub = factory.publisher(TOPIC_JOINT_CTRL, LowCmd)
+        self.transport = getattr(factory, "transport", None)
+        # robot-mode calls (the booster transport: B1LocoClient.ChangeMode, on a worker thread)
+        self.modes = getattr(factory, "robot_modes", None)
+        self._awaiting_custom = False
+        self._damping_requested = False
         self.decimation = max(1, int(round(self.controller.control_dt / config.command_dt)))
         self.mode = MODE_DAMPING
         self.safety_trips: list[dict] = []
@@ -575,7 +586,14 @@ class DeployRunner:
                                   "mode": MODE_NAMES.get(self.mode, str(self.mode)),
                                   "state_age_s": round(now - self._fresh_at, 6)})
         self.mode = MODE_DAMPING
+        self._request_damping()
         print(f"deploy: SAFETY TRIP at {self._rel(now):.3f} s: {reason} -> damping", file=sys.stderr, flush=True)
+
+    def _request_damping(self) -> None:
+        """Ask the robot for damping mode (once), where the transport has robot-mode calls."""
+        if self.modes is not None and not self._damping_requested:
+            self._damping_requested = True
+            self.modes.request("damping", (MODE_DAMPING,))
 
     def damping_command(self) -> JointCommand:
         return JointCommand.damping(self.n, self.config.damping_kd)
@@ -629,7 +647,17 @@ class DeployRunner:
             self.mode = MODE_PREPARE
             self._prepare_t0 = now
             self._q0 = self._low.q()
+            if self.modes is not None:   # robot: prepare, then custom; the ramp starts once it is in custom
+                self._awaiting_custom = True
+                self.modes.request("custom", (MODE_PREPARE, MODE_CUSTOM))
 
+        if self.mode == MODE_PREPARE and self._awaiting_custom:
+            result = self.modes.state("custom")
+            self._prepare_t0 = now       # hold the measured pose (alpha 0) until the robot is in custom
+            if result is not None:
+                self._awaiting_custom = False
+                if not result[0]:
+                    self.trip(now, result[1])
         if self.mode == MODE_PREPARE:
             alpha = min(1.0, (now - self._prepare_t0) / cfg.prepare_duration_s)
             q_des = (1 - alpha) * self._q0 + alpha * cfg.prepare_qpos
@@ -765,11 +793,15 @@ class DeployRunner:
         return self.summary(self.clock() - start)
 
     def shutdown(self) -> None:
-        """Back to damping: a few damping commands, so a robot that drops one still gets it."""
+        """Back to damping: a few damping commands, so a robot that drops one still gets it; with
+        robot-mode calls, damping mode too (waiting at most 6 s for the calls to finish)."""
         self.mode = MODE_DAMPING
         now = self.clock()
         for _ in range(3):
             self.publish(self.make_safe(self.damping_command())[0], now)
+        if self.modes is not None:
+            self._request_damping()
+            self.modes.wait_idle(6.0)
 
     def summary(self, wall_s: float | None = None) -> dict:
         rpy = np.array([row[3:6] for row in self._log["low_state"]]) if self._log["low_state"] else np.zeros((0, 3))
@@ -789,7 +821,10 @@ class DeployRunner:
         out.update({"ticks": self.ticks, "wall_s": wall_s,
                     "command_rate_hz": (self.ticks / wall_s) if wall_s else None, "max_tilt_rad": float(tilt),
                     "mode": MODE_NAMES[self.mode], "safety_trips": list(self.safety_trips),
-                    "clip_events": int(self.clip_events.sum()), "low_states_received": self.state_sub.count})
+                    "clip_events": int(self.clip_events.sum()), "low_states_received": self.state_sub.count,
+                    "transport": self.transport})
+        if self.modes is not None:
+            out["robot_mode_calls"] = list(self.modes.calls)
         return out
 
     def log_arrays(self) -> dict[str, np.ndarray]:
@@ -979,8 +1014,9 @@ def main(argv=None) -> int:
                 raise UserError("--sim runs faster than real time; use --commands or --vx with it, not --keyboard")
             runner, summary = run_lockstep_sim(config, command, args.seconds, stop=stop)
         else:
-            runner = DeployRunner(config, make_channel_factory(args.transport, args.domain, args.interface),
-                                  command=command)
+            factory = make_channel_factory(args.transport, args.domain, args.interface, robot=config.robot,
+                                           side="controller")
+            runner = DeployRunner(config, factory, command=command)
             try:
                 summary = runner.run(args.seconds, stop=stop)
             finally:
