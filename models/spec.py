@@ -37,10 +37,12 @@ TOP_KEYS = {
     "gaits": "table of gait defaults (period, duty, nominal_vx, ...)",
     "limits": "table of command limits (max_vx, max_vy, max_yaw_rate)",
     "assumptions": "list of design choices where no number is published",
+    "markers": "motion-capture markers on the base: list of {name, pos} (pos in the base frame, m)",
 }
 JOINT_KEYS = {"name", "home", "kp", "kd", "effort"}
 FOOT_KEYS = {"name", "site", "geom", "type", "joints", "radius", "size"}
 VARIANT_KEYS = {"description", "home", "kp", "kd"}
+MARKER_KEYS = {"name", "pos"}
 
 
 @dataclass(frozen=True)
@@ -73,6 +75,14 @@ class FootSpec:
         return np.array([[lx, ly, 0.0], [lx, -ly, 0.0], [-lx, -ly, 0.0], [-lx, ly, 0.0]])
 
 
+@dataclass(frozen=True)
+class MarkerSpec:
+    """A motion-capture marker fixed to the base: its name and position in the base frame (m)."""
+
+    name: str
+    pos: tuple[float, float, float]
+
+
 def _frozen(values) -> np.ndarray:
     array = np.array(values, dtype=float)
     array.flags.writeable = False
@@ -99,6 +109,7 @@ class RobotSpec:
     gaits: dict = field(default_factory=dict)
     limits: dict = field(default_factory=dict)
     assumptions: tuple[str, ...] = ()
+    markers: tuple[MarkerSpec, ...] = ()
 
     @property
     def joint_names(self) -> list[str]:
@@ -261,6 +272,7 @@ def load_spec(name_or_path: str | Path, variant: str | None = None) -> RobotSpec
             size=tuple(float(x) for x in _need(f, "size", list, fw)) if ftype == "flat" else (0.0, 0.0),
         ))
 
+    markers = _markers(raw.get("markers", []), where)
     return RobotSpec(
         name=name, variant=variant, variants=variant_names,
         description=raw.get("description", "") if variant is None else
@@ -273,5 +285,27 @@ def load_spec(name_or_path: str | Path, variant: str | None = None) -> RobotSpec
         joints=tuple(joints), feet=tuple(feet),
         allowed_contact_geoms=tuple(raw.get("allowed_contact_geoms", [])),
         gaits=dict(raw.get("gaits", {})), limits=dict(raw.get("limits", {})),
-        assumptions=tuple(raw.get("assumptions", [])),
+        assumptions=tuple(raw.get("assumptions", [])), markers=markers,
     )
+
+
+def _markers(raw, where: str) -> tuple[MarkerSpec, ...]:
+    """The `[[markers]]` tables: unique names, three finite coordinates each."""
+    if not isinstance(raw, list):
+        raise UserError(f"{where}: 'markers' must be a list of tables {{name, pos}}")
+    out = []
+    for i, m in enumerate(raw):
+        mw = f"{where}, markers[{i}]"
+        if not isinstance(m, dict):
+            raise UserError(f"{mw}: must be a table {{name, pos}}")
+        unknown = set(m) - MARKER_KEYS
+        if unknown:
+            raise UserError(f"{mw}: unknown key(s) {sorted(unknown)}; valid: {sorted(MARKER_KEYS)}")
+        pos = _need(m, "pos", list, mw)
+        if len(pos) != 3 or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in pos) \
+                or not np.all(np.isfinite(pos)):
+            raise UserError(f"{mw}: 'pos' = {pos!r} must be three finite numbers (x, y, z in the base frame, m)")
+        out.append(MarkerSpec(_need(m, "name", str, mw), tuple(float(x) for x in pos)))
+    if len({m.name for m in out}) != len(out):
+        raise UserError(f"{where}: marker names repeat")
+    return tuple(out)
