@@ -124,4 +124,8 @@ class EstimatedController(Controller):
         self.inner.after_command()
 
     def stats(self) -> dict:
-        return self.inner.stats()
+        out = dict(self.inner.stats())
+        estimator_stats = getattr(self.estimator, "stats", None)
+        if estimator_stats is not None:
+            out.update(estimator_stats())
+        return out

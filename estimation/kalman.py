@@ -10,7 +10,9 @@ but no base position, base linear velocity or foot contacts. This filter estimat
               v                   = -(R (omega x r_body_i + J_i dq)) + w_foot_i x (0, 0, rho_i)
                                     (3 rows: a planted foot does not move; a round foot of radius
                                     rho_i rolls, so its centre moves with the foot's rotation)
-              p_foot_i,z          = the foot's height above the ground at home (flat ground)
+              p_foot_i,z          = the ground's height under the foot (+ its radius): flat at
+                                    `ground_height`, or the terrain's height at the foot's
+                                    estimated place when the filter is given one (`ground`)
 
 The accelerometer reads specific force in the IMU frame (MuJoCo's <accelerometer> at the base's
 "imu" site, axes of the base body: at rest it reads +9.81 along body z), so the world acceleration
@@ -100,8 +102,10 @@ class LegKinematicsKF:
 
     max_step_s = 0.05
 
-    def __init__(self, robot: Robot, dt: float = 0.002, config: KalmanConfig | None = None):
+    def __init__(self, robot: Robot, dt: float = 0.002, config: KalmanConfig | None = None, ground=None):
         self.robot = robot
+        # ground(x, y) -> z: the terrain under the footholds (None: flat at config.ground_height)
+        self.ground = ground
         self.dt = float(dt)
         self.config = config or KalmanConfig()
         self.kin = LegKinematics(robot)
@@ -170,7 +174,10 @@ class LegKinematicsKF:
         R = state.rotation
         r_body, _, _ = self.kin.compute(state.q, state.dq)
         r = r_body @ R.T
-        ground = self.config.ground_height + self.foot_height
+        if self.ground is None:
+            ground = self.config.ground_height + self.foot_height
+        else:      # each foot on the terrain under it (the base's x, y from `xy`, the feet's from the legs)
+            ground = np.array([self.ground(xy[0] + r[i, 0], xy[1] + r[i, 1]) for i in range(len(r))]) + self.foot_height
         z = float(np.mean(ground - r[:, 2]))
         p = np.array([xy[0], xy[1], z])
         self.x = np.zeros(self.n)
@@ -230,7 +237,11 @@ class LegKinematicsKF:
         leg_v = v_roll - v_rel
         y[3 * nf:6 * nf] = ((1.0 - trust)[:, None] * v_pred[None, :] + trust[:, None] * leg_v).reshape(-1)
         pz = x[2] + r[:, 2]
-        y[6 * nf:] = (1.0 - trust) * pz + trust * (cfg.ground_height + self.foot_height)
+        if self.ground is None:
+            floor = cfg.ground_height
+        else:      # the terrain's height at each foot's estimated place
+            floor = np.array([self.ground(x[6 + 3 * i], x[7 + 3 * i]) for i in range(nf)])
+        y[6 * nf:] = (1.0 - trust) * pz + trust * (floor + self.foot_height)
         rd = self.R0.copy()
         rd[:3 * nf] *= np.repeat(suspect, 3)
         rd[3 * nf:6 * nf] *= np.repeat(suspect, 3)
