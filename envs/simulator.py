@@ -35,6 +35,8 @@ class Simulator:
                  command_delay: float = 0.0, seed: int | None = None):
         self.robot = robot
         self.terrain = Terrain.parse(terrain, seed=seed or 0)
+        if self.terrain.kind == "board" and self.terrain.scale is None:
+            self.terrain.scale = robot.spec.nominal_base_height     # a board's heights scale with the robot
         spec = mujoco.MjSpec.from_file(str(robot.spec.mjcf_path))
         if dt is not None:
             if not (0.0001 <= dt <= 0.01):
