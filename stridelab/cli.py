@@ -197,8 +197,9 @@ def _vector2(text: str) -> tuple[float, float]:
     return values
 
 
+TERRAIN_HELP = "flat | rough[:A[,SCALE[,SEED]]] | steps[:H,L] | slope[:ANGLE] | board[:SEED]"
 WALK_KEYS = ("robot", "variant", "gait", "vx", "vy", "yaw_rate", "seconds", "commands", "push_at", "push_vel",
-             "video", "plot", "json", "terrain", "controller", "mpc")
+             "video", "plot", "json", "terrain", "controller", "mpc", "estimator")
 
 
 def _apply_config(args, keys) -> None:
@@ -220,6 +221,7 @@ def _apply_config(args, keys) -> None:
 
 def cmd_walk(args) -> int:
     from stridelab.control import ControllerFault, make_reference_controller
+    from stridelab.control.in_loop import check_estimator, with_estimator
     from stridelab.envs import Simulator
     from stridelab.models import Command, load_robot
     from stridelab.mpc import make_gait
@@ -228,6 +230,7 @@ def cmd_walk(args) -> int:
     _apply_config(args, WALK_KEYS)
     if not args.robot:
         raise UserError("walk needs --robot NAME (or 'robot' in --config)")
+    args.estimator = check_estimator(args.estimator)
     robot = load_robot(args.robot, args.variant)
     spec = robot.spec
     gait_name = args.gait or ("trot" if spec.kind == "quadruped" else "walk")
@@ -251,6 +254,7 @@ def cmd_walk(args) -> int:
     first = schedule.at(0.0)
     controller = make_reference_controller(robot, first.gait or gait_name, terrain=sim.terrain,
                                            kind=args.controller or "reference", mpc=args.mpc or "convex")
+    controller = with_estimator(controller, robot, args.estimator, terrain=sim.terrain)
     with progress(seconds, f"walk {spec.label} {gait_name}") as bar:
         done = [0.0]
 
@@ -268,6 +272,7 @@ def cmd_walk(args) -> int:
     result["gait"] = gait_name
     result["controller"] = args.controller or "reference"
     result["mpc"] = args.mpc or "convex"
+    result["estimator"] = args.estimator or "truth"
     result["command"] = {"vx": command.vx, "vy": command.vy, "yaw_rate": command.yaw_rate}
     write_json(args.json, result)
     _print_summary(result)
@@ -493,7 +498,7 @@ def build_parser() -> argparse.ArgumentParser:
     def robot_args(p):
         p.add_argument("--robot", required=True, help="robot name (see `stridelab robots`) or a spec .toml path")
         p.add_argument("--variant", default=None, help="robot variant (default: the spec's default)")
-        p.add_argument("--terrain", default="flat", help="flat | rough[:A] | steps[:H,L] | slope[:ANGLE]")
+        p.add_argument("--terrain", default="flat", help=TERRAIN_HELP)
 
     p = sub.add_parser("show", help="render a robot in its home pose to an image")
     robot_args(p)
@@ -512,11 +517,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", default=None, metavar="FILE.toml", help="defaults for every flag below")
     p.add_argument("--robot", default=None, help="robot name (see `stridelab robots`) or a spec .toml path")
     p.add_argument("--variant", default=None, help="robot variant (default: the spec's default)")
-    p.add_argument("--terrain", default="flat", help="flat | rough[:A] | steps[:H,L] | slope[:ANGLE]")
+    p.add_argument("--terrain", default="flat", help=TERRAIN_HELP)
     p.add_argument("--gait", default=None, help="stand, crawl, walk, trot, pace, bound (quadrupeds); stand, step, walk (bipeds)")
     p.add_argument("--controller", default=None, choices=("reference", "reference_integral"),
                    help="reference (default): MPC + WBC; reference_integral: the same with an integral of the "
                         "velocity error on its command (offset-free tracking)")
+    p.add_argument("--estimator", default=None, metavar="KIND",
+                   help="what the controller sees: truth (default; the simulator's state), kf (IMU + leg "
+                        "kinematics Kalman filter) or mocap (the filter with Locap body-marker motion capture)")
     p.add_argument("--mpc", default=None, metavar="KIND",
                    help="the stack's MPC: convex (default) or nonlinear (exact rotation dynamics, real-time SQP; "
                         "needs casadi)")

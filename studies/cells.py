@@ -134,10 +134,9 @@ class _Probe:
 
 def _build(cell: dict):
     """The simulator, the controller and the command schedule of a cell."""
-    from stridelab.control.estimated import EstimatedController
+    from stridelab.control.in_loop import with_estimator
     from stridelab.envs import Simulator
     from stridelab.envs.randomization import Perturbation
-    from stridelab.estimation.kalman import LegKinematicsKF
     from stridelab.models import Command, load_robot
     from stridelab.studies import CommandSchedule, load_commands
 
@@ -161,8 +160,8 @@ def _build(cell: dict):
         controller = NoisyStateController(controller, {k: float(sc.get(k, 0.0)) for k in
                                                        ("joint_pos_std", "joint_vel_std", "gyro_std", "base_vel_std")},
                                           seed)
-    elif kind == "estimator":
-        controller = EstimatedController(LegKinematicsKF(robot, dt=controller.control_dt), controller)
+    elif kind in ("estimator", "terrain") and sc.get("estimator", "kf" if kind == "estimator" else "truth") != "truth":
+        controller = with_estimator(controller, robot, sc.get("estimator", "kf"), terrain=sim.terrain, seed=seed)
     vx, vy, wz = (list(sc.get("command", [0.0, 0.0, 0.0])) + [0.0, 0.0, 0.0])[:3]
     command = Command(vx=float(vx), vy=float(vy), yaw_rate=float(wz), gait=gait)
     if kind == "command_script":

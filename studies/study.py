@@ -60,9 +60,11 @@ SCENARIO_KINDS = {
     "latency": {"delay_s": (0.01, ("a delay from 0 to 0.1 s", lambda v: _is_number(v) and 0 <= v <= 0.1))},
     "sensor_noise": {"joint_pos_std": (0.01, _NONNEG), "joint_vel_std": (0.2, _NONNEG),
                      "gyro_std": (0.05, _NONNEG), "base_vel_std": (0.05, _NONNEG)},
-    "estimator": {},
-    "terrain": {"terrain": ("rough", ("a --terrain string (flat, rough[:A], steps[:H,L], slope[:ANGLE])",
-                                      lambda v: isinstance(v, str)))},
+    "estimator": {"estimator": ("kf", ("kf or mocap (control/in_loop.py)", lambda v: v in ("kf", "mocap")))},
+    "terrain": {"terrain": ("rough", ("a --terrain string (flat, rough[:A[,SCALE[,SEED]]], steps[:H,L], "
+                                      "slope[:ANGLE], board[:SEED])", lambda v: isinstance(v, str))),
+                "estimator": ("truth", ("truth, kf or mocap (control/in_loop.py)",
+                                        lambda v: v in ("truth", "kf", "mocap")))},
 }
 # the keys the report leads with, and which way is better
 HEADLINE = {"fell": "lower", "velocity_rmse": "lower", "vx_rmse": "lower", "vy_rmse": "lower",
