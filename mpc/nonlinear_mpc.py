@@ -10,15 +10,20 @@ same contact schedule, footholds and contact model (models/contact.py: friction 
 bounds, the soles' CoP and torsion rows, turned with each sole), the same force regulariser and
 the same QP solver (DAQP by default), through the convex MPC's own constraint rows.
 
-One solve is one Gauss-Newton SQP iteration (a real-time iteration; `iterations` > 1 iterates):
+One solve is one Gauss-Newton SQP iteration of multiple shooting, condensed (a real-time
+iteration; `iterations` > 1 iterates):
 
-    1. linearisation point: the last plan shifted by one step (each foot's next planned force
-       where it was down, else its share of the weight), held over the horizon from x0
-    2. rollout: the states z_1..z_N of that plan, the per-step Jacobians A_k, B_k and the cost
-       outputs y_k = [attitude error, p, omega, v] with their Jacobians C_k (one call, compiled)
-    3. condensing: dy/dU by propagating S_{k+1} = A_k S_k + B_k over the forces of feet in contact
-    4. one QP in the forces U: min |y(U_bar) + J (U - U_bar) - y_ref|^2_Q + |U - f_nominal|^2_R
-       under the contact rows, solved from U_bar; its solution is the plan.
+    1. linearisation point: the last plan shifted by one step, its forces (each foot's next
+       planned force where it was down, else its share of the weight) and its predicted states
+       (the reference's where there is no last plan), from the measured state x0
+    2. the model at that point (mpc/srb_model.py, one call, compiled): per step the state
+       integrated from the guess, F_k, its Jacobians A_k, B_k, and the cost outputs
+       y_k = [attitude error, p, omega, v] at the guess with their Jacobians C_k
+    3. condensing: the guess's defects d_k = F_k - z_{k+1} and the step's sensitivities, by
+       dz_{k+1} = A_k dz_k + B_k du_k + d_k (dz_0 = 0), into y = y_guess + J U + r
+    4. one QP in the forces U: min |y - y_ref|^2_Q + |U - f_nominal|^2_R under the contact
+       rows, solved from the guess's forces; its solution is the plan, and its predicted states
+       (projected back onto rotations) are the next solve's guess.
 
 A failed QP, a model that raises, or NaN anywhere is a failed solve, exactly as in the convex MPC:
 `ok` False, no forces, the failure counted, and the warm start kept (the controller keeps its last
@@ -46,7 +51,7 @@ class NonlinearMPCConfig:
 
     iterations: int = 1              # SQP iterations per solve (1: a real-time iteration)
     max_integration_dt: float = 0.03  # Runge-Kutta 4 substeps per MPC step: ceil(dt / this)
-    # the rollout: "compiled" (CasADi's C, built once, cached), "casadi" (CasADi's virtual
+    # the horizon model: "compiled" (CasADi's C, built once, cached), "casadi" (CasADi's virtual
     # machine) or "auto" (compiled where it can be built, else CasADi)
     backend: str = "auto"
 
@@ -76,10 +81,11 @@ class NonlinearMPC(ConvexMPC):
         nl = self.nonlinear
         if nl.iterations < 1:
             raise ValueError("NonlinearMPCConfig.iterations must be at least 1")
-        from .srb_model import Rollout, Structure, require_casadi
+        from .srb_model import HorizonModel, Structure, require_casadi
         require_casadi()             # here, not with the package; missing, a UserError says how to install it
-        self._structure_type, self._rollout_type = Structure, Rollout
-        self._rollouts: dict = {}
+        self._structure_type, self._model_type = Structure, HorizonModel
+        self._models: dict = {}
+        self._guess = None           # the last plan's predicted states (N, 18)
         self.q_out = np.tile(np.asarray(self.config.q_weights, dtype=float), self.config.horizon)
         self.substeps = max(1, math.ceil(self.config.dt / nl.max_integration_dt - 1e-9))
         self._condensing: dict = {}
@@ -87,18 +93,23 @@ class NonlinearMPC(ConvexMPC):
     def _native_core(self, c: MPCConfig):
         return None                  # the convex MPC's compiled core builds the convex QP only
 
+    def reset(self) -> None:
+        """Forget the warm start and the state guess, so a new run does not depend on the last."""
+        self._warm = None
+        self._guess = None
+
     @property
     def native(self) -> bool:
-        """Is the rollout compiled? (Known once a solve has built it for a set of feet.)"""
-        return any(r.compiled for r in self._rollouts.values())
+        """Is the horizon model compiled? (Known once a solve has built it for a set of feet.)"""
+        return any(m.compiled for m in self._models.values())
 
-    def rollout_for(self, flat: tuple):
-        """The rollout for feet of these kinds (built, or loaded from the cache, on first use)."""
-        r = self._rollouts.get(flat)
-        if r is None:
+    def model_for(self, flat: tuple):
+        """The horizon model for feet of these kinds (built, or loaded from the cache, on first use)."""
+        m = self._models.get(flat)
+        if m is None:
             s = self._structure_type(self.config.horizon, flat, self.substeps)
-            r = self._rollouts[flat] = self._rollout_type(s, self.nonlinear.backend)
-        return r
+            m = self._models[flat] = self._model_type(s, self.nonlinear.backend)
+        return m
 
     # --- solve ---------------------------------------------------------------------------------
     def solve(self, x0: np.ndarray, x_ref: np.ndarray, contacts: list[Contact], schedule: np.ndarray,
@@ -113,10 +124,10 @@ class NonlinearMPC(ConvexMPC):
         if lay.nu == 0:
             return self._no_plan(n_feet, t0, True, "flight")
         flat = tuple(f.flat for f in contacts)
-        rollout = self.rollout_for(flat)
+        model = self.model_for(flat)
         cond = self._condensing_for(lay, schedule, flat)
 
-        # the rollout's arguments, each flat in CasADi's column-major order (srb_model.Rollout)
+        # the model's arguments, in CasADi's column-major order (srb_model.HorizonModel)
         R0 = rpy_to_rotmat(x0[0:3])
         w_body = R0.T @ x0[6:9]
         z0 = np.concatenate((x0[3:6], x0[9:12], R0.T.reshape(-1), w_body))
@@ -131,30 +142,35 @@ class NonlinearMPC(ConvexMPC):
         G, h, lb, ub = self._constraints(lay, contacts)
 
         U_bar = self._linearisation_point(lay)
+        Z_guess = self._state_guess(z0, x_ref, R_refs)
         for _ in range(self.nonlinear.iterations):
-            U_step = np.zeros((N, rollout.structure.nu_step))
+            U_step = np.zeros((N, model.structure.nu_step))
             U_step.reshape(-1)[cond.step_index] = U_bar
-            Z, A, B, Y, C = rollout(z0, U_step, cond.flags, feet, I_body.T, I_body_inv.T, consts, R_refs)
-            if not np.isfinite(Y).all():
+            F, A, B, Y, C = model(Z_guess, U_step, cond.flags, feet, I_body.T, I_body_inv.T, consts, R_refs)
+            if not (np.isfinite(F).all() and np.isfinite(A).all() and np.isfinite(B).all()):
                 self.failures += 1
-                return self._no_plan(n_feet, t0, False, "the model's rollout is not finite")
-            J, S = self._condense(A, B, C, cond, lay.nu)
+                return self._no_plan(n_feet, t0, False, "the model is not finite")
+            S, s = self._condense(A, B, F - Z_guess[1:], U_bar, cond, lay.nu)
+            J = np.matmul(C, S).reshape(-1, lay.nu)
+            r = Y.reshape(-1) + np.einsum("kij,kj->ki", C, s).reshape(-1) - y_ref
             QJ = J * self.q_out[:, None]
             H = J.T @ QJ
-            g = QJ.T @ (Y.reshape(-1) - J @ U_bar - y_ref)
+            g = QJ.T @ r
             H[lay.diagonal] += lay.rdiag
             g -= lay.rdiag * lay.f_nominal
             U, status = self._run_qp(H, g, G, h, lb, ub, U_bar)
             if U is None:
                 return self._no_plan(n_feet, t0, False, status)
-            U_lin, U_bar = U_bar, U
+            Z_guess[1:] = _on_rotations(Z_guess[1:] + S @ U + s)
+            U_bar = U
 
         # the plan per (step, foot), as the convex MPC stores it (forces, then a sole's moment)
         full = np.zeros((N, n_feet, 6))
         full[lay.block_step[:, None], lay.block_foot[:, None], lay.block_entry] = U[lay.block_cols]
         self._warm = (full, schedule.copy())
+        self._guess = Z_guess[1:].copy()
         plan, moment_plan = np.ascontiguousarray(full[:, :, :3]), np.ascontiguousarray(full[:, :, 3:])
-        return self._planned(plan, moment_plan, self._predicted(Z, S, U - U_lin), t0, status)
+        return self._planned(plan, moment_plan, self._predicted(Z_guess[1:]), t0, status)
 
     # --- pieces ----------------------------------------------------------------------------------
     def _linearisation_point(self, lay) -> np.ndarray:
@@ -170,7 +186,7 @@ class NonlinearMPC(ConvexMPC):
         return U
 
     def _condensing_for(self, lay, schedule: np.ndarray, flat: tuple) -> "_Condensing":
-        """Per contact pattern: where each QP variable sits in the rollout's per-step inputs, and
+        """Per contact pattern: where each QP variable sits in the model's per-step inputs, and
         which columns each step adds (the layout's blocks are ordered by step)."""
         key = id(lay)
         cond = self._condensing.get(key)
@@ -198,43 +214,77 @@ class NonlinearMPC(ConvexMPC):
         cond = self._condensing[key] = _Condensing(lay, step_index, steps, flags)
         return cond
 
+    def _state_guess(self, z0: np.ndarray, x_ref: np.ndarray, R_refs: np.ndarray) -> np.ndarray:
+        """(N + 1, 18): the measured state, then the last plan's predicted states shifted by one
+        step (its last repeated), or where there is none the reference's."""
+        N = self.config.horizon
+        Z = np.empty((N + 1, 18))
+        Z[0] = z0
+        if self._guess is not None:
+            Z[1:N] = self._guess[1:]
+            Z[N] = self._guess[-1]
+        else:
+            R = R_refs.transpose(0, 2, 1)                        # the references' rotations
+            Z[1:, 0:3], Z[1:, 3:6] = x_ref[:, 3:6], x_ref[:, 9:12]
+            Z[1:, 6:15] = R_refs.reshape(N, 9)                   # column-major: the transposes' rows
+            Z[1:, 15:18] = np.einsum("kji,kj->ki", R, x_ref[:, 6:9])    # R^T omega
+        return Z
+
     @staticmethod
-    def _condense(A, B, C, cond: "_Condensing", nu: int):
-        """dy/dU (12 N, nu) and dz/dU per step (N, 18, nu), by S_{k+1} = A_k S_k + B_k."""
-        N = A.shape[0]
-        S_all = np.zeros((N, A.shape[1], nu))
-        S = np.zeros((A.shape[1], nu))
+    def _condense(A, B, d, U_bar, cond: "_Condensing", nu: int):
+        """dz_{k+1} = A_k dz_k + B_k (u_k - u_bar_k) + d_k from dz_0 = 0, as dz_k = S_k U + s_k:
+        S (N, 18, nu), s (N, 18)."""
+        N, nz = A.shape[0], A.shape[1]
+        S_all = np.zeros((N, nz, nu))
+        s_all = np.zeros((N, nz))
+        S = np.zeros((nz, nu))
+        s = np.zeros(nz)
         for k, (qcols, bcols, end) in enumerate(cond.steps):
             if end:
                 S[:, :end] = A[k] @ S[:, :end]
+            s = A[k] @ s + d[k]
             if len(qcols):
-                S[:, qcols] = B[k][:, bcols]
+                Bk = B[k][:, bcols]
+                S[:, qcols] = Bk
+                s -= Bk @ U_bar[qcols]
             S_all[k] = S
-        J = np.matmul(C, S_all).reshape(-1, nu)
-        return J, S_all
+            s_all[k] = s
+        return S_all, s_all
 
     @staticmethod
-    def _predicted(Z, S, dU) -> np.ndarray:
-        """The plan's predicted states (N, 13) in the convex MPC's layout, the rollout moved by
-        its sensitivities to the QP's step."""
+    def _predicted(Z) -> np.ndarray:
+        """The plan's predicted states (N, 13) in the convex MPC's layout."""
         from stridelab.models import rotmat_to_rpy
-        z = Z + S @ dU
-        N = z.shape[0]
-        R = z[:, 6:15].reshape(N, 3, 3).transpose(0, 2, 1)       # column-major per step
+        N = Z.shape[0]
+        R = Z[:, 6:15].reshape(N, 3, 3).transpose(0, 2, 1)       # column-major per step
         out = np.empty((N, 13))
         out[:, 0:3] = rotmat_to_rpy(R)
-        out[:, 3:6] = z[:, 0:3]
-        out[:, 6:9] = np.einsum("kij,kj->ki", R, z[:, 15:18])
-        out[:, 9:12] = z[:, 3:6]
+        out[:, 3:6] = Z[:, 0:3]
+        out[:, 6:9] = np.einsum("kij,kj->ki", R, Z[:, 15:18])
+        out[:, 9:12] = Z[:, 3:6]
         out[:, 12] = -GRAVITY
         return out
+
+
+def _on_rotations(Z: np.ndarray) -> np.ndarray:
+    """States (n, 18) with each rotation block replaced by the nearest rotation (polar factor)."""
+    n = Z.shape[0]
+    R = Z[:, 6:15].reshape(n, 3, 3)
+    u, _, vt = np.linalg.svd(R)
+    P = u @ vt
+    if (np.linalg.det(P) < 0).any():           # a reflection: flip the weakest axis
+        bad = np.linalg.det(P) < 0
+        u[bad, :, -1] *= -1
+        P = u @ vt
+    Z[:, 6:15] = P.reshape(n, 9)
+    return Z
 
 
 @dataclass
 class _Condensing:
     layout: object
-    step_index: np.ndarray     # each QP variable's index in the rollout's (N, nu_step) inputs
-    steps: list                # per step: (QP columns it adds, their rollout input columns, end)
+    step_index: np.ndarray     # each QP variable's index in the model's (N, nu_step) inputs
+    steps: list                # per step: (QP columns it adds, their model input columns, end)
     flags: np.ndarray          # (N, n_feet) planned contact as 0/1
 
 

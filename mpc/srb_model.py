@@ -1,5 +1,5 @@
-"""The single rigid body of the nonlinear MPC, in CasADi: its exact rotation dynamics integrated
-over the horizon, with the sensitivities the SQP needs, compiled to C once and cached.
+"""The single rigid body of the nonlinear MPC, in CasADi: its exact rotation dynamics over the
+horizon, linearised where the SQP needs it, compiled to C once and cached.
 
 State z (18): p (3, CoM, world), v (3, world), R (9, body to world, column-major), w (3, body):
 
@@ -8,20 +8,24 @@ State z (18): p (3, CoM, world), v (3, world), R (9, body to world, column-major
 
 with c_i the planned contact of foot i at the step (0 or 1), f_i its force and m_i its moment
 (flat feet only), both in world axes and held over the step; I_b is the inertia in body axes, so
-the world inertia turns with the body and the gyroscopic term is kept. Nothing is linearised:
-the lever arms follow the predicted CoM, and the attitude is a rotation matrix, free of the
-yaw linearisation and of Euler angles' singularities. One MPC step (dt) is integrated by classic
+the world inertia turns with the body and the gyroscopic term is kept. Nothing is linearised in
+the model: the lever arms follow the CoM, and the attitude is a rotation matrix, free of the yaw
+linearisation and of Euler angles' singularities. One MPC step (dt) is integrated by classic
 Runge-Kutta 4 in `substeps` equal parts.
 
-Per step k the model gives z_{k+1}, its Jacobians A_k = dz_{k+1}/dz_k and B_k = dz_{k+1}/du_k,
-and the cost's outputs y_{k+1} = [e_R, p, R w, v] with their Jacobian C_{k+1} = dy/dz, where
+The horizon function takes a guess of the states z_0..z_N (z_0 the measured state) and the
+inputs u_0..u_{N-1}, and gives per step k, as multiple shooting does: F_k = z_{k+1} integrated
+from the guess z_k, its Jacobians A_k = dF/dz_k and B_k = dF/du_k, and the cost's outputs
+y = [e_R, p, R w, v] at the guess z_{k+1} with their Jacobian C = dy/dz, where
 e_R = vee(R_ref^T R - R^T R_ref) / 2 is the attitude error in the reference's axes (roll, pitch
-and yaw errors for small errors). The whole horizon is one function call ("rollout").
+and yaw errors for small errors). Linearising each step at its own guess, rather than along one
+integration from z_0 (single shooting), keeps an unstable body (a bound pitching over its front
+feet) from tumbling the linearisation point within the horizon. One call gives the horizon.
 
-Compiled: CasADi writes the rollout as C, the machine's C compiler builds it into a cache (the
+Compiled: CasADi writes the function as C, the machine's C compiler builds it into a cache (the
 compiled cores' cache, models/compiled.py: STRIDELAB_NATIVE=0, STRIDELAB_NATIVE_BUILD and
 STRIDELAB_NATIVE_CACHE apply), keyed by the model's structure, this file, CasADi's version, the
-compiler and the CPU; the pure-CasADi function (CasADi's virtual machine, about 6x slower) runs
+compiler and the CPU; the pure-CasADi function (CasADi's virtual machine, 3-6x slower) runs
 until then or where no compiler is found.
 """
 from __future__ import annotations
@@ -34,6 +38,7 @@ import shlex
 import subprocess
 import sys
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,12 +50,13 @@ log = logging.getLogger(__name__)
 
 NZ, NY = 18, 12
 C_FLAGS = ["-O2", "-march=native", "-shared", "-fPIC", "-w"]
+BUILD_GRACE_S = 300.0      # a source this young without its library: another process compiles it
 _announced = False
 
 
 @dataclass(frozen=True)
 class Structure:
-    """What fixes the rollout's code: the horizon, which feet are flat (they carry a moment),
+    """What fixes the horizon function's code: the horizon, which feet are flat (they carry a moment),
     and the Runge-Kutta substeps per step."""
 
     horizon: int
@@ -68,7 +74,7 @@ class Structure:
     @property
     def name(self) -> str:
         feet = "".join("f" if f else "p" for f in self.flat)
-        return f"srb_rollout_n{self.horizon}_{feet}_s{self.substeps}"
+        return f"srb_horizon_n{self.horizon}_{feet}_s{self.substeps}"
 
     def output_size(self) -> int:
         N, nu = self.horizon, self.nu_step
@@ -86,12 +92,12 @@ def require_casadi():
     return casadi
 
 
-def build_rollout(s: Structure):
-    """The rollout as a CasADi Function:
+def build_horizon(s: Structure):
+    """The horizon as a CasADi Function:
 
-        (z0 (18), U (nu_step, N), c (n_feet, N), feet (3, n_feet), I_b (3, 3), I_b^-1 (3, 3),
-         [m, dt, g], R_ref (3, 3 N))  ->  one vector [Z, A, B, Y, C], each block per step k
-         column-major: Z (18, N), A (18, 18 N), B (18, nu_step N), Y (12, N), C (12, 18 N)."""
+        (Z_guess (18, N + 1), U (nu_step, N), c (n_feet, N), feet (3, n_feet), I_b (3, 3),
+         I_b^-1 (3, 3), [m, dt, g], R_ref (3, 3 N))  ->  one vector [F, A, B, Y, C], each block
+         per step k column-major: F (18, N), A (18, 18 N), B (18, nu_step N), Y (12, N), C (12, 18 N)."""
     ca = require_casadi()
     n_feet = len(s.flat)
     sizes = s.input_sizes
@@ -135,36 +141,33 @@ def build_rollout(s: Structure):
         k4 = derivative(x + h * k3)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
-    # the cost's outputs, as a function of a state (their Jacobian needs a symbolic argument)
-    zs = SX.sym("zs", NZ)
+    step = ca.Function("srb_step", [z, u, c, feet, Ib, Ib_inv, consts],
+                       [x, ca.densify(ca.jacobian(x, z)), ca.densify(ca.jacobian(x, u))])
+    # the cost's outputs at a state, and their Jacobian
     R_ref = SX.sym("R_ref", 3, 3)
-    Rs = ca.reshape(zs[6:15], 3, 3)
+    Rs = ca.reshape(z[6:15], 3, 3)
     E = R_ref.T @ Rs
     e = 0.5 * ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1])
-    ys = ca.vertcat(e, zs[0:3], Rs @ zs[15:18], zs[3:6])
-    outputs = ca.Function("srb_outputs", [zs, R_ref], [ys, ca.densify(ca.jacobian(ys, zs))])
-    y, C = outputs(x, R_ref)
-    step = ca.Function("srb_step", [z, u, c, feet, Ib, Ib_inv, consts, R_ref],
-                       [x, ca.densify(ca.jacobian(x, z)), ca.densify(ca.jacobian(x, u)), y, C])
+    y = ca.vertcat(e, z[0:3], Rs @ z[15:18], z[3:6])
+    outputs = ca.Function("srb_outputs", [z, R_ref], [y, ca.densify(ca.jacobian(y, z))])
 
     MX = ca.MX
     N = s.horizon
-    z0 = MX.sym("z0", NZ)
+    Zg = MX.sym("Z_guess", NZ, N + 1)
     U = MX.sym("U", s.nu_step, N)
     cs = MX.sym("c", n_feet, N)
     feet_m = MX.sym("feet", 3, n_feet)
     Ib_m, Ib_inv_m = MX.sym("Ib", 3, 3), MX.sym("Ib_inv", 3, 3)
     consts_m = MX.sym("consts", 3)
     R_refs = MX.sym("R_ref", 3, 3 * N)
-    zk = z0
     blocks = [[] for _ in range(5)]
     for k in range(N):
-        out = step(zk, U[:, k], cs[:, k], feet_m, Ib_m, Ib_inv_m, consts_m, R_refs[:, 3 * k:3 * k + 3])
-        zk = out[0]
+        out = step(Zg[:, k], U[:, k], cs[:, k], feet_m, Ib_m, Ib_inv_m, consts_m)
+        out = (*out, *outputs(Zg[:, k + 1], R_refs[:, 3 * k:3 * k + 3]))
         for b, o in zip(blocks, out):
             b.append(ca.vec(o))
     flat_out = ca.vertcat(*[ca.vertcat(*b) for b in blocks])
-    return ca.Function(s.name, [z0, U, cs, feet_m, Ib_m, Ib_inv_m, consts_m, R_refs], [flat_out])
+    return ca.Function(s.name, [Zg, U, cs, feet_m, Ib_m, Ib_inv_m, consts_m, R_refs], [flat_out])
 
 
 def _cpu() -> str:
@@ -179,7 +182,7 @@ def _compiler() -> list[str]:
 
 
 def library_path(s: Structure) -> Path:
-    """Where this structure's compiled rollout is cached."""
+    """Where this structure's compiled horizon function is cached."""
     import casadi
     key = hashlib.sha256("\n".join([Path(__file__).read_text(), s.name, casadi.__version__, *_compiler(),
                                     *C_FLAGS, _cpu()]).encode()).hexdigest()[:16]
@@ -213,9 +216,9 @@ def _compile(source: Path, target: Path, background: bool) -> str:
     return ""
 
 
-class Rollout:
-    """The horizon's rollout for one structure: compiled where it is built (`compiled` True),
-    else CasADi's own evaluation. Call it with numpy arrays; it returns (Z, A, B, Y, C) as
+class HorizonModel:
+    """The horizon function for one structure: compiled where it is built (`compiled` True),
+    else CasADi's own evaluation. Call it with numpy arrays; it returns (F, A, B, Y, C) as
     arrays of shape (N, 18), (N, 18, 18), (N, 18, nu_step), (N, 12), (N, 12, 18)."""
 
     def __init__(self, s: Structure, backend: str = "auto"):
@@ -232,7 +235,7 @@ class Rollout:
             if backend == "compiled" and not self.compiled:
                 raise RuntimeError(f"the compiled nonlinear MPC model is not available: {self.why_not}")
         if self.function is None:
-            self.function = build_rollout(s)
+            self.function = build_horizon(s)
         N, nu = s.horizon, s.nu_step
         sizes = [N * NZ, N * NZ * NZ, N * NZ * nu, N * NY, N * NY * NZ]
         self._splits = np.cumsum(sizes)[:-1]
@@ -245,9 +248,12 @@ class Rollout:
             return None, "disabled by STRIDELAB_NATIVE=0"
         try:
             target = library_path(s)
+            source = target.with_suffix(".c")
+            if not target.exists() and build_mode() == "background" and source.exists() \
+                    and time.time() - source.stat().st_mtime < BUILD_GRACE_S:
+                return None, "it is being compiled in the background"      # by another process
             if not target.exists():
-                source = target.with_suffix(".c")
-                function = build_rollout(s)
+                function = build_horizon(s)
                 cg = ca.CodeGenerator(f"{s.name}.c", {"with_header": False})
                 cg.add(function)
                 with tempfile.TemporaryDirectory(dir=target.parent) as tmp:   # whole, or not at all
@@ -264,22 +270,22 @@ class Rollout:
                               f"this run uses the pure-CasADi model (the same numbers, more slowly)",
                               file=sys.stderr, flush=True)
                     return None, "it is being compiled in the background"
-            return _CompiledRollout(target, s), ""
+            return _CompiledHorizon(target, s), ""
         except (OSError, RuntimeError) as exc:
             log.warning("stridelab: the compiled nonlinear MPC model is not available (%s); using CasADi's own", exc)
             return None, str(exc)
 
-    def __call__(self, z0, U, c, feet, Ib, Ib_inv, consts, R_refs):
-        """The rollout; each argument in CasADi's column-major layout, as a flat float array
-        (U: (N, nu_step) C-ordered, c: (N, n_feet), feet: (n_feet, 3), Ib_inv transposed,
-        R_refs: (N, 3, 3) of the references' transposes)."""
-        args = (z0, U, c, feet, Ib, Ib_inv, consts, R_refs)
+    def __call__(self, Z_guess, U, c, feet, Ib, Ib_inv, consts, R_refs):
+        """The horizon at a guess; each argument in CasADi's column-major layout, as a C-ordered
+        array (Z_guess: (N + 1, 18), U: (N, nu_step), c: (N, n_feet), feet: (n_feet, 3), Ib and
+        Ib_inv transposed, R_refs: (N, 3, 3) of the references' transposes)."""
+        args = (Z_guess, U, c, feet, Ib, Ib_inv, consts, R_refs)
         if self.compiled:
             flat = self.function(args)
         else:
             s = self.structure
             N, n_feet = s.horizon, len(s.flat)
-            flat = np.asarray(self.function(z0, U.reshape(N, -1).T, c.reshape(N, n_feet).T,
+            flat = np.asarray(self.function(Z_guess.reshape(N + 1, NZ).T, U.reshape(N, -1).T, c.reshape(N, n_feet).T,
                                             feet.reshape(n_feet, 3).T, Ib.reshape(3, 3).T,
                                             Ib_inv.reshape(3, 3).T, consts,
                                             R_refs.reshape(N, 3, 3).transpose(2, 0, 1).reshape(3, 3 * N))).reshape(-1)
@@ -288,8 +294,8 @@ class Rollout:
         return Z, A.transpose(0, 2, 1), B.transpose(0, 2, 1), Y, C.transpose(0, 2, 1)
 
 
-class _CompiledRollout:
-    """The compiled rollout called through its C interface (CasADi's calling convention:
+class _CompiledHorizon:
+    """The compiled horizon function called through its C interface (CasADi's calling convention:
     argument and result pointer arrays and work buffers), on numpy buffers: a call costs the
     model's arithmetic and a few microseconds, where CasADi's own wrapper converts every
     argument and the result through its matrix type (0.4 ms for the result alone)."""
@@ -319,5 +325,5 @@ class _CompiledRollout:
         for i, a in enumerate(held):
             self._arg[i] = a.ctypes.data
         if self._fn(*self._call_args) != 0:
-            raise RuntimeError("the compiled rollout failed")
+            raise RuntimeError("the compiled horizon function failed")
         return self._out.copy()

@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation  # noqa: E402
 from stridelab.models import UserError  # noqa: E402
 from stridelab.mpc import Contact, ConvexMPC, MPCConfig, NonlinearMPC, NonlinearMPCConfig, make_mpc  # noqa: E402
 from stridelab.mpc.nonlinear_mpc import rpy_to_rotmat  # noqa: E402
-from stridelab.mpc.srb_model import Rollout, Structure  # noqa: E402
+from stridelab.mpc.srb_model import HorizonModel, Structure  # noqa: E402
 
 FEET = np.array([[0.1, 0.07, 0], [0.1, -0.07, 0], [-0.1, 0.07, 0], [-0.1, -0.07, 0]])
 INERTIA = np.diag([0.005, 0.012, 0.014])
@@ -52,20 +52,21 @@ def test_the_two_mpcs_plan_the_same_forces_where_their_models_coincide(schedule)
 def test_on_a_straight_trot_the_plans_differ_by_the_lever_arms_only():
     """Trotting at 0.3 m/s the CoM moves 7.5 cm over the 0.25 s horizon: the nonlinear MPC's lever
     arms follow it, so it loads the front stance foot more than the hind one; the convex MPC's
-    are held at the start and it loads them equally. The applied forces stay within 8% of the
-    weight of each other, and the same plan, iterated to convergence, moves little further."""
+    are held at the start and it loads them equally (measured: 17.3 N front, 13.4 N hind). The
+    applied forces stay within 10% of the weight of each other, and one real-time iteration is
+    within 3% of the weight of the plan iterated to convergence."""
     x0, x_ref, feet, com = _problem(vx=0.3)
     sched = _trot()
     weight = 3.0 * 9.81
     a = ConvexMPC(3.0).solve(x0, x_ref, feet, sched, com, INERTIA)
     b = NonlinearMPC(3.0).solve(x0, x_ref, feet, sched, com, INERTIA)
     assert a.ok and b.ok
-    assert np.abs(b.forces - a.forces).max() <= 0.08 * weight
+    assert np.abs(b.forces - a.forces).max() <= 0.10 * weight
     assert a.forces[0, 2] == pytest.approx(a.forces[3, 2], abs=1e-6)
-    assert b.forces[0, 2] > b.forces[3, 2] + 0.02 * weight          # front (FL) over hind (HR)
+    assert b.forces[0, 2] > b.forces[3, 2] + 0.1 * weight           # front (FL) over hind (HR)
     iterated = NonlinearMPC(3.0, nonlinear=NonlinearMPCConfig(iterations=4)).solve(x0, x_ref, feet, sched, com,
                                                                                    INERTIA)
-    assert np.abs(iterated.forces - b.forces).max() <= 0.1 * weight
+    assert np.abs(iterated.forces - b.forces).max() <= 0.03 * weight
 
 
 def _rigid_body_reference(structure, z0, U, sched, feet, I_body, mass, dt, g=9.81):
@@ -101,9 +102,10 @@ def _rigid_body_reference(structure, z0, U, sched, feet, I_body, mass, dt, g=9.8
 def test_the_model_integrates_the_full_rotation_dynamics():
     """A tumbling body (3 rad/s about a tilted axis, roll 0.3 and pitch -0.4 rad, a full inertia
     with products) under forces at four feet, one a flat sole with a moment, on a random contact
-    schedule: the rollout's states match scipy's integration of the rigid body (quaternion,
-    gyroscopic term, lever arms from the moving CoM) to 1e-6 m, 1e-5 (rotation matrix entries)
-    and 1e-4 rad/s over the 0.25 s horizon; its input Jacobian matches finite differences."""
+    schedule, integrated by scipy over the 0.25 s horizon. Given scipy's states as its guess, the
+    model's step from each (two Runge-Kutta 4 substeps) lands on scipy's next state to 1e-7 m,
+    1e-5 (rotation matrix entries) and 1e-4 rad/s; its cost outputs are the guess's; its input
+    and state Jacobians match finite differences."""
     rng = np.random.default_rng(3)
     N, dt, mass = 10, 0.025, 3.0
     flat = (False, False, False, True)
@@ -115,24 +117,28 @@ def test_the_model_integrates_the_full_rotation_dynamics():
     U[:, [2, 5, 8, 11]] += 8.0
     R0 = rpy_to_rotmat(np.array([0.3, -0.4, 1.0]))
     z0 = np.r_[0.0, 0.0, 0.2, 0.3, -0.2, 0.1, R0.T.reshape(-1), 1.0, -1.5, 2.4]
-    args = (feet, I_body.T, np.linalg.inv(I_body).T, np.array([mass, dt, 9.81]), np.tile(np.eye(3), (N, 1, 1)))
-    rollout = Rollout(s, "casadi")
     ref = _rigid_body_reference(s, z0, U, sched, feet, I_body, mass, dt)
-    Z, A, B, Y, C = rollout(z0, U, sched.astype(float), *args)
-    R = Z[:, 6:15].reshape(N, 3, 3).transpose(0, 2, 1)
     R_ref = Rotation.from_quat(ref[:, 6:10]).as_matrix()
-    assert np.abs(Z[:, 0:6] - ref[:, 0:6]).max() < 1e-6
+    guess = np.r_[[z0], np.c_[ref[:, 0:6], R_ref.transpose(0, 2, 1).reshape(N, 9), ref[:, 10:13]]]
+    refs = rpy_to_rotmat(rng.normal(0.0, 0.2, (N, 3))).transpose(0, 2, 1)
+    args = (sched.astype(float), feet, I_body.T, np.linalg.inv(I_body).T, np.array([mass, dt, 9.81]), refs)
+    model = HorizonModel(s, "casadi")
+    F, A, B, Y, C = model(guess, U, *args)
+    R = F[:, 6:15].reshape(N, 3, 3).transpose(0, 2, 1)
+    assert np.abs(F[:, 0:6] - ref[:, 0:6]).max() < 1e-7
     assert np.abs(R - R_ref).max() < 1e-5
-    assert np.abs(Z[:, 15:18] - ref[:, 10:13]).max() < 1e-4
-    np.testing.assert_allclose(Y[:, 3:6], Z[:, 0:3])                       # the cost outputs
-    np.testing.assert_allclose(Y[:, 6:9], np.einsum("kij,kj->ki", R, Z[:, 15:18]), atol=1e-12)
-    k = 4
+    assert np.abs(F[:, 15:18] - ref[:, 10:13]).max() < 1e-4
+    np.testing.assert_allclose(Y[:, 3:6], guess[1:, 0:3])                        # the cost outputs
+    np.testing.assert_allclose(Y[:, 9:12], guess[1:, 3:6])
+    np.testing.assert_allclose(Y[:, 6:9], np.einsum("kij,kj->ki", R_ref, ref[:, 10:13]), atol=1e-12)
+    k, eps = 4, 1e-6
     j = next(j for j in range(s.nu_step) if sched[k, min(j // 3, 3)])
-    eps = 1e-6
     U2 = U.copy()
     U2[k, j] += eps
-    Z2 = rollout(z0, U2, sched.astype(float), *args)[0]
-    np.testing.assert_allclose((Z2[k] - Z[k]) / eps, B[k][:, j], atol=1e-5)
+    np.testing.assert_allclose((model(guess, U2, *args)[0][k] - F[k]) / eps, B[k][:, j], atol=1e-5)
+    g2 = guess.copy()
+    g2[k, 16] += eps                                       # the body's pitch rate
+    np.testing.assert_allclose((model(g2, U, *args)[0][k] - F[k]) / eps, A[k][:, 16], atol=1e-5)
 
 
 @pytest.mark.skipif(os.environ.get("STRIDELAB_NATIVE") == "0", reason="STRIDELAB_NATIVE=0: no compiled model")
@@ -141,10 +147,11 @@ def test_the_compiled_model_is_casadis_own():
     own evaluation of the same function does."""
     rng = np.random.default_rng(5)
     s = Structure(10, (False,) * 4, 1)
-    compiled, own = Rollout(s, "compiled"), Rollout(s, "casadi")
+    compiled, own = HorizonModel(s, "compiled"), HorizonModel(s, "casadi")
     assert compiled.compiled and not own.compiled
     R0 = rpy_to_rotmat(np.array([0.1, 0.2, -0.5]))
-    args = (np.r_[0.0, 0.0, 0.2, 0.3, 0.0, 0.0, R0.T.reshape(-1), 0.5, -0.2, 1.0], rng.normal(3.0, 2.0, (10, 12)),
+    z = np.r_[0.0, 0.0, 0.2, 0.3, 0.0, 0.0, R0.T.reshape(-1), 0.5, -0.2, 1.0]
+    args = (z + rng.normal(0.0, 0.01, (11, 18)), rng.normal(3.0, 2.0, (10, 12)),
             (rng.random((10, 4)) > 0.5).astype(float), FEET, INERTIA.T, np.linalg.inv(INERTIA).T,
             np.array([3.0, 0.025, 9.81]), rpy_to_rotmat(rng.normal(0.0, 0.3, (10, 3))).transpose(0, 2, 1))
     for x, y in zip(compiled(*args), own(*args)):
@@ -173,6 +180,8 @@ def test_a_failed_solve_falls_back_as_the_convex_mpcs_does():
         mpc.solve(x0, x_ref, feet, sched, com, np.zeros((3, 3)))
     flight = mpc.solve(x0, x_ref, feet, np.zeros_like(sched), com, INERTIA)
     assert flight.ok and flight.status == "flight" and not flight.forces.any()
+    mpc.reset()                                                # a new run starts from nothing
+    assert mpc._warm is None and mpc._guess is None
 
 
 def test_the_mpc_is_chosen_by_name():
