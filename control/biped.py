@@ -108,6 +108,19 @@ class DcmStepping:
         self.sway = self.sway + rate * dt
         self.sway_rate = rate
 
+    def dcm_outward(self, dyn, scheduler, yaw: float, ground: float) -> float:
+        """How far (m) the measured DCM lies outward of the foot that carries the coming single
+        support, across the heading (positive: beyond its centre line, away from the foot that
+        lifts next)."""
+        lift = int(np.argmin(scheduler.time_to_next_liftoff()))
+        stance = 1 - lift if self.n_feet == 2 else int(np.argmax(scheduler.time_to_next_liftoff()))
+        omega = self._omega(float(dyn.com[2]), ground)
+        dcm = dyn.com[:2] + dyn.vcom[:2] / omega
+        s_, c_ = math.sin(yaw), math.cos(yaw)
+        lateral = lambda p: -s_ * p[0] + c_ * p[1]          # noqa: E731
+        side = math.copysign(1.0, lateral(dyn.foot_pos[stance]) - lateral(dyn.foot_pos[lift]))
+        return side * (lateral(dcm) - lateral(dyn.foot_pos[stance]))
+
     # --- the DCM of the coming footsteps ---------------------------------------------------------
     def step_timing(self, scheduler) -> tuple[int, int, float, float, float]:
         """(support foot, the other foot, step time, time to the other's touch-down, time since

@@ -144,6 +144,15 @@ class ReferenceConfig:
     # then. A start inside them (the home keyframe at rest: 4.2 cm) does not re-centre.
     biped_recentre_share: float = 0.5
     biped_recentre_max_s: float = 3.0        # then the settle starts anyway (logged once)
+    # Catching a sideways push in double support. Undisturbed, the T1's DCM stays 3.6-4.4 cm inside
+    # the foot that is to carry the next single support (walking, sidestepping, turning, stepping in
+    # place). A push that carries it past that foot's centre line cannot be caught by the coming
+    # step, which would have to cross over (the kick-sweep falls). The lift then waits, the feet
+    # staying down with the double-support CoP limits and the body reference at the feet's centre,
+    # until the DCM is `biped_catch_release` (m) back inside, at most `biped_catch_max_hold_s`
+    # (None: no catch).
+    biped_catch_max_hold_s: float | None = 0.6
+    biped_catch_release: float = 0.02
     biped_min_width_share: float = 0.75      # feet at least this share of their home distance apart
     # Tandem steps (push recovery): a DCM pushed past the stance foot asks the swing foot to
     # cross its line; beside the stance foot it stops at biped_min_width_share, but landing a
@@ -394,6 +403,9 @@ class ReferenceController(Controller):
         self.consecutive_wbc_failures = 0
         self.fault_stand = False
         self.dcm_walk = False
+        self.catching = False           # holding the lift for a push (biped_catch_max_hold_s)
+        self.catch_hold_s = 0.0
+        self.catch_holds = 0            # ticks held (a stat)
         self.stepping.reset()
         self.height_ref = float(state.base_pos[2])
         self.pitch_ref = self._home_pitch
@@ -412,6 +424,22 @@ class ReferenceController(Controller):
         forward, left = _rz(yaw)[:2, :2].T @ offset
         lim = self.limits_single
         return bool(forward > share * lim.toe or forward < -share * lim.heel or abs(left) > share * lim.half_width)
+
+    def _catch_in_double_support(self, state: RobotState, dt: float) -> bool:
+        """Hold the next lift while a push has carried the DCM outward of the foot that would
+        carry the coming single support (ReferenceConfig.biped_catch_*); sets `catching`."""
+        cfg, sched = self.config, self.scheduler
+        if cfg.biped_catch_max_hold_s is None or sched.gait.duty >= 1.0 or not sched.all_in_stance():
+            self.catching, self.catch_hold_s = False, 0.0
+            return False
+        if self.catch_hold_s >= cfg.biped_catch_max_hold_s:
+            self.catching = False          # held long enough: this double support steps on
+            return False
+        outward = self.stepping.dcm_outward(self.dyn, sched, state.yaw, self._ground_height())
+        self.catching = outward > (-cfg.biped_catch_release if self.catching else 0.0)
+        if self.catching:
+            self.catch_hold_s += dt
+        return self.catching
 
     def _settling(self) -> bool:
         """A biped in double support before its first step: re-centring, then the settle."""
@@ -479,6 +507,8 @@ class ReferenceController(Controller):
             self.recentring, self.settle_t0 = False, self.t
         if self._settling():
             pass   # bipeds first settle their weight over the soles, in double support
+        elif self.biped and self._catch_in_double_support(state, dt):
+            self.catch_holds += 1          # a push: the lift waits, both feet down
         elif (self.scheduler.gait.static and self.crawl.hold_s < cfg.crawl_max_hold_s
                 and not self.crawl.ready_to_lift(self.scheduler, state, dyn, dt)):
             self.crawl.holds += 1          # static gait: wait for the CoM before the next lift
@@ -514,7 +544,7 @@ class ReferenceController(Controller):
         DCM or sway. Fills the tick's command, heading and height."""
         cfg, dt, dyn, gait = self.config, tick.dt, self.dyn, tick.gait
         settling = self._settling()
-        self._select_contact_limits(self.recentring or gait.duty >= 1.0)
+        self._select_contact_limits(self.recentring or self.catching or gait.duty >= 1.0)
         if gait.duty >= 1.0 or settling:   # standing, or a biped settling before its first step:
             # no body velocity (a reference that walks off while the feet stay falls forward)
             command = Command(vx=0.0, vy=0.0, yaw_rate=0.0, gait=command.gait, body_height=command.body_height)
@@ -549,7 +579,10 @@ class ReferenceController(Controller):
             self.p_des[0] += vcx * dt          # v_cmd's x and y, as floats
             self.p_des[1] += vcy * dt
             self.v_des = v_cmd.copy()
-        self.dcm_walk = self.biped and gait.duty < 1.0 and not settling
+        self.dcm_walk = self.biped and gait.duty < 1.0 and not settling and not self.catching
+        if self.catching:    # the body over the middle of the feet, still
+            self.p_des[:2] = dyn.foot_pos[:, :2].mean(axis=0)
+            self.v_des[:2] = 0.0
         stepping = self.stepping
         if self.dcm_walk:
             # the CoM reference follows the footsteps' DCM (control/biped.py), from the measured CoM
@@ -807,7 +840,7 @@ class ReferenceController(Controller):
         # unwrap yaw reference around the measured yaw
         x_ref[:, 2] = rpy[2] + (x_ref[:, 2] - rpy[2] + np.pi) % (2 * np.pi) - np.pi
         schedule = self.scheduler.horizon(dt, N)
-        if self.recentring:      # the feet stay down until the CoM is back over them
+        if self.recentring or self.catching:      # the feet stay down until the CoM is back over them
             schedule[:] = True
         schedule[0] = contact
         positions = np.where(contact[:, None], dyn.foot_pos, self.landing)

@@ -339,3 +339,23 @@ def test_a_gaits_trunk_pitch_is_taken_while_walking_and_given_back_on_a_stand():
     assert rate <= controller.config.trunk_pitch_rate + 1e-9
     assert sim.fell() is None
     assert controller.home_roll_pitch[1] == pytest.approx(home_pitch)     # 1 s of stand: back home
+
+
+@pytest.mark.parametrize("catch", [True, False])
+def test_a_sideways_push_in_double_support_is_caught_by_holding_the_lift(catch):
+    """Walking at 0.3 m/s, a 0.3 m/s kick to the left lands in double support before the right
+    foot's lift, carrying the DCM past the left foot: that step could only cross over. Holding
+    the lift until the DCM is back inside catches it; without the hold the T1 falls."""
+    from dataclasses import replace
+    from stridelab.control.reference import ReferenceConfig
+    robot = load_robot("t1", "retracted")
+    config = ReferenceConfig() if catch else replace(ReferenceConfig(), biped_catch_max_hold_s=None)
+    controller = ReferenceController(robot, "walk", config=config)
+    options = RunOptions(seconds=7.5)
+    options.push_at, options.push_vel = 5.0, (0.0, 0.3)
+    result = run_controller(Simulator(robot), controller, CommandSchedule.constant_command(
+        Command(vx=0.3, gait="walk")), options)
+    if catch:
+        assert not result["fell"] and controller.catch_holds > 0
+    else:
+        assert result["fell"] and controller.catch_holds == 0
