@@ -3,6 +3,11 @@
     python benchmarks/controller_humanoid.py [--out benchmarks/results/controller_humanoid.json]
                                              [--only RUN,RUN]
 
+Besides the acceptance runs, the humanoid-baseline runs: 0.5 m/s walking, 0.2 m/s sideways, 0.5 rad/s
+turning, 0.5 m/s lateral kicks at 8 phases of the gait (walking 0.3 m/s), 0.8 m/s reported,
+t1_manip at 0.3 m/s, a 0.1 rad slope and rough:0.02 ground; targets on joint limits (none
+passed, the ankle on its stop <= 5% of ticks) and loop speed (MPC <= 0.4 ms, >= 5x real time).
+
 Every run reports the metrics of docs/metrics.md (walk's JSON keys); each acceptance target
 is checked against the measured value and listed with `pass` true or false. Nothing is tuned here:
 the controllers run with their defaults, exactly as `stridelab walk --robot t1 ...` does.
@@ -48,6 +53,25 @@ RUNS += [
     ("t1_manip_stand", "t1_manip", None, "stand", 0.0, 0.0, 0.0, 30.0, None),
     ("t1_manip_walk", "t1_manip", None, "walk", 0.2, 0.0, 0.0, 20.0, None),
 ]
+# The walking targets a humanoid baseline is held to (faster, sideways, turning, kicks at every
+# phase of the gait, slopes and rough ground); a run may name its terrain as a tenth field.
+KICK_PHASES = 8
+KICK_SPEED = 0.5
+for _v in ("retracted", "rested"):
+    RUNS += [
+        (f"t1_{_v}_walk_0.5", "t1", _v, "walk", 0.5, 0.0, 0.0, 20.0, None),
+        (f"t1_{_v}_sideways_0.2", "t1", _v, "walk", 0.0, 0.2, 0.0, 20.0, None),
+        (f"t1_{_v}_turn_0.5", "t1", _v, "walk", 0.0, 0.0, 0.5, 20.0, None),
+    ]
+    # kicks 1/8 of the 1.2 s gait period apart, from 5 s, walking at 0.3 m/s
+    RUNS += [(f"t1_{_v}_kick_{KICK_SPEED}_phase{k}", "t1", _v, "walk", 0.3, 0.0, 0.0, 9.0,
+              (round(5.0 + k * 1.2 / KICK_PHASES, 3), (0.0, KICK_SPEED))) for k in range(KICK_PHASES)]
+RUNS += [
+    ("t1_retracted_walk_0.8", "t1", "retracted", "walk", 0.8, 0.0, 0.0, 20.0, None),
+    ("t1_manip_walk_0.3", "t1_manip", None, "walk", 0.3, 0.0, 0.0, 20.0, None),
+    ("t1_retracted_slope_0.1", "t1", "retracted", "walk", 0.3, 0.0, 0.0, 20.0, None, "slope:0.1"),
+    ("t1_retracted_rough_0.02", "t1", "retracted", "walk", 0.3, 0.0, 0.0, 20.0, None, "rough:0.02"),
+]
 STUDY_RUNS = ("t1_retracted_walk", "t1_rested_walk")
 
 
@@ -83,11 +107,11 @@ class StudyRecorder:
                 "rms_ankle_torque_nm": float(np.sqrt(np.mean(tau ** 2)))}
 
 
-def run(name, robot_name, variant, gait, vx, vy, yaw_rate, seconds, push):
+def run(name, robot_name, variant, gait, vx, vy, yaw_rate, seconds, push, terrain="flat"):
     robot = load_robot(robot_name, variant)
-    sim = Simulator(robot)
+    sim = Simulator(robot, terrain=terrain)
     command = Command(vx=vx, vy=vy, yaw_rate=yaw_rate, gait=gait)
-    controller = make_reference_controller(robot, gait)
+    controller = make_reference_controller(robot, gait, terrain=sim.terrain)
     study = StudyRecorder(controller, robot) if name in STUDY_RUNS else None
     options = RunOptions(seconds=seconds)
     if push:
@@ -95,7 +119,7 @@ def run(name, robot_name, variant, gait, vx, vy, yaw_rate, seconds, push):
     t0 = time.perf_counter()
     result = run_controller(sim, controller, CommandSchedule.constant_command(command), options)
     result["wall_s"] = round(time.perf_counter() - t0, 2)
-    result["command"] = {"gait": gait, "vx": vx, "vy": vy, "yaw_rate": yaw_rate, "push": push}
+    result["command"] = {"gait": gait, "vx": vx, "vy": vy, "yaw_rate": yaw_rate, "push": push, "terrain": terrain}
     heights = np.array(options.trace["height"])
     t = np.array(options.trace["t"])
     scored = heights[t >= SETTLE_S] if np.any(t >= SETTLE_S) else heights
@@ -138,6 +162,7 @@ def check(r: dict) -> list[dict]:
     for n, label in (("t1_manip_stand", "t1_manip: stand 30 s"), ("t1_manip_walk", "t1_manip: walk 0.2 m/s 20 s")):
         if n in r:
             add(f"{label}: no fall", n, "fell", r[n]["fell"], ok_run(n))
+    strict_targets(r, add, ok_run)
     n = "t1_retracted_walk"
     if n in r:
         s = r[n]
@@ -148,6 +173,67 @@ def check(r: dict) -> list[dict]:
         add("speed: real_time_factor >= 2", n, "real_time_factor", s["real_time_factor"],
             (s["real_time_factor"] or 0) >= 2)
     return t
+
+
+def strict_targets(r: dict, add, ok_run) -> None:
+    """The humanoid-baseline targets: speed and accuracy, kicks at every phase, terrain, joint
+    limits, loop speed."""
+    def within(n, key, want, share):
+        v = r[n].get(key)
+        return v is not None and abs(v - want) <= share * abs(want) and ok_run(n)
+
+    for v in ("retracted", "rested"):
+        n = f"t1_{v}_walk_0.5"
+        if n in r:
+            e, rmse = r[n].get("vx_tracking_error"), r[n].get("velocity_rmse")
+            add(f"T1 {v}: walk 0.5 m/s 20 s: no fall", n, "fell", r[n]["fell"], ok_run(n))
+            add(f"T1 {v}: walk 0.5 m/s: vx_tracking_error <= 0.05", n, "vx_tracking_error", e,
+                e is not None and e <= 0.05 and ok_run(n))
+            add(f"T1 {v}: walk 0.5 m/s: velocity_rmse <= 0.20", n, "velocity_rmse", rmse,
+                rmse is not None and rmse <= 0.20 and ok_run(n))
+        n = f"t1_{v}_walk"
+        if n in r:
+            e = r[n].get("vx_tracking_error")
+            add(f"T1 {v}: walk 0.3 m/s: vx_tracking_error <= 0.05", n, "vx_tracking_error", e,
+                e is not None and e <= 0.05 and ok_run(n))
+        n = f"t1_{v}_sideways_0.2"
+        if n in r:
+            add(f"T1 {v}: sideways 0.2 m/s within 10%", n, "mean_vy", r[n].get("mean_vy"), within(n, "mean_vy", 0.2, 0.1))
+        n = f"t1_{v}_turn_0.5"
+        if n in r:
+            add(f"T1 {v}: turn 0.5 rad/s within 10%", n, "mean_yaw_rate", r[n].get("mean_yaw_rate"),
+                within(n, "mean_yaw_rate", 0.5, 0.1))
+        kicks = [k for k in r if k.startswith(f"t1_{v}_kick_{KICK_SPEED}_phase")]
+        if kicks:
+            survived = sum(ok_run(k) for k in kicks)
+            add(f"T1 {v}: walking 0.3 m/s, {KICK_SPEED} m/s lateral kicks at {KICK_PHASES} phases: survives all",
+                kicks[0], "kicks_survived", f"{survived} of {len(kicks)}", survived == len(kicks) == KICK_PHASES)
+    n = "t1_retracted_walk_0.8"
+    if n in r:
+        add("T1 retracted: walk 0.8 m/s (reported): no fall", n, "fell", r[n]["fell"], ok_run(n))
+    n = "t1_manip_walk_0.3"
+    if n in r:
+        add("t1_manip: walk 0.3 m/s within 10%", n, "mean_vx", r[n].get("mean_vx"), within(n, "mean_vx", 0.3, 0.1))
+    for n, label in (("t1_retracted_slope_0.1", "slope:0.1 up"), ("t1_retracted_rough_0.02", "rough:0.02")):
+        if n in r:
+            e = r[n].get("vx_tracking_error")
+            add(f"T1 retracted: {label}, 0.3 m/s 20 s: no fall, vx_tracking_error <= 0.15", n, "vx_tracking_error", e,
+                e is not None and e <= 0.15 and ok_run(n))
+    excess = max((x.get("joint_limit_excess_max_rad") or 0.0 for x in r.values()), default=0.0)
+    add("no joint past its limit in any run (joint_limit_excess_max_rad, max over runs)", "all",
+        "joint_limit_excess_max_rad", excess, excess <= 0.0)
+    ankle = [(x.get("joint_on_stop_share_max") or 0.0, n) for n, x in r.items()
+             if "ankle" in (x.get("joint_on_stop_joint") or "")]
+    worst = max(ankle, default=(0.0, "all"))
+    add("the ankle on its stop in <= 5% of ticks (max over runs)", worst[1], "joint_on_stop_share_max", worst[0],
+        worst[0] <= 0.05)
+    n = "t1_retracted_walk"
+    if n in r:
+        s = r[n]
+        add("speed, T1 walk 0.3 m/s, one core: mpc_solve_ms_median <= 0.4", n, "mpc_solve_ms_median",
+            s["mpc_solve_ms_median"], (s["mpc_solve_ms_median"] or 9e9) <= 0.4)
+        add("speed: real_time_factor >= 5", n, "real_time_factor", s["real_time_factor"],
+            (s["real_time_factor"] or 0) >= 5)
 
 
 def arms_table(r: dict) -> list[dict]:
