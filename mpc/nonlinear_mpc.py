@@ -50,10 +50,25 @@ class NonlinearMPCConfig:
     solver are MPCConfig's, shared with the convex MPC)."""
 
     iterations: int = 1              # SQP iterations per solve (1: a real-time iteration)
+    # the state weights [attitude, p, omega, v]; None: MPCConfig.q_weights, the convex MPC's
+    q_weights: tuple | None = None
+    # ... with the roll and pitch weights at least this. Cheetah's 0.25 suits the convex model,
+    # whose lever arms do not move: with exact ones a plan at 0.25 let LittleDog's bound pitch
+    # past 0.6 rad and fall within 3 s on 3 seeds of 3, and a 1.0 m/s side kick, a 0.25 slope and
+    # 5 cm steps felled it on 2 of 3; at 3 the bound, the slope and the steps walked 3 of 3 and
+    # the kick 2 of 3 (the turn and the trot unchanged)
+    min_roll_pitch_weight: float = 3.0
     max_integration_dt: float = 0.03  # Runge-Kutta 4 substeps per MPC step: ceil(dt / this)
     # the horizon model: "compiled" (CasADi's C, built once, cached), "casadi" (CasADi's virtual
     # machine) or "auto" (compiled where it can be built, else CasADi)
     backend: str = "auto"
+    # the states the model is linearised at: "shifted" (the last plan's predicted states, moved
+    # one step on) or "reference" (the reference's states at every solve)
+    state_guess: str = "shifted"
+    # a shifted guess whose attitude is this far (rad) from the reference anywhere, or whose
+    # body rate is over max_guess_rate (rad/s), is dropped for the reference's
+    max_guess_tilt: float = 0.6
+    max_guess_rate: float = 20.0
 
 
 def rpy_to_rotmat(rpy: np.ndarray) -> np.ndarray:
@@ -81,12 +96,16 @@ class NonlinearMPC(ConvexMPC):
         nl = self.nonlinear
         if nl.iterations < 1:
             raise ValueError("NonlinearMPCConfig.iterations must be at least 1")
+        if nl.state_guess not in ("shifted", "reference"):
+            raise ValueError(f"unknown state_guess {nl.state_guess!r}; use 'shifted' or 'reference'")
         from .srb_model import HorizonModel, Structure, require_casadi
         require_casadi()             # here, not with the package; missing, a UserError says how to install it
         self._structure_type, self._model_type = Structure, HorizonModel
         self._models: dict = {}
         self._guess = None           # the last plan's predicted states (N, 18)
-        self.q_out = np.tile(np.asarray(self.config.q_weights, dtype=float), self.config.horizon)
+        weights = np.array(self.config.q_weights if nl.q_weights is None else nl.q_weights, dtype=float)
+        weights[0:2] = np.maximum(weights[0:2], nl.min_roll_pitch_weight)
+        self.q_out = np.tile(weights, self.config.horizon)
         self.substeps = max(1, math.ceil(self.config.dt / nl.max_integration_dt - 1e-9))
         self._condensing: dict = {}
 
@@ -149,6 +168,7 @@ class NonlinearMPC(ConvexMPC):
             F, A, B, Y, C = model(Z_guess, U_step, cond.flags, feet, I_body.T, I_body_inv.T, consts, R_refs)
             if not (np.isfinite(F).all() and np.isfinite(A).all() and np.isfinite(B).all()):
                 self.failures += 1
+                self._guess = None
                 return self._no_plan(n_feet, t0, False, "the model is not finite")
             S, s = self._condense(A, B, F - Z_guess[1:], U_bar, cond, lay.nu)
             J = np.matmul(C, S).reshape(-1, lay.nu)
@@ -160,6 +180,7 @@ class NonlinearMPC(ConvexMPC):
             g -= lay.rdiag * lay.f_nominal
             U, status = self._run_qp(H, g, G, h, lb, ub, U_bar)
             if U is None:
+                self._guess = None            # the next solve linearises at the reference
                 return self._no_plan(n_feet, t0, False, status)
             Z_guess[1:] = _on_rotations(Z_guess[1:] + S @ U + s)
             U_bar = U
@@ -220,7 +241,8 @@ class NonlinearMPC(ConvexMPC):
         N = self.config.horizon
         Z = np.empty((N + 1, 18))
         Z[0] = z0
-        if self._guess is not None:
+        shifted = self._guess is not None and self.nonlinear.state_guess == "shifted"
+        if shifted and self._plausible(self._guess, R_refs):
             Z[1:N] = self._guess[1:]
             Z[N] = self._guess[-1]
         else:
@@ -229,6 +251,16 @@ class NonlinearMPC(ConvexMPC):
             Z[1:, 6:15] = R_refs.reshape(N, 9)                   # column-major: the transposes' rows
             Z[1:, 15:18] = np.einsum("kji,kj->ki", R, x_ref[:, 6:9])    # R^T omega
         return Z
+
+    def _plausible(self, guess: np.ndarray, R_refs: np.ndarray) -> bool:
+        """Is a shifted guess near enough the reference to linearise at (a plan whose prediction
+        tumbled would carry its tumble into the next solve's model)?"""
+        nl = self.nonlinear
+        if not np.isfinite(guess).all() or np.abs(guess[:, 15:18]).max() > nl.max_guess_rate:
+            return False
+        # cos of the angle between guess and reference: (trace(R_ref^T R) - 1) / 2, both column-major
+        cos = (np.einsum("kij,kij->k", R_refs.reshape(-1, 3, 3), guess[:, 6:15].reshape(-1, 3, 3)) - 1.0) / 2.0
+        return bool(cos.min() >= math.cos(nl.max_guess_tilt))
 
     @staticmethod
     def _condense(A, B, d, U_bar, cond: "_Condensing", nu: int):

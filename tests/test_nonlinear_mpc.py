@@ -54,18 +54,20 @@ def test_on_a_straight_trot_the_plans_differ_by_the_lever_arms_only():
     arms follow it, so it loads the front stance foot more than the hind one; the convex MPC's
     are held at the start and it loads them equally (measured: 17.3 N front, 13.4 N hind). The
     applied forces stay within 10% of the weight of each other, and one real-time iteration is
-    within 3% of the weight of the plan iterated to convergence."""
+    within 3% of the weight of the plan iterated to convergence. (Both on the convex MPC's weights:
+    the nonlinear MPC's default raises the roll and pitch weights.)"""
     x0, x_ref, feet, com = _problem(vx=0.3)
     sched = _trot()
     weight = 3.0 * 9.81
     a = ConvexMPC(3.0).solve(x0, x_ref, feet, sched, com, INERTIA)
-    b = NonlinearMPC(3.0).solve(x0, x_ref, feet, sched, com, INERTIA)
+    same = NonlinearMPCConfig(min_roll_pitch_weight=0.0)
+    b = NonlinearMPC(3.0, nonlinear=same).solve(x0, x_ref, feet, sched, com, INERTIA)
     assert a.ok and b.ok
     assert np.abs(b.forces - a.forces).max() <= 0.10 * weight
     assert a.forces[0, 2] == pytest.approx(a.forces[3, 2], abs=1e-6)
     assert b.forces[0, 2] > b.forces[3, 2] + 0.1 * weight           # front (FL) over hind (HR)
-    iterated = NonlinearMPC(3.0, nonlinear=NonlinearMPCConfig(iterations=4)).solve(x0, x_ref, feet, sched, com,
-                                                                                   INERTIA)
+    iterated = NonlinearMPC(3.0, nonlinear=NonlinearMPCConfig(iterations=4, min_roll_pitch_weight=0.0)).solve(
+        x0, x_ref, feet, sched, com, INERTIA)
     assert np.abs(iterated.forces - b.forces).max() <= 0.03 * weight
 
 
