@@ -76,6 +76,23 @@ def walk(robot: str, variant: str | None, gait: str, vx: float, seconds: float, 
             **pick(json.loads(out.read_text()))}
 
 
+def bridge_and_deploy(bridge_cmd: list[str], deploy_cmd: list[str], prefix=(), settle_s: float = 0.0):
+    """Start the bridge, run deploy to its end (after `settle_s`), then stop the bridge, which
+    writes its --json on SIGTERM: (deploy's CompletedProcess, the bridge's Popen)."""
+    bridge = subprocess.Popen([*prefix, PY, "-m", *bridge_cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True)
+    try:
+        time.sleep(settle_s)
+        p = run([*prefix, PY, "-m", *deploy_cmd])
+    finally:
+        bridge.send_signal(signal.SIGTERM)
+        try:
+            bridge.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            bridge.kill()
+    return p, bridge
+
+
 def dds(config: str, seconds: float, work: Path, tag: str) -> dict:
     cfg = load_deploy_config(config)
     domain = random.randint(20, 200)
@@ -89,15 +106,7 @@ def dds(config: str, seconds: float, work: Path, tag: str) -> dict:
                   "--seconds", str(seconds + cfg.prepare_duration_s), "--log", str(log), "--json", str(dep)]
     l0 = load()
     print("$", " ".join(bridge_cmd), "&", flush=True)
-    bridge = subprocess.Popen([*NICE, PY, "-m", *bridge_cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        p = run([*NICE, PY, "-m", *deploy_cmd])
-    finally:
-        bridge.send_signal(signal.SIGTERM)      # the bridge writes its --json on SIGTERM
-        try:
-            bridge.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            bridge.kill()
+    p, bridge = bridge_and_deploy(bridge_cmd, deploy_cmd, prefix=NICE)
     l1 = load()
     if not dep.exists() or not truth.exists():
         raise RuntimeError(f"dds run failed: deploy rc {p.returncode} {p.stderr[-800:]}; bridge {bridge.stderr.read()[-800:]}")

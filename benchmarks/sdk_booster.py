@@ -15,16 +15,14 @@ from __future__ import annotations
 import argparse
 import json
 import random
-import signal
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import machine_info  # noqa: E402
-from sdk_acceptance import KEYS, PY, custom_seconds, dds, load, pick, run, verdict, walk  # noqa: E402
+from sdk_acceptance import (KEYS, bridge_and_deploy, custom_seconds, dds, load, pick, verdict,  # noqa: E402
+                            walk)
 
 from stridelab.sdk.deploy import load_deploy_config  # noqa: E402
 
@@ -42,16 +40,7 @@ def booster(config: str, seconds: float, work: Path, tag: str) -> dict:
                   "--seconds", str(seconds + cfg.prepare_duration_s), "--json", str(dep)]
     l0 = load()
     print("$", " ".join(bridge_cmd), "&", flush=True)
-    bridge = subprocess.Popen([PY, "-m", *bridge_cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        time.sleep(1.0)
-        p = run([PY, "-m", *deploy_cmd])
-    finally:
-        bridge.send_signal(signal.SIGTERM)      # the bridge writes its --json on SIGTERM
-        try:
-            bridge.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            bridge.kill()
+    p, bridge = bridge_and_deploy(bridge_cmd, deploy_cmd, settle_s=1.0)
     l1 = load()
     if not dep.exists() or not truth.exists():
         raise RuntimeError(f"booster run failed: deploy rc {p.returncode} {p.stderr[-800:]}; "
