@@ -42,6 +42,7 @@ from stridelab.models import Command, JointCommand, Robot, RobotState, solve_tim
 from stridelab.models.contact import ContactLimits
 from stridelab.mpc import (Contact, FootholdPlanner, GaitScheduler, MPCConfig, NonlinearMPCConfig,
                            SwingTrajectory, foot_roles, make_gait, make_mpc)
+from stridelab.mpc.terrain_footholds import TerrainPlanningConfig
 from stridelab.wbc import WBCConfig, WholeBodyQP, make_robot_dynamics
 from stridelab.wbc.tasks import (BaseOrientationTask, BasePositionTask, ForceTrackingTask, PostureTask,
                                  SwingFootTask)
@@ -49,6 +50,7 @@ from stridelab.wbc.tasks import (BaseOrientationTask, BasePositionTask, ForceTra
 from .base import Controller, ControllerFault
 from .biped import DcmStepping
 from .crawl import StaticCrawl
+from .terrain_stage import TerrainStage
 
 log = logging.getLogger("stridelab.control")
 GRAVITY = 9.81
@@ -122,6 +124,9 @@ class ReferenceConfig:
     crawl_max_hold_s: float = 0.3            # ... or after waiting this long for it
     crawl_reach_share: float | None = 0.6   # each staying foot within this (/ height) of its hip
                                              # after a shift (_crawl_project); None: no such bound
+    # quadrupeds on a heightfield: footholds from the terrain-quality map, swings that clear it, the
+    # pitch from the feet (control/terrain_stage.py); no effect on the plane
+    terrain_planning: TerrainPlanningConfig = field(default_factory=TerrainPlanningConfig)
 
     # --- bipeds ---------------------------------------------------------------------------------
     # Body reference moved this far toward the stance foot. Off (0): with a horizon that sees the
@@ -287,6 +292,7 @@ class ReferenceController(Controller):
         self.crawl = StaticCrawl(cfg, self.h_nominal, self.foothold_nominal, self.control_dt)
         self.footholds = FootholdPlanner(self.foothold_nominal, self.h_nominal, cfg.reach_share * self.h_nominal,
                                          k_velocity=cfg.foothold_gain)
+        self.terrain_stage = TerrainStage.for_controller(self, cfg.terrain_planning)
         limits = self._make_contact_limits(q, data)
         # bipeds step by the LIPM's DCM (capture point): control/biped.py
         self.stepping = DcmStepping(cfg, self.spec, self.nominal_feet, self.h_nominal, limits)
@@ -411,6 +417,8 @@ class ReferenceController(Controller):
         self.pitch_ref = self._home_pitch
         self._lean_trunk(None, 0.0)             # the home pose's pitch (a reused controller)
         self.crawl.reset(self.dyn.com)
+        if self.terrain_stage is not None:
+            self.terrain_stage.reset()
         self.last_cmd = JointCommand.hold(self.spec.home, self.spec.kp, self.spec.kd)
 
     def _off_balance(self, share: float) -> bool:
@@ -568,8 +576,9 @@ class ReferenceController(Controller):
         step = cfg.body_height_rate * dt
         self.height_ref += min(max(float(height - self.height_ref), -step), step)
         height = self.height_ref
-        if gait.trunk_pitch is not None or self.pitch_ref != self._home_pitch:
-            self._lean_trunk(gait.trunk_pitch, dt)
+        terrain_pitch = self.terrain_stage.pitch(self) if self.terrain_stage is not None else None
+        if gait.trunk_pitch is not None or self.pitch_ref != self._home_pitch or terrain_pitch is not None:
+            self._lean_trunk(gait.trunk_pitch if terrain_pitch is None else terrain_pitch, dt)
         tick.ground = ground = self._ground_height()
         if gait.static:
             p_xy, v_xy = self.crawl.reference(self.scheduler, dyn, tick.contact, v_cmd, self.p_des[:2], self.landing,
@@ -622,6 +631,8 @@ class ReferenceController(Controller):
                                               self._terrain_fn(), static=gait.static,
                                               width_share=gait.stance_width,
                                               capture_lateral=gait.capture_lateral)
+                if self.terrain_stage is not None:
+                    targets = self.terrain_stage.footholds(targets, tick, self.t, (cx + ox, cy + oy), self.yaw_des)
         swing_refs = {}
         for i in range(self.n_feet):
             if not in_contact[i]:
@@ -633,6 +644,8 @@ class ReferenceController(Controller):
                     traj.end[2] += self.spec.feet[i].radius if self.spec.feet[i].type == "point" else 0.0
                     flat = self.spec.feet[i].type == "flat"
                     traj.end[2] -= (cfg.flat_touchdown_depth_share if flat else cfg.touchdown_depth_share) * self.h_nominal
+                    if self.terrain_stage is not None:
+                        self.terrain_stage.shape_swing(traj, i)
                 self.landing[i] = traj.end
                 swing_refs[i] = traj.sample(progress[i] + dt / max(gait.swing_time, 1e-6))
             elif not self.prev_contact[i]:

@@ -139,6 +139,23 @@ class Terrain:
                                 friction=[1.0, 0.005, 0.0001])
         return ["terrain"]
 
+    def heights(self, x, y) -> np.ndarray:
+        """Ground heights at arrays of points (x, y): `height`'s bilinear surface, vectorised."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        if self.kind == "flat":
+            return np.zeros(x.shape)
+        if getattr(self, "_grid", None) is None:
+            self._grid = self.grid()
+        Z = self._grid
+        n = Z.shape[0]
+        u = (np.clip(x, -self.half_size, self.half_size) + self.half_size) / self.resolution
+        v = (np.clip(y, -self.half_size, self.half_size) + self.half_size) / self.resolution
+        c0 = np.minimum(u.astype(int), n - 2)
+        r0 = np.minimum(v.astype(int), n - 2)
+        fu, fv = u - c0, v - r0
+        return ((1 - fv) * ((1 - fu) * Z[r0, c0] + fu * Z[r0, c0 + 1])
+                + fv * ((1 - fu) * Z[r0 + 1, c0] + fu * Z[r0 + 1, c0 + 1]))
+
     def height(self, x: float, y: float) -> float:
         """Ground height at (x, y): bilinear in the grid, as MuJoCo's heightfield surface."""
         if self.kind == "flat":
