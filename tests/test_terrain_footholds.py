@@ -101,3 +101,16 @@ def test_the_stage_exists_only_on_a_heightfield_and_for_any_quadruped():
     for _ in range(100):
         sim.step(ctrl.act(sim.state(), Command(vx=0.2, gait="trot")), round(ctrl.control_dt / sim.dt))
     assert sim.fell() is None and ctrl.terrain_stage.planner.map is not None
+
+
+def test_the_heightmap_takes_noise_and_a_delay():
+    cfg = TerrainPlanningConfig(noise_std=0.002, delay_s=0.1, update_every_s=0.05)
+    p = TerrainPlanner(step_heights, H, 4, 0.0103, cfg)
+    p.update(0.0, (0.0, 0.0))
+    first = p.map
+    assert 0.0005 < np.std(first.z[:, :5]) < 0.005          # flat ground, seen with noise
+    for t in (0.05, 0.08):
+        p.update(t, (0.3, 0.0))
+    assert p.map is first                                     # the newer maps are not 0.1 s old yet
+    p.update(0.16, (0.3, 0.0))
+    assert p.map is not first and p.map.origin[0] > first.origin[0]
