@@ -14,6 +14,13 @@ and 0.000 m/s once it has settled, in about 2 s):
 `I_max` is a share of the spec's `[limits]` per axis. The integral restarts at zero on reset(),
 on a gait change, and while the gait stands (the reference then plans no body velocity, so there
 is nothing to correct); the corrected command is clipped to the spec's limits.
+
+Bipeds: the reference already integrates its velocity error into its footsteps, once per tick
+from the CoM's velocity (control/biped.py, bounded by `biped_velocity_int_max`, 0.1 m/s). A
+second integral on the command, fed the velocity of a biped that sways +-0.2 m/s within every
+step, wound up toward half the speed limit and the T1 fell in 8 of 9 study scenarios. On a biped
+`reference_integral` widens the footsteps' own integral instead (`biped_int_max`, 0.25 m/s:
+the T1's 20 s walk at 0.3 m/s then tracks within 10% instead of 14%, measured).
 """
 from __future__ import annotations
 
@@ -33,6 +40,7 @@ class IntegralConfig:
     # command offset moves LittleDog about half as much, hence the larger vy gain and clamp
     ki: tuple[float, float, float] = (2.0, 3.0, 0.0)
     limit_share: tuple[float, float, float] = (0.5, 0.8, 0.3)   # I_max per axis, share of the spec's limit
+    biped_int_max: float = 0.25    # m/s: a biped's footstep integral bound (module doc)
 
 
 class IntegralReferenceController(ReferenceController):
@@ -42,8 +50,11 @@ class IntegralReferenceController(ReferenceController):
 
     def __init__(self, robot: Robot, gait: str = "trot", config: ReferenceConfig | None = None, terrain=None,
                  integral: IntegralConfig | None = None):
+        integral = integral or IntegralConfig()
+        if robot.spec.kind == "biped":
+            config = replace(config or ReferenceConfig(), biped_velocity_int_max=integral.biped_int_max)
         super().__init__(robot, gait, config, terrain)
-        self.integral_config = integral or IntegralConfig()
+        self.integral_config = integral
         lim = self.spec.limits
         self.command_limit = np.array([float(lim.get("max_vx", 0.5)), float(lim.get("max_vy", 0.5)),
                                        float(lim.get("max_yaw_rate", 1.0))])
@@ -58,6 +69,8 @@ class IntegralReferenceController(ReferenceController):
         self._integral_gait = self.scheduler.target.name
 
     def act(self, state: RobotState, command: Command) -> JointCommand:
+        if self.biped:       # its footsteps carry the integral (module doc)
+            return super().act(state, command)
         gait = command.gait or self.scheduler.target.name
         if gait != self._integral_gait or self.scheduler.gait.duty >= 1.0 or self.fault_stand:
             self.v_integral[:] = 0.0      # a new gait, or a stand: the old bias says nothing

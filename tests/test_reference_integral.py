@@ -70,3 +70,23 @@ def test_a_robot_without_the_mpc_stack_refuses_the_integral_with_the_fix():
         make_reference_controller(load_robot("jidog4"), "trot", kind="reference_integral")
     with pytest.raises(UserError, match="reference_integral"):
         make_reference_controller(load_robot("littledog"), "trot", kind="integral")
+
+
+def test_on_a_biped_the_integral_goes_into_the_footsteps_not_the_command():
+    """The T1's reference already integrates its velocity error into its steps; reference_integral
+    widens that integral's bound and adds none of its own: the command stays the user's, and the
+    walk goes faster than the reference's, without falling."""
+    from stridelab.control.reference import ReferenceConfig
+    from stridelab.studies import CommandSchedule, RunOptions, run_controller
+    robot = load_robot("t1", "retracted")
+    results = {}
+    for kind in ("reference", "reference_integral"):
+        ctrl = make_reference_controller(robot, "walk", kind=kind)
+        results[kind] = run_controller(Simulator(robot), ctrl, CommandSchedule.constant_command(
+            Command(vx=0.3, gait="walk")), RunOptions(seconds=12.0))
+        if kind == "reference_integral":
+            assert ctrl.config.biped_velocity_int_max == ctrl.integral_config.biped_int_max
+            assert not ctrl.v_integral.any()
+    assert ReferenceConfig().biped_velocity_int_max < 0.25
+    assert not results["reference"]["fell"] and not results["reference_integral"]["fell"]
+    assert results["reference_integral"]["mean_vx"] > results["reference"]["mean_vx"] + 0.005
