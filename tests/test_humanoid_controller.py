@@ -313,13 +313,14 @@ def test_the_per_tick_dcm_velocity_is_the_horizon_references_first_sample():
     assert compared > 500 and sim.fell() is None
 
 
-def test_a_gaits_trunk_pitch_is_taken_while_walking_and_given_back_on_a_stand():
+def test_a_gaits_trunk_pitch_is_taken_while_walking_and_given_back_on_a_stand(monkeypatch):
     """A spec's [gaits.walk] trunk_pitch: the MPC's pitch reference and the QP's base attitude
     reach it at `trunk_pitch_rate`, the trunk follows it in the simulator, and a stand returns them
     to the home pose's pitch."""
     import pinocchio as pin
     robot = load_robot("t1", "retracted")
-    robot.spec.gaits["walk"] = dict(robot.spec.gaits["walk"], trunk_pitch=0.3)
+    # load_robot's robots are shared: the spec's gait table is restored after the test
+    monkeypatch.setitem(robot.spec.gaits, "walk", dict(robot.spec.gaits["walk"], trunk_pitch=0.3))
     sim = Simulator(robot)
     controller = ReferenceController(robot, "walk")
     home_pitch = float(controller.home_roll_pitch[1])
