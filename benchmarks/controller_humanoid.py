@@ -163,15 +163,7 @@ def check(r: dict) -> list[dict]:
         if n in r:
             add(f"{label}: no fall", n, "fell", r[n]["fell"], ok_run(n))
     strict_targets(r, add, ok_run)
-    n = "t1_retracted_walk"
-    if n in r:
-        s = r[n]
-        add("speed, T1 walk 0.3 m/s, one core: mpc_solve_ms_median <= 2.0", n, "mpc_solve_ms_median",
-            s["mpc_solve_ms_median"], (s["mpc_solve_ms_median"] or 9e9) <= 2.0)
-        add("speed: wbc_solve_ms_median <= 1.0", n, "wbc_solve_ms_median", s["wbc_solve_ms_median"],
-            (s["wbc_solve_ms_median"] or 9e9) <= 1.0)
-        add("speed: real_time_factor >= 2", n, "real_time_factor", s["real_time_factor"],
-            (s["real_time_factor"] or 0) >= 2)
+    speed_targets(r, add, mpc_ms=2.0, rtf=2.0, wbc_ms=1.0)
     return t
 
 
@@ -227,13 +219,22 @@ def strict_targets(r: dict, add, ok_run) -> None:
     worst = max(ankle, default=(0.0, "all"))
     add("the ankle on its stop in <= 5% of ticks (max over runs)", worst[1], "joint_on_stop_share_max", worst[0],
         worst[0] <= 0.05)
+    speed_targets(r, add, mpc_ms=0.4, rtf=5.0)
+
+
+def speed_targets(r: dict, add, mpc_ms: float, rtf: float, wbc_ms: float | None = None) -> None:
+    """The loop's speed on the T1's 0.3 m/s walk, one core."""
     n = "t1_retracted_walk"
-    if n in r:
-        s = r[n]
-        add("speed, T1 walk 0.3 m/s, one core: mpc_solve_ms_median <= 0.4", n, "mpc_solve_ms_median",
-            s["mpc_solve_ms_median"], (s["mpc_solve_ms_median"] or 9e9) <= 0.4)
-        add("speed: real_time_factor >= 5", n, "real_time_factor", s["real_time_factor"],
-            (s["real_time_factor"] or 0) >= 5)
+    if n not in r:
+        return
+    s = r[n]
+    add(f"speed, T1 walk 0.3 m/s, one core: mpc_solve_ms_median <= {mpc_ms}", n, "mpc_solve_ms_median",
+        s["mpc_solve_ms_median"], (s["mpc_solve_ms_median"] or 9e9) <= mpc_ms)
+    if wbc_ms is not None:
+        add(f"speed: wbc_solve_ms_median <= {wbc_ms}", n, "wbc_solve_ms_median", s["wbc_solve_ms_median"],
+            (s["wbc_solve_ms_median"] or 9e9) <= wbc_ms)
+    add(f"speed: real_time_factor >= {rtf:g}", n, "real_time_factor", s["real_time_factor"],
+        (s["real_time_factor"] or 0) >= rtf)
 
 
 def arms_table(r: dict) -> list[dict]:

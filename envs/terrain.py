@@ -43,6 +43,12 @@ BOARD_GAP_WIDTH = (0.2, 0.3)        # a gap's width
 BOARD_GAP_DEPTH = 0.5
 
 
+def _bilinear(Z, r0, c0, fu, fv):
+    """Bilinear interpolation in grid Z inside cell (r0, c0) at fractions (fu, fv)."""
+    return ((1 - fv) * ((1 - fu) * Z[r0, c0] + fu * Z[r0, c0 + 1])
+            + fv * ((1 - fu) * Z[r0 + 1, c0] + fu * Z[r0 + 1, c0 + 1]))
+
+
 @dataclass
 class Terrain:
     kind: str = "flat"
@@ -144,32 +150,28 @@ class Terrain:
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
         if self.kind == "flat":
             return np.zeros(x.shape)
-        if getattr(self, "_grid", None) is None:
-            self._grid = self.grid()
-        Z = self._grid
+        Z, u, v = self._grid_coordinates(x, y)
         n = Z.shape[0]
-        u = (np.clip(x, -self.half_size, self.half_size) + self.half_size) / self.resolution
-        v = (np.clip(y, -self.half_size, self.half_size) + self.half_size) / self.resolution
         c0 = np.minimum(u.astype(int), n - 2)
         r0 = np.minimum(v.astype(int), n - 2)
-        fu, fv = u - c0, v - r0
-        return ((1 - fv) * ((1 - fu) * Z[r0, c0] + fu * Z[r0, c0 + 1])
-                + fv * ((1 - fu) * Z[r0 + 1, c0] + fu * Z[r0 + 1, c0 + 1]))
+        return _bilinear(Z, r0, c0, u - c0, v - r0)
 
     def height(self, x: float, y: float) -> float:
         """Ground height at (x, y): bilinear in the grid, as MuJoCo's heightfield surface."""
         if self.kind == "flat":
             return 0.0
+        Z, u, v = self._grid_coordinates(x, y)
+        n = Z.shape[0]
+        c0, r0 = min(int(u), n - 2), min(int(v), n - 2)
+        return float(_bilinear(Z, r0, c0, u - c0, v - r0))
+
+    def _grid_coordinates(self, x, y):
+        """The height grid and (x, y) in its cell units (column, row), clipped to the terrain."""
         if getattr(self, "_grid", None) is None:
             self._grid = self.grid()
-        Z = self._grid
-        n = Z.shape[0]
         u = (np.clip(x, -self.half_size, self.half_size) + self.half_size) / self.resolution
         v = (np.clip(y, -self.half_size, self.half_size) + self.half_size) / self.resolution
-        c0, r0 = min(int(u), n - 2), min(int(v), n - 2)
-        fu, fv = u - c0, v - r0
-        return float((1 - fv) * ((1 - fu) * Z[r0, c0] + fu * Z[r0, c0 + 1])
-                     + fv * ((1 - fu) * Z[r0 + 1, c0] + fu * Z[r0 + 1, c0 + 1]))
+        return self._grid, u, v
 
     # --- the board ----------------------------------------------------------------------------
     def board_layout(self) -> list[dict]:
