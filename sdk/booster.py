@@ -166,6 +166,9 @@ def _status_of(exc: Exception) -> int:
     return int(match.group(1)) if match else -1
 
 
+MODE_CALL_TRIES = 3
+
+
 class BoosterModes:
     """Robot-mode calls through the SDK's B1LocoClient, run one at a time on a worker thread so the
     500 Hz loop never waits on a service call. Each call is recorded in `calls` (mode, status: 0 is
@@ -189,18 +192,24 @@ class BoosterModes:
         return {MODE_DAMPING: m.kDamping, MODE_PREPARE: m.kPrepare, MODE_CUSTOM: m.kCustom}[mode]
 
     def _change(self, mode: int) -> tuple[bool, str]:
-        t = self._clock()
-        try:
-            if self._client is None:
-                self._client = self._sdk.B1LocoClient()
-                self._client.Init()
-            result = self._client.ChangeMode(self._sdk_mode(mode))
-            status = 0 if result is None else int(result)
-        except Exception as exc:   # the SDK raises RuntimeError("API call failed, code = N")
-            status = _status_of(exc)
-        took = self._clock() - t
-        self.calls.append({"mode": MODE_WORDS[mode], "status": status, "t_s": round(t - self._t0, 4),
-                           "took_s": round(took, 4)})
+        """One mode change; a call the service does not answer (status 100: the SDK's RPC timed
+        out, as a lost packet or a busy robot computer does) is sent again, up to
+        MODE_CALL_TRIES times, before it counts as refused."""
+        for _ in range(MODE_CALL_TRIES):
+            t = self._clock()
+            try:
+                if self._client is None:
+                    self._client = self._sdk.B1LocoClient()
+                    self._client.Init()
+                result = self._client.ChangeMode(self._sdk_mode(mode))
+                status = 0 if result is None else int(result)
+            except Exception as exc:   # the SDK raises RuntimeError("API call failed, code = N")
+                status = _status_of(exc)
+            took = self._clock() - t
+            self.calls.append({"mode": MODE_WORDS[mode], "status": status, "t_s": round(t - self._t0, 4),
+                               "took_s": round(took, 4)})
+            if status != 100:
+                break
         if status == 0:
             return True, f"robot in {MODE_WORDS[mode]} mode"
         reason = "no answer from the robot's locomotion service" if status == 100 else f"status {status}"
