@@ -112,8 +112,9 @@ class DcmStepping:
         """How far (m) the measured DCM lies outward of the foot that carries the coming single
         support, across the heading (positive: beyond its centre line, away from the foot that
         lifts next)."""
-        lift = int(np.argmin(scheduler.time_to_next_liftoff()))
-        stance = 1 - lift if self.n_feet == 2 else int(np.argmax(scheduler.time_to_next_liftoff()))
+        to_liftoff = scheduler.time_to_next_liftoff()
+        lift = int(np.argmin(to_liftoff))
+        stance = 1 - lift if self.n_feet == 2 else int(np.argmax(to_liftoff))
         omega = self._omega(float(dyn.com[2]), ground)
         dcm = dyn.com[:2] + dyn.vcom[:2] / omega
         s_, c_ = math.sin(yaw), math.cos(yaw)

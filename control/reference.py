@@ -414,8 +414,7 @@ class ReferenceController(Controller):
         self.catch_holds = 0            # ticks held (a stat)
         self.stepping.reset()
         self.height_ref = float(state.base_pos[2])
-        self.pitch_ref = self._home_pitch
-        self._lean_trunk(None, 0.0)             # the home pose's pitch (a reused controller)
+        self._set_pitch_ref(self._home_pitch)   # the home pose's pitch (a reused controller)
         self.crawl.reset(self.dyn.com)
         if self.terrain_stage is not None:
             self.terrain_stage.reset()
@@ -796,10 +795,14 @@ class ReferenceController(Controller):
         """The trunk's pitch reference toward the gait's `pitch` (None: the home pose's), at a
         bounded rate; MPC and QP read it from home_roll_pitch and R_home_tilt."""
         target = self._home_pitch if pitch is None else pitch
-        step = self.config.trunk_pitch_rate * dt
-        self.pitch_ref += min(max(target - self.pitch_ref, -step), step)
-        self.home_roll_pitch[1] = self.pitch_ref
-        self.R_home_tilt = pin.rpy.rpyToMatrix(float(self.home_roll_pitch[0]), self.pitch_ref, 0.0)
+        if target != self.pitch_ref:          # reached: MPC and QP already hold it
+            step = self.config.trunk_pitch_rate * dt
+            self._set_pitch_ref(self.pitch_ref + min(max(target - self.pitch_ref, -step), step))
+
+    def _set_pitch_ref(self, pitch: float) -> None:
+        self.pitch_ref = pitch
+        self.home_roll_pitch[1] = pitch
+        self.R_home_tilt = pin.rpy.rpyToMatrix(float(self.home_roll_pitch[0]), pitch, 0.0)
 
     def _terrain_fn(self):
         return None if self.terrain is None else self.terrain.height
