@@ -89,7 +89,7 @@ class Simulator:
                                   self._qadr, slice(nq + self._dadr.start, nq + self._dadr.stop),
                                   slice(nq + nv + self._gyro_adr, nq + nv + self._gyro_adr + 3),
                                   slice(nq + nv + self._acc_adr, nq + nv + self._acc_adr + 3))
-        self._force6 = np.zeros(6)
+        self._sole_corners: list | None = None     # per foot, a flat sole's corners (support_points)
         self._pyramidal = m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
         self._nfeet = len(self._foot_geoms)
         self._is_ground_list = self._is_ground.tolist()
@@ -296,8 +296,8 @@ class Simulator:
 
         The normal force is read from the constraint forces as mj_contactForce decodes it: with
         pyramidal cones the sum of the contact's 2 (condim - 1) edge forces, with elliptic ones
-        its first row. In Python lists: a handful of contacts, read every tick (4x faster than
-        the same in numpy)."""
+        (and a frictionless contact) its first row. In Python lists: a handful of contacts, read
+        every tick (4x faster than the same in numpy)."""
         d = self.data
         contact = [False] * self._nfeet
         force = [0.0] * self._nfeet
@@ -312,7 +312,7 @@ class Simulator:
                 if foot >= 0:
                     contact[foot] = True
                     if adr >= 0:
-                        force[foot] += sum(efc[adr:adr + 2 * (dim - 1)]) if pyramidal else efc[adr]
+                        force[foot] += sum(efc[adr:adr + 2 * (dim - 1)]) if pyramidal and dim > 1 else efc[adr]
         return np.array(contact), np.array(force)
 
     def com(self) -> np.ndarray:
@@ -323,15 +323,16 @@ class Simulator:
         """Ground-contact points of the feet now on the ground (k x 3): point feet give their
         site, flat soles their four corners (docs/metrics.md's support polygon)."""
         contact, _ = self.foot_contacts()
+        if self._sole_corners is None:
+            self._sole_corners = [f.sole_corners() if f.type == "flat" else None for f in self.robot.spec.feet]
         pts = []
-        for i, foot in enumerate(self.robot.spec.feet):
+        for i, corners in enumerate(self._sole_corners):
             if not contact[i]:
                 continue
             sid = self.robot.foot_site_ids[i]
             pos = self.data.site_xpos[sid]
-            if foot.type == "flat":
-                R = self.data.site_xmat[sid].reshape(3, 3)
-                pts.extend(pos + foot.sole_corners() @ R.T)
+            if corners is not None:
+                pts.extend(pos + corners @ self.data.site_xmat[sid].reshape(3, 3).T)
             else:
                 pts.append(pos.copy())
         return np.array(pts).reshape(-1, 3)
@@ -344,18 +345,28 @@ class Simulator:
         return self._foot_of_geom[other]          # -1 (the table's last entry) for no foot
 
     def center_of_pressure(self) -> np.ndarray | None:
-        """Centre of pressure of the feet's ground contacts (x, y), None in flight."""
+        """Centre of pressure of the feet's ground contacts (x, y), None in flight.
+
+        Each contact's normal force decoded as mj_contactForce does (pyramidal cones: the sum of
+        its edge forces; elliptic ones and frictionless contacts: the first row), in Python lists
+        as foot_contacts reads them: this runs every tick of a biped's metrics."""
         d = self.data
-        total, moment = 0.0, np.zeros(2)
-        if d.ncon == 0:
+        ncon = d.ncon
+        if ncon == 0:
             return None
-        for i in np.nonzero(self._contact_feet() >= 0)[0]:
-            i = int(i)
-            mujoco.mj_contactForce(self.model, d, i, self._force6)
-            fz = self._force6[0]
+        con = d.contact
+        efc = d.efc_force.tolist()
+        is_ground, foot_of, pyramidal = self._is_ground_list, self._foot_of_geom_list, self._pyramidal
+        total, mx, my = 0.0, 0.0, 0.0
+        for (g1, g2), adr, dim, pos in zip(con.geom[:ncon].tolist(), con.efc_address[:ncon].tolist(),
+                                           con.dim[:ncon].tolist(), con.pos[:ncon, :2].tolist()):
+            if foot_of[g2 if is_ground[g1] else (g1 if is_ground[g2] else -1)] < 0:
+                continue
+            fz = 0.0 if adr < 0 else (sum(efc[adr:adr + 2 * (dim - 1)]) if pyramidal and dim > 1 else efc[adr])
             total += fz
-            moment += fz * d.contact.pos[i][:2]
-        return moment / total if total > 1e-6 else None
+            mx += fz * pos[0]
+            my += fz * pos[1]
+        return np.array([mx / total, my / total]) if total > 1e-6 else None
 
     def base_height(self) -> float:
         """Base height above the terrain directly under it."""

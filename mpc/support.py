@@ -1,14 +1,17 @@
 """Support polygons: the stability margin (docs/metrics.md) and CoM targets for a static crawl."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
-def convex_hull_2d(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise hull of 2-D points (monotone chain); fine for a handful of feet."""
-    pts = sorted(map(tuple, np.asarray(points, dtype=float)))
+def _hull_tuples(points) -> list:
+    """Counter-clockwise hull of 2-D points as tuples (monotone chain), in plain Python: for the
+    handful of points of a support polygon numpy's per-call overhead costs more than the work."""
+    pts = sorted((float(p[0]), float(p[1])) for p in points)
     if len(pts) <= 2:
-        return np.array(pts)
+        return pts
 
     def cross(o, a, b):
         return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
@@ -22,21 +25,27 @@ def convex_hull_2d(points: np.ndarray) -> np.ndarray:
         while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
             upper.pop()
         upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
+    return lower[:-1] + upper[:-1]
+
+
+def convex_hull_2d(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise hull of 2-D points (monotone chain); fine for a handful of feet."""
+    return np.array(_hull_tuples(np.asarray(points, dtype=float)[:, :2].tolist() if len(points) else []))
 
 
 def stability_margin(point: np.ndarray, support: np.ndarray) -> float:
     """Signed distance from `point` (x, y) to the nearest edge of the convex hull of `support`
-    (n x 2 or n x 3), positive inside. Needs 3 or more non-collinear points."""
-    hull = convex_hull_2d(np.asarray(support)[:, :2])
+    (n x 2 or n x 3), positive inside. Needs 3 or more non-collinear points. Runs every control
+    tick in the metrics, hence plain Python."""
+    hull = _hull_tuples(np.asarray(support, dtype=float).tolist())
     if len(hull) < 3:
         return -np.inf
-    p = np.asarray(point[:2], dtype=float)
+    px, py = float(point[0]), float(point[1])
     best = np.inf
-    for a, b in zip(hull, np.roll(hull, -1, axis=0)):
-        edge = b - a
-        normal = np.array([-edge[1], edge[0]]) / np.linalg.norm(edge)   # inward for a CCW hull
-        best = min(best, float(normal @ (p - a)))
+    for (ax, ay), (bx, by) in zip(hull, hull[1:] + hull[:1]):
+        ex, ey = bx - ax, by - ay
+        # distance along the inward normal (-ey, ex) / |e| of a CCW hull
+        best = min(best, (-ey * (px - ax) + ex * (py - ay)) / math.hypot(ex, ey))
     return best
 
 

@@ -305,3 +305,26 @@ def test_without_island_discovery_the_robot_moves_exactly_as_with_it(robot, terr
     b, _ = rollout(islands=True)
     assert sim.fell() is not None and a[:, -1].max() > len(sim.robot.spec.feet)   # more than the feet touched
     np.testing.assert_array_equal(a, b)
+
+
+def test_center_of_pressure_of_a_standing_t1_is_under_its_com_and_matches_mujoco():
+    """Standing still, gravity's moment is carried by the ground: the centre of pressure lies
+    under the whole-body CoM. The fast path agrees with mj_contactForce contact by contact, and
+    the support polygon holds the CoP (a positive margin)."""
+    import mujoco
+    from stridelab.mpc.support import stability_margin
+    robot = load_robot("t1")
+    sim = Simulator(robot)
+    sim.step(JointCommand.hold(robot.spec.home, robot.spec.kp, robot.spec.kd), int(1.5 / sim.dt))
+    assert sim.fell() is None
+    cop = sim.center_of_pressure()
+    f6, total, moment = np.zeros(6), 0.0, np.zeros(2)
+    for i in range(sim.data.ncon):
+        if sim._contact_feet()[i] >= 0:
+            mujoco.mj_contactForce(sim.model, sim.data, i, f6)
+            total += f6[0]
+            moment += f6[0] * sim.data.contact.pos[i][:2]
+    np.testing.assert_allclose(cop, moment / total, atol=1e-12)
+    assert total == pytest.approx(sim.model.body_subtreemass[1] * 9.81, rel=0.05)
+    np.testing.assert_allclose(cop, sim.com()[:2], atol=0.01)
+    assert stability_margin(cop, sim.support_points()) > 0.02
