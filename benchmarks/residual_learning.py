@@ -85,8 +85,13 @@ METHODS = {   # name -> (mode, algo, env overrides, algorithm overrides)
     # the same learner on the joint-level residual (the actor's output gate starts at 0: rl/networks.py),
     # exploring at a third of the noise: LittleDog's perturbed trot under uniform torque noise of
     # +-0.3 of the residual's range (+-4.5% of each motor's effort) falls within 5 s, under +-0.1 it
-    # walks the 10 s (measured), and a TD3 exploring at noise_max 0.3 spent its episodes falling
-    "residual_td3_joint": ("residual", "td3", JOINT_RESIDUAL, {**RESIDUAL_TD3, "noise_max": 0.1}),
+    # walks the 10 s (measured), and a TD3 exploring at noise_max 0.3 spent its episodes falling.
+    # The critic trains alone for the first 10k env steps (Silver et al.'s burn-in): with the actor
+    # learning from the first transitions its 12 torques turned harmful within 3k steps and the
+    # episodes shrank from 500 steps to ~40 (measured), though the reference under that noise earns
+    # +0.23 to +0.45 a step
+    "residual_td3_joint": ("residual", "td3", JOINT_RESIDUAL, {**RESIDUAL_TD3, "noise_max": 0.1,
+                                                               "actor_starts": 10_000}),
     "residual_ppo": ("residual", "ppo", RESIDUAL, {"rollout_steps": 128, "init_log_std": -1.0, "hidden": (128, 128)}),
     "direct_td3": ("direct", "td3", {}, {"learning_starts": 5000, "buffer_size": 300_000, "log_every": 2000,
                                          "checkpoint_every": 20000}),

@@ -43,6 +43,10 @@ class TD3Config:
     policy_noise: float = 0.2          # target smoothing noise, in units of half the action range
     noise_clip: float = 0.5
     policy_delay: int = 2              # critic updates per actor update
+    actor_starts: int = 0              # env steps of critic-only updates before the actor learns: the
+                                       # burn-in of residual policy learning (Silver et al. 2018), so a
+                                       # residual's first actor steps follow a critic that has seen the
+                                       # base controller, not one fitted to a handful of transitions
     noise_min: float = 0.001           # per-env exploration std sampled in [noise_min, noise_max]
     noise_max: float = 0.4             # (FastTD3), in units of half the action range
     learning_starts: int = 1_000       # env steps of uniform random actions before learning
@@ -228,19 +232,20 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
         n_updates += 1
         out = {"critic_loss": critic_loss.item()}
         if n_updates % cfg.policy_delay == 0:
-            # the actor climbs head 1's Q (its expected value when distributional), as in TD3: the
-            # flag changes the critic only, and the clipped target already keeps both heads pessimistic
-            q = critic.q_values if cfg.distributional else critic
-            actor_loss = -q(c_obs, actor(a_obs))[0].mean()
-            check_finite(global_step, actor_loss=actor_loss)
-            actor_opt.zero_grad(set_to_none=True)
-            actor_loss.backward()
-            actor_opt.step()
+            if global_step >= cfg.actor_starts:
+                # the actor climbs head 1's Q (its expected value when distributional), as in TD3: the
+                # flag changes the critic only, and the clipped target already keeps both heads pessimistic
+                q = critic.q_values if cfg.distributional else critic
+                actor_loss = -q(c_obs, actor(a_obs))[0].mean()
+                check_finite(global_step, actor_loss=actor_loss)
+                actor_opt.zero_grad(set_to_none=True)
+                actor_loss.backward()
+                actor_opt.step()
+                out["actor_loss"] = actor_loss.item()
             with torch.no_grad():
                 for net, target_net in ((actor, actor_target), (critic, critic_target)):
                     for p, p_t in zip(net.parameters(), target_net.parameters()):
                         p_t.lerp_(p, cfg.tau)
-            out["actor_loss"] = actor_loss.item()
         return out
 
     history = History()

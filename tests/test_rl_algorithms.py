@@ -47,6 +47,27 @@ def random_return(episodes: int = 5) -> float:
     return total / episodes
 
 
+def test_td3_burn_in_trains_the_critic_alone(tmp_path):
+    """actor_starts: before it the critic learns (and its target follows) while the actor stays as
+    initialised, so a residual's first actor steps follow a critic that has seen the base controller."""
+    from stridelab.rl.checkpoint import load_resume
+
+    def run(name, **kw):
+        td3.train(gym.vector.SyncVectorEnv([PENDULUM] * 2), tiny_td3(**kw), tmp_path / name)
+        return load_resume(tmp_path / name)
+
+    start = run("start", total_steps=2)               # no update: the initial networks
+    burn = run("burn", actor_starts=10**9)
+    learn = run("learn")
+
+    def same(a, b):
+        return all(torch.equal(a[k], b[k]) for k in a)
+    assert same(burn["actor"], start["actor"]) and same(burn["actor_target"], start["actor_target"])
+    assert not same(learn["actor"], start["actor"])
+    assert not same(burn["critic"], start["critic"])
+    assert not same(burn["critic_target"], start["critic_target"])
+
+
 @pytest.fixture(scope="module")
 def trained_td3(tmp_path_factory):
     """TD3 on 4 Pendulum envs for 10k env steps (~15 s on one core)."""
