@@ -53,7 +53,14 @@ T1_TRACKING = {"tracking_vx": 0.0, "tracking_vy": 0.0, "tracking_yaw": 0.0,
 # step ~2000/s; the update compute, not the samples, is what a CPU run is short of
 RUNS = {
     "littledog_ppo": dict(robot="littledog", algo="ppo", envs=128, command=(0.3, 0.0, 0.0), env={}, algo_cfg={}),
-    "littledog_td3": dict(robot="littledog", algo="td3", envs=32, command=(0.3, 0.0, 0.0), env={},
+    # TD3's policy is deterministic: it follows the critic's gradient in the action, and under the
+    # default kernels (width a quarter of the command limit) that gradient is flat at a standstill
+    # (0.003 of the vx kernel at 0 m/s, 0.02 at 0.05 m/s): a 45-minute run learned to stand and never
+    # moved. Here the kernels are twice as wide (standing earns 0.24, 0.05 m/s 0.37) and feet_phase,
+    # the gait clock's contact match, weighs 1.5 (Playground's T1: 1.0) so that stepping in place pays
+    # on the way to walking: standing ~1.5 a second, stepping 2.2, walking 3.0.
+    "littledog_td3": dict(robot="littledog", algo="td3", envs=32, command=(0.3, 0.0, 0.0),
+                          env={"tracking_sigma_share": 0.5, "reward_weights": {"feet_phase": 1.5}},
                           algo_cfg={"updates_per_env_step": 0.25, "batch_size": 256, "learning_starts": 5000,
                                     "actor_output_gate": False,
                                     "noise_max": 0.3, "buffer_size": 300_000, "checkpoint_every": 50_000}),

@@ -41,7 +41,7 @@ from stridelab.models import Command, JointCommand, RobotState, UserError, load_
 from stridelab.models.types import quat_rows_to_rotmat, quat_yaw
 
 from .randomization import DomainRandomization, Perturbation, restore_nominal
-from .rewards import REWARD_SETS, REWARD_SHAPING, StepInfo, check_weights, compute_reward, tracking_sigma
+from .rewards import REWARD_SETS, REWARD_SHAPING, SIGMA_SHARE, StepInfo, check_weights, compute_reward, tracking_sigma
 from .servo_batch import ServoBatch, ServoRows
 from .simulator import Simulator
 
@@ -93,6 +93,8 @@ class EnvConfig:
     reward_weights: dict = field(default_factory=dict)   # overrides on top of the set
     reward_per_second: bool | None = None   # weights per second (x policy_dt); None: the set's (rewards.py)
     reward_clip_min: float | None = None    # the step total clipped from below; None: the set's
+    tracking_sigma_share: float | None = None   # the tracking kernels' width as a share of the command
+                                            # limits (rewards.py tracking_sigma); None: SIGMA_SHARE
 
     @classmethod
     def from_dict(cls, d: dict) -> "EnvConfig":
@@ -159,8 +161,11 @@ class LocomotionEnv(gym.Env):
             "per_second": bool(shaping.get("per_second", False) if c.reward_per_second is None else c.reward_per_second),
             "clip_min": shaping.get("clip_min") if c.reward_clip_min is None else float(c.reward_clip_min)}
         lim = spec.limits
+        if c.tracking_sigma_share is not None and not 0.0 < float(c.tracking_sigma_share) <= 4.0:
+            raise UserError(f"tracking_sigma_share {c.tracking_sigma_share} must be in (0, 4]")
         self.tracking_sigma = tracking_sigma(float(lim.get("max_vx", 0.5)), float(lim.get("max_vy", 0.0)),
-                                             float(lim.get("max_yaw_rate", 0.0)))
+                                             float(lim.get("max_yaw_rate", 0.0)),
+                                             SIGMA_SHARE if c.tracking_sigma_share is None else float(c.tracking_sigma_share))
         self.joystick = c.mode == "direct" if c.joystick is None else bool(c.joystick)
         action = ActionConfig(mode=c.mode, kind=c.action_kind, scale=c.action_scale,
                               joints=self._action_joints() if c.mode == "direct" else None)

@@ -77,6 +77,26 @@ def test_a_slow_command_is_not_paid_for_standing_still():
     assert np.exp(-0.1 ** 2 / 0.25) > 0.95
 
 
+def test_the_kernel_width_is_a_setting_and_a_wider_one_pays_the_first_steps():
+    """tracking_sigma_share widens the kernels: standing under 0.3 m/s then earns a share that
+    grows with the first few cm/s of speed, where the default is flat (a gradient to follow for a
+    deterministic learner); a share outside (0, 4] is a user error."""
+    from stridelab.models import UserError
+    wide = make("littledog", "direct", command=[0.3, 0.0, 0.0], tracking_sigma_share=0.5)
+    default = make("littledog", "direct", command=[0.3, 0.0, 0.0])
+    np.testing.assert_allclose(wide.tracking_sigma, 4.0 * default.tracking_sigma)
+
+    def pay(sigma, vx):
+        return float(tracking_lin_vel(StepInfo(**{**_info([vx, 0.0, 0.0], [0.3, 0.0, 0.0]).__dict__,
+                                                  "sigma": sigma})))
+    gain_wide = pay(wide.tracking_sigma, 0.05) - pay(wide.tracking_sigma, 0.0)
+    gain_default = pay(default.tracking_sigma, 0.05) - pay(default.tracking_sigma, 0.0)
+    assert gain_wide > 0.1 and gain_default < 0.02
+    for bad in (0.0, -1.0, 5.0):
+        with pytest.raises(UserError, match="tracking_sigma_share"):
+            make("littledog", "direct", tracking_sigma_share=bad)
+
+
 def test_direct_mode_rewards_follow_the_phase_clock():
     """In direct mode the gait clock plans the swings (a trot: two feet at a time), so standing
     on four feet matches half the plan under a moving command and all of it under a stand one;
