@@ -47,6 +47,11 @@ class TD3Config:
                                        # burn-in of residual policy learning (Silver et al. 2018), so a
                                        # residual's first actor steps follow a critic that has seen the
                                        # base controller, not one fitted to a handful of transitions
+    action_l2: float = 0.0             # > 0: the actor's loss is -Q / mean|Q| + action_l2 * mean(a^2), a in
+                                       # units of half the action range (TD3+BC's normalised form, Fujimoto
+                                       # & Gu 2021, with the zero action as the behaviour): a residual moves
+                                       # off its base controller only as far as the critic's gain pays for;
+                                       # 0: plain TD3 (-Q)
     noise_min: float = 0.001           # per-env exploration std sampled in [noise_min, noise_max]
     noise_max: float = 0.4             # (FastTD3), in units of half the action range
     learning_starts: int = 1_000       # env steps of uniform random actions before learning
@@ -236,7 +241,13 @@ def train(env: Any, config: TD3Config, out_dir: str | Path | None = None,
                 # the actor climbs head 1's Q (its expected value when distributional), as in TD3: the
                 # flag changes the critic only, and the clipped target already keeps both heads pessimistic
                 q = critic.q_values if cfg.distributional else critic
-                actor_loss = -q(c_obs, actor(a_obs))[0].mean()
+                action = actor(a_obs)
+                q_pi = q(c_obs, action)[0]
+                if cfg.action_l2 > 0.0:
+                    actor_loss = (-q_pi.mean() / q_pi.abs().mean().detach().clamp_min(1e-6)
+                                  + cfg.action_l2 * ((action / scale) ** 2).mean())
+                else:
+                    actor_loss = -q_pi.mean()
                 check_finite(global_step, actor_loss=actor_loss)
                 actor_opt.zero_grad(set_to_none=True)
                 actor_loss.backward()

@@ -68,6 +68,24 @@ def test_td3_burn_in_trains_the_critic_alone(tmp_path):
     assert not same(burn["critic_target"], start["critic_target"])
 
 
+def test_td3_action_l2_holds_a_residual_near_its_base_controller(tmp_path):
+    """action_l2: the actor pays for leaving the zero action, so where plain TD3's gated actor
+    (starting at zero) moves to large torques, the anchored one stays near zero: a residual leaves
+    its base controller only as far as the critic's gain pays for."""
+    def mean_abs_action(name, **kw):
+        history = td3.train(gym.vector.SyncVectorEnv([PENDULUM] * 2),
+                            tiny_td3(total_steps=1_500, learning_starts=200, updates_per_step=2, **kw), tmp_path / name)
+        obs = torch.as_tensor(np.random.default_rng(0).uniform(-1.0, 1.0, (256, 3)), dtype=torch.float32)
+        with torch.no_grad():
+            return history.policy(obs).abs().mean().item()
+
+    plain = mean_abs_action("plain")
+    anchored = mean_abs_action("anchored", action_l2=2.0)
+    print(f"mean |action| (Pendulum's torque range is +-2): plain {plain:.3f}, anchored {anchored:.3f}")
+    assert plain > 0.1
+    assert anchored < 0.3 * plain
+
+
 @pytest.fixture(scope="module")
 def trained_td3(tmp_path_factory):
     """TD3 on 4 Pendulum envs for 10k env steps (~15 s on one core)."""
