@@ -89,9 +89,12 @@ METHODS = {   # name -> (mode, algo, env overrides, algorithm overrides)
     # The critic trains alone for the first 10k env steps (Silver et al.'s burn-in): with the actor
     # learning from the first transitions its 12 torques turned harmful within 3k steps and the
     # episodes shrank from 500 steps to ~40 (measured), though the reference under that noise earns
-    # +0.23 to +0.45 a step
+    # +0.23 to +0.45 a step. The burn-in alone did not hold it: 3k steps after the actor started the
+    # episodes fell to ~40 steps again (returns -200 against the reference's +210; measured), the
+    # actor following the critic's slope out of the narrow band of actions its data covers. So the
+    # actor's loss also pays for leaving the reference (action_l2, TD3+BC's form and weight 1/2.5)
     "residual_td3_joint": ("residual", "td3", JOINT_RESIDUAL, {**RESIDUAL_TD3, "noise_max": 0.1,
-                                                               "actor_starts": 10_000}),
+                                                               "actor_starts": 10_000, "action_l2": 0.4}),
     "residual_ppo": ("residual", "ppo", RESIDUAL, {"rollout_steps": 128, "init_log_std": -1.0, "hidden": (128, 128)}),
     "direct_td3": ("direct", "td3", {}, {"learning_starts": 5000, "buffer_size": 300_000, "log_every": 2000,
                                          "checkpoint_every": 20000}),
