@@ -33,6 +33,12 @@ from stridelab.rl.checkpoint import CHECKPOINT_NAME, RESUME_NAME
 from .metrics import MetricsRecorder
 
 ALGOS = {"td3": (td3.TD3Config, td3.train), "ppo": (ppo.PPOConfig, ppo.train)}
+# TD3's defaults for a joint-level residual (torques or joint targets added to the reference's), the
+# settings that train LittleDog's (benchmarks/residual_learning.py, residual_td3_joint): exploration
+# within a tenth of the action range, 10k env steps of critic-only burn-in, the anchored actor loss.
+# With TD3's plain defaults such a residual's episodes collapse once the actor learns (docs/rl.md).
+# A config file's [td3] table overrides each of them.
+JOINT_RESIDUAL_TD3 = {"noise_max": 0.1, "actor_starts": 10_000, "action_l2": 0.4}
 EVAL_SEED = 100_000
 
 
@@ -87,6 +93,7 @@ def train_policy(robot: str, mode: str, algo: str, steps: int, envs: int = 2, co
     ecfg = env_config(robot, mode, config.get("env"), variant)
     probe = LocomotionEnv(ecfg)           # names and metadata for the checkpoint's layout
     names, metadata = probe.obs_names, probe.layout_metadata()
+    joint_residual = mode == "residual" and probe.action_config.kind != "reference"
     probe.close()
     if out is not None:                   # after the checks above: a mistake leaves no empty folder
         try:
@@ -95,7 +102,10 @@ def train_policy(robot: str, mode: str, algo: str, steps: int, envs: int = 2, co
             raise UserError(f"cannot create the output folder '{out}': {exc.strerror}; choose a writable --out") from None
     # batched: one worker per core (rl/vector.py); a config's own [algo] vectorization is kept
     vec = vectorization or config.get(algo, {}).get("vectorization") or ("batched" if envs > 1 else "sync")
-    cfg = _algo_config(algo, config.get(algo, {}), total_steps=steps, envs=envs, seed=seed, vectorization=vec)
+    table = config.get(algo, {})
+    if algo == "td3" and joint_residual:
+        table = {**JOINT_RESIDUAL_TD3, **table}
+    cfg = _algo_config(algo, table, total_steps=steps, envs=envs, seed=seed, vectorization=vec)
     cfg.obs_names, cfg.metadata = names, metadata
     t0 = time.perf_counter()
 

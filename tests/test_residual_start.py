@@ -78,13 +78,23 @@ def test_an_untrained_residual_gives_the_references_joint_command(robot, bare, a
     assert np.all(residual.action == 0.0)
 
 
+PLAIN_TD3 = "[td3]\nactor_starts = 0\naction_l2 = 0.0\nnoise_max = 0.4\n"
+
+
 @pytest.mark.slow
-def test_the_default_residual_trained_2000_steps_does_not_fall(tmp_path, capsys):
-    """TD3's first 1000 steps act at random and its actor then climbs a critic that knows little:
-    without the actor's output gate (rl/networks.py) this residual saturates and falls in 0.3 s."""
+@pytest.mark.parametrize("recipe", ["default", "plain"])
+def test_the_default_residual_trained_2000_steps_does_not_fall(recipe, tmp_path, capsys):
+    """default: the joint-level residual's TD3 defaults (studies/training.py JOINT_RESIDUAL_TD3).
+    plain: TD3's own defaults, whose first 1000 steps act at random and whose actor then climbs a
+    critic that knows little: without the actor's output gate (rl/networks.py) this residual
+    saturates and falls in 0.3 s."""
     out = tmp_path / "run"
+    config = []
+    if recipe == "plain":
+        (tmp_path / "plain.toml").write_text(PLAIN_TD3)
+        config = ["--config", str(tmp_path / "plain.toml")]
     assert main(["train", "--robot", "littledog", "--mode", "residual", "--algo", "td3", "--steps", "2000",
-                 "--out", str(out)]) == 0
+                 "--out", str(out)] + config) == 0
     capsys.readouterr()
     result = tmp_path / "eval.json"
     code = main(["eval", "--checkpoint", str(out), "--episodes", "2", "--json", str(result)])

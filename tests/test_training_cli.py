@@ -28,6 +28,7 @@ actor_hidden = [32, 32]
 critic_hidden = [32, 32]
 batch_size = 32
 learning_starts = 64
+actor_starts = 0
 log_every = 40
 checkpoint_every = 80
 [ppo]
@@ -192,6 +193,9 @@ def test_policy_checkpoint_is_small_and_resume_state_separate(residual_run, tmp_
     assert {"critic", "actor_opt", "critic_opt", "buffer", "rng"} <= set(full)
     # the default TD3 buffer holds 1M rows; the file holds the (up to) 40 that were filled
     assert full["config"]["buffer_size"] == 1_000_000 and 30 <= full["buffer"]["size"] <= 40
+    # a joint-level residual takes the residual recipe's TD3 defaults; the file's [td3] wins over them
+    assert full["config"]["action_l2"] == 0.4 and full["config"]["noise_max"] == 0.1
+    assert full["config"]["actor_starts"] == 0
     assert (residual_run / "resume.pt").stat().st_size < 2_000_000
     assert (residual_run / "checkpoint.pt").stat().st_size < 1_000_000
     # training into a folder that holds a run needs --resume; a resume needs resume.pt
