@@ -58,7 +58,8 @@ RUNS = {
     # (0.003 of the vx kernel at 0 m/s, 0.02 at 0.05 m/s): a 45-minute run learned to stand and never
     # moved. Here the kernels are twice as wide (standing earns 0.24, 0.05 m/s 0.37) and feet_phase,
     # the gait clock's contact match, weighs 1.5 (Playground's T1: 1.0) so that stepping in place pays
-    # on the way to walking: standing ~1.5 a second, stepping 2.2, walking 3.0.
+    # on the way to walking: standing ~1.5 a second, stepping 2.2, walking 3.0. Measured: it still
+    # stands after 45 minutes (751k env steps; docs/rl.md), so the flat gradient was not all of it.
     "littledog_td3": dict(robot="littledog", algo="td3", envs=32, command=(0.3, 0.0, 0.0),
                           env={"tracking_sigma_share": 0.5, "reward_weights": {"feet_phase": 1.5}},
                           algo_cfg={"updates_per_env_step": 0.25, "batch_size": 256, "learning_starts": 5000,
