@@ -42,6 +42,7 @@ import json
 import re
 import socket
 import struct
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -146,6 +147,7 @@ def import_sdk():
 
 
 _sdk_init: tuple[int, str] | None = None
+_parked: list = []     # SDK channels no longer used, kept alive until the process ends
 _sdk_lock = threading.Lock()
 
 
@@ -159,6 +161,23 @@ def _init_sdk(sdk, domain_id: int, interface: str) -> None:
         elif _sdk_init != (domain_id, interface):
             raise UserError(f"the Booster SDK is already open on domain {_sdk_init[0]}, interface "
                             f"{_sdk_init[1]!r} in this process; given domain {domain_id}, interface {interface!r}")
+
+
+def leave_process(code: int) -> int:
+    """For a process's entry point, once its work is done and written: where this process opened
+    Booster's SDK, flush and end it at once with `code`, skipping the interpreter's finalisation.
+    The SDK's Fast DDS threads outlive its closed channels and can call into an interpreter that
+    is shutting down, which aborts the process (SIGABRT) after a run that succeeded. Elsewhere it
+    returns `code` for sys.exit."""
+    if _sdk_init is None:
+        return code
+    import os
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 def _status_of(exc: Exception) -> int:
@@ -317,8 +336,11 @@ class BoosterSdkFactory:
         holder = [handle, on_state]
 
         def close() -> None:
+            # parked, not closed, like the publisher below: the SDK aborts the process from its own
+            # threads after a CloseChannel (a Python call without the GIL, about 1 run in 10);
+            # the callback only keeps the newest LowState, which nothing reads any more
             if holder:
-                holder[0].CloseChannel()
+                _parked.append(tuple(holder))
                 holder.clear()
 
         sub._closer = close
@@ -351,8 +373,10 @@ class BoosterSdkFactory:
             holder[0].Write(cmd)
 
         def close() -> None:
+            # parked, not closed (see the subscriber's close): a writer left open sends nothing
+            # more, and goes with the process (leave_process)
             if holder:
-                holder[0].CloseChannel()
+                _parked.append(holder[0])
                 holder.clear()
 
         return Publisher(topic, msg_type, send, lambda: 1 if holder else 0, closer=close)

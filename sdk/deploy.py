@@ -1045,4 +1045,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from stridelab.sdk.booster import leave_process
+    sys.exit(leave_process(main()))

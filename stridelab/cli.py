@@ -605,11 +605,16 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None) -> int:
+    from_command_line = argv is None
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0] in DELEGATED:
         import importlib
         try:
-            return int(importlib.import_module(DELEGATED[argv[0]]).main(argv[1:]) or 0)
+            code = int(importlib.import_module(DELEGATED[argv[0]]).main(argv[1:]) or 0)
+            if from_command_line:   # the process's own entry: Booster's SDK must not see it finalise
+                from stridelab.sdk.booster import leave_process
+                return leave_process(code)
+            return code
         except UserError as exc:
             print(f"stridelab: error: {exc}", file=sys.stderr)
             return EXIT_USER_ERROR

@@ -282,7 +282,12 @@ def test_t1_stands_through_deploy_and_bridge_on_the_booster_wire(tmp_path):
     assert dep.returncode == 0, dep.stderr[-800:]
     assert summary["safety_trips"] == [] and summary["transport"] == "booster"
     calls = summary["robot_mode_calls"]
-    assert [c["mode"] for c in calls] == ["prepare", "custom", "damping"] and all(c["status"] == 0 for c in calls)
+    # a call the bridge's service leaves unanswered (status 100: its RPC server is still being
+    # discovered) is tried again (BoosterModes), up to MODE_CALL_TRIES times; every mode is answered
+    from stridelab.sdk.booster import MODE_CALL_TRIES
+    answered = [c for c in calls if c["status"] != 100]
+    assert [c["mode"] for c in answered] == ["prepare", "custom", "damping"] and all(c["status"] == 0 for c in answered)
+    assert len(calls) - len(answered) <= MODE_CALL_TRIES - 1
     run = truth["bridge_run"]
     assert [m for _, m in run["robot_modes"]] == ["prepare", "custom", "damping"]
     assert truth["custom_window_s"] is not None and truth["seconds"] > 1.0
