@@ -109,6 +109,12 @@ def eval_config(run_dir: Path, command) -> EnvConfig:
     return EnvConfig.from_dict(d)
 
 
+def noise_free_env(d: dict) -> dict:
+    """An env config as the study's run loop sees it: no observation noise, the joints started
+    +-0.03 rad off home (training's noise can hide a fall that a noise-free start meets; docs/rl.md)."""
+    return {**d, "obs_noise": {}, "init_joint_noise": 0.03}
+
+
 def metrics(result: dict) -> dict:
     out = {k: result.get(k) for k in METRIC_KEYS}
     out["episodes"] = len(result["episodes"])
@@ -227,10 +233,7 @@ def run_one(name: str, args, log) -> dict:
             log(f"{name}: {key}: fall_rate {commands[key]['fall_rate']:.2f}, mean_vx {commands[key]['mean_vx']}")
     noise_free = None
     if spec["command"] is not None:
-        # as the study's run loop sees it: no observation noise, the joints started +-0.03 rad off
-        # home (training's noise can hide a fall that a noise-free start meets; docs/rl.md)
-        d = eval_config(run_dir, spec["command"]).to_dict()
-        d.update(obs_noise={}, init_joint_noise=0.03)
+        d = noise_free_env(eval_config(run_dir, spec["command"]).to_dict())
         noise_free = metrics(evaluate(EnvConfig.from_dict(d), policy_from_checkpoint(run_dir), episodes=args.episodes))
         log(f"{name}: noise-free: fall_rate {noise_free['fall_rate']:.2f}, mean_vx {noise_free['mean_vx']}")
     state["eval_wall_s"] += time.time() - t_eval

@@ -21,18 +21,12 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "benchmarks"))
 
-from pure_rl import METRIC_KEYS, RUNS, _commit  # noqa: E402
+from pure_rl import RUNS, _commit, metrics, noise_free_env  # noqa: E402
 
 from stridelab.envs import EnvConfig  # noqa: E402
 from stridelab.models import UserError  # noqa: E402
 from stridelab.rl.export import load_exported_policy  # noqa: E402
 from stridelab.studies.training import env_config, evaluate  # noqa: E402
-
-
-def summary(result: dict) -> dict:
-    out = {k: result.get(k) for k in METRIC_KEYS}
-    out["episodes"] = len(result["episodes"])
-    return out
 
 
 def evaluate_exported(name: str, path: Path, episodes: int) -> dict:
@@ -46,9 +40,8 @@ def evaluate_exported(name: str, path: Path, episodes: int) -> dict:
     base = env_config(spec["robot"], "direct", spec["env"]).to_dict()
     base["command"] = list(spec["command"])
     t0 = time.time()
-    noisy = summary(evaluate(EnvConfig.from_dict(base), policy, episodes=episodes))
-    quiet = summary(evaluate(EnvConfig.from_dict({**base, "obs_noise": {}, "init_joint_noise": 0.03}), policy,
-                             episodes=episodes))
+    noisy = metrics(evaluate(EnvConfig.from_dict(base), policy, episodes=episodes))
+    quiet = metrics(evaluate(EnvConfig.from_dict(noise_free_env(base)), policy, episodes=episodes))
     return {"policy": str(path.relative_to(REPO) if path.is_absolute() and REPO in path.parents else path),
             "command": list(spec["command"]), **noisy, "noise_free": quiet,
             "eval_wall_s": round(time.time() - t0, 1), "commit": _commit(),
