@@ -292,28 +292,36 @@ class Simulator:
         )
 
     def foot_contacts(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per foot: touching the ground, and the total normal force (N).
+        """Per foot: touching the ground, and the total normal force (N) (_foot_ground_forces)."""
+        contact = [False] * self._nfeet
+        force = [0.0] * self._nfeet
+        for foot, fz, _ in self._foot_ground_forces():
+            contact[foot] = True
+            force[foot] += fz
+        return np.array(contact), np.array(force)
+
+    def _foot_ground_forces(self) -> list[tuple[int, float, int]]:
+        """(foot, normal force, contact index) for each active contact between a foot and the ground.
 
         The normal force is read from the constraint forces as mj_contactForce decodes it: with
         pyramidal cones the sum of the contact's 2 (condim - 1) edge forces, with elliptic ones
-        (and a frictionless contact) its first row. In Python lists: a handful of contacts, read
-        every tick (4x faster than the same in numpy)."""
+        (and a frictionless contact) its first row; 0 for a contact without constraint rows. In
+        Python lists: a handful of contacts, read every tick (4x faster than the same in numpy)."""
         d = self.data
-        contact = [False] * self._nfeet
-        force = [0.0] * self._nfeet
         ncon = d.ncon
-        if ncon:
-            con = d.contact
-            efc = d.efc_force.tolist()
-            is_ground, foot_of, pyramidal = self._is_ground_list, self._foot_of_geom_list, self._pyramidal
-            for (g1, g2), adr, dim in zip(con.geom[:ncon].tolist(), con.efc_address[:ncon].tolist(),
-                                          con.dim[:ncon].tolist()):
-                foot = foot_of[g2 if is_ground[g1] else (g1 if is_ground[g2] else -1)]
-                if foot >= 0:
-                    contact[foot] = True
-                    if adr >= 0:
-                        force[foot] += sum(efc[adr:adr + 2 * (dim - 1)]) if pyramidal and dim > 1 else efc[adr]
-        return np.array(contact), np.array(force)
+        if not ncon:
+            return []
+        con = d.contact
+        efc = d.efc_force.tolist()
+        is_ground, foot_of, pyramidal = self._is_ground_list, self._foot_of_geom_list, self._pyramidal
+        rows = []
+        for i, ((g1, g2), adr, dim) in enumerate(zip(con.geom[:ncon].tolist(), con.efc_address[:ncon].tolist(),
+                                                     con.dim[:ncon].tolist())):
+            foot = foot_of[g2 if is_ground[g1] else (g1 if is_ground[g2] else -1)]
+            if foot >= 0:
+                fz = 0.0 if adr < 0 else (sum(efc[adr:adr + 2 * (dim - 1)]) if pyramidal and dim > 1 else efc[adr])
+                rows.append((foot, fz, i))
+        return rows
 
     def com(self) -> np.ndarray:
         """Whole-body centre of mass (world)."""
@@ -345,27 +353,17 @@ class Simulator:
         return self._foot_of_geom[other]          # -1 (the table's last entry) for no foot
 
     def center_of_pressure(self) -> np.ndarray | None:
-        """Centre of pressure of the feet's ground contacts (x, y), None in flight.
-
-        Each contact's normal force decoded as mj_contactForce does (pyramidal cones: the sum of
-        its edge forces; elliptic ones and frictionless contacts: the first row), in Python lists
-        as foot_contacts reads them: this runs every tick of a biped's metrics."""
-        d = self.data
-        ncon = d.ncon
-        if ncon == 0:
+        """Centre of pressure of the feet's ground contacts (x, y), None in flight; in Python lists
+        (_foot_ground_forces), as this runs every tick of a biped's metrics."""
+        rows = self._foot_ground_forces()
+        if not rows:
             return None
-        con = d.contact
-        efc = d.efc_force.tolist()
-        is_ground, foot_of, pyramidal = self._is_ground_list, self._foot_of_geom_list, self._pyramidal
+        pos = self.data.contact.pos[:self.data.ncon, :2].tolist()
         total, mx, my = 0.0, 0.0, 0.0
-        for (g1, g2), adr, dim, pos in zip(con.geom[:ncon].tolist(), con.efc_address[:ncon].tolist(),
-                                           con.dim[:ncon].tolist(), con.pos[:ncon, :2].tolist()):
-            if foot_of[g2 if is_ground[g1] else (g1 if is_ground[g2] else -1)] < 0:
-                continue
-            fz = 0.0 if adr < 0 else (sum(efc[adr:adr + 2 * (dim - 1)]) if pyramidal and dim > 1 else efc[adr])
+        for _, fz, i in rows:
             total += fz
-            mx += fz * pos[0]
-            my += fz * pos[1]
+            mx += fz * pos[i][0]
+            my += fz * pos[i][1]
         return np.array([mx / total, my / total]) if total > 1e-6 else None
 
     def base_height(self) -> float:
