@@ -163,12 +163,23 @@ def _init_sdk(sdk, domain_id: int, interface: str) -> None:
                             f"{_sdk_init[1]!r} in this process; given domain {domain_id}, interface {interface!r}")
 
 
+def _parking_closer(holder: list):
+    """A channel's close(): its SDK objects are parked (kept alive, unused), not closed. The SDK's
+    own threads have aborted the process (a Python call without the GIL) after a CloseChannel in
+    about 1 run in 10; a parked reader only keeps the newest message, a parked writer sends
+    nothing more, and both go with the process (leave_process)."""
+    def close() -> None:
+        if holder:
+            _parked.append(tuple(holder))
+            holder.clear()
+    return close
+
+
 def leave_process(code: int) -> int:
     """For a process's entry point, once its work is done and written: where this process opened
-    Booster's SDK, flush and end it at once with `code`, skipping the interpreter's finalisation.
-    The SDK's Fast DDS threads outlive its closed channels and can call into an interpreter that
-    is shutting down, which aborts the process (SIGABRT) after a run that succeeded. Elsewhere it
-    returns `code` for sys.exit."""
+    Booster's SDK, flush and end it at once with `code`, skipping the interpreter's finalisation,
+    in which the SDK's threads and its parked channels would meet an interpreter shutting down
+    (the same abort as above). Elsewhere it returns `code` for sys.exit."""
     if _sdk_init is None:
         return code
     import os
@@ -186,6 +197,7 @@ def _status_of(exc: Exception) -> int:
 
 
 MODE_CALL_TRIES = 3
+STATUS_NO_ANSWER = 100     # the SDK's RPC timed out
 
 
 class BoosterModes:
@@ -211,7 +223,7 @@ class BoosterModes:
         return {MODE_DAMPING: m.kDamping, MODE_PREPARE: m.kPrepare, MODE_CUSTOM: m.kCustom}[mode]
 
     def _change(self, mode: int) -> tuple[bool, str]:
-        """One mode change; a call the service does not answer (status 100: the SDK's RPC timed
+        """One mode change; a call the service does not answer (STATUS_NO_ANSWER: the SDK's RPC timed
         out, as a lost packet or a busy robot computer does) is sent again, up to
         MODE_CALL_TRIES times, before it counts as refused."""
         for _ in range(MODE_CALL_TRIES):
@@ -227,11 +239,11 @@ class BoosterModes:
             took = self._clock() - t
             self.calls.append({"mode": MODE_WORDS[mode], "status": status, "t_s": round(t - self._t0, 4),
                                "took_s": round(took, 4)})
-            if status != 100:
+            if status != STATUS_NO_ANSWER:
                 break
         if status == 0:
             return True, f"robot in {MODE_WORDS[mode]} mode"
-        reason = "no answer from the robot's locomotion service" if status == 100 else f"status {status}"
+        reason = "no answer from the robot's locomotion service" if status == STATUS_NO_ANSWER else f"status {status}"
         return False, f"the robot did not change to {MODE_WORDS[mode]} mode ({reason})"
 
     def _custom_sequence(self) -> tuple[bool, str]:
@@ -335,15 +347,7 @@ class BoosterSdkFactory:
         handle.InitChannel()
         holder = [handle, on_state]
 
-        def close() -> None:
-            # parked, not closed, like the publisher below: the SDK aborts the process from its own
-            # threads after a CloseChannel (a Python call without the GIL, about 1 run in 10);
-            # the callback only keeps the newest LowState, which nothing reads any more
-            if holder:
-                _parked.append(tuple(holder))
-                holder.clear()
-
-        sub._closer = close
+        sub._closer = _parking_closer(holder)   # the callback keeps only the newest LowState
         return sub
 
     # LowCmd out
@@ -372,14 +376,7 @@ class BoosterSdkFactory:
             cmd.motor_cmd = motors
             holder[0].Write(cmd)
 
-        def close() -> None:
-            # parked, not closed (see the subscriber's close): a writer left open sends nothing
-            # more, and goes with the process (leave_process)
-            if holder:
-                _parked.append(holder[0])
-                holder.clear()
-
-        return Publisher(topic, msg_type, send, lambda: 1 if holder else 0, closer=close)
+        return Publisher(topic, msg_type, send, lambda: 1 if holder else 0, closer=_parking_closer(holder))
 
     def close(self) -> None:
         pass

@@ -284,8 +284,8 @@ def test_t1_stands_through_deploy_and_bridge_on_the_booster_wire(tmp_path):
     calls = summary["robot_mode_calls"]
     # a call the bridge's service leaves unanswered (status 100: its RPC server is still being
     # discovered) is tried again (BoosterModes), up to MODE_CALL_TRIES times; every mode is answered
-    from stridelab.sdk.booster import MODE_CALL_TRIES
-    answered = [c for c in calls if c["status"] != 100]
+    from stridelab.sdk.booster import MODE_CALL_TRIES, STATUS_NO_ANSWER
+    answered = [c for c in calls if c["status"] != STATUS_NO_ANSWER]
     assert [c["mode"] for c in answered] == ["prepare", "custom", "damping"] and all(c["status"] == 0 for c in answered)
     assert len(calls) - len(answered) <= MODE_CALL_TRIES - 1
     run = truth["bridge_run"]
