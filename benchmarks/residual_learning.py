@@ -36,7 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import machine_info  # noqa: E402
 
 from stridelab.envs import EnvConfig, LocomotionEnv  # noqa: E402
-from stridelab.studies.training import evaluate, policy_from_checkpoint, train_policy  # noqa: E402
+from stridelab.studies.training import JOINT_RESIDUAL_TD3, evaluate, policy_from_checkpoint, train_policy  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 # dense tracking: the squared velocity error is what velocity_rmse measures. Survival 1 (the
@@ -92,9 +92,10 @@ METHODS = {   # name -> (mode, algo, env overrides, algorithm overrides)
     # +0.23 to +0.45 a step. The burn-in alone did not hold it: 3k steps after the actor started the
     # episodes fell to ~40 steps again (returns -200 against the reference's +210; measured), the
     # actor following the critic's slope out of the narrow band of actions its data covers. So the
-    # actor's loss also pays for leaving the reference (action_l2, TD3+BC's form and weight 1/2.5)
-    "residual_td3_joint": ("residual", "td3", JOINT_RESIDUAL, {**RESIDUAL_TD3, "noise_max": 0.1,
-                                                               "actor_starts": 10_000, "action_l2": 0.4}),
+    # actor's loss also pays for leaving the reference (action_l2, TD3+BC's form and weight 1/2.5).
+    # These three are train_policy's defaults for a joint-level residual (JOINT_RESIDUAL_TD3:
+    # noise_max 0.1, actor_starts 10k, action_l2 0.4); named here because RESIDUAL_TD3 sets its own noise
+    "residual_td3_joint": ("residual", "td3", JOINT_RESIDUAL, {**RESIDUAL_TD3, **JOINT_RESIDUAL_TD3}),
     "residual_ppo": ("residual", "ppo", RESIDUAL, {"rollout_steps": 128, "init_log_std": -1.0, "hidden": (128, 128)}),
     "direct_td3": ("direct", "td3", {}, {"learning_starts": 5000, "buffer_size": 300_000, "log_every": 2000,
                                          "checkpoint_every": 20000}),
