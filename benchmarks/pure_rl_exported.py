@@ -33,7 +33,10 @@ def evaluate_exported(name: str, path: Path, episodes: int) -> dict:
     spec = RUNS[name]
     if spec["command"] is None:
         raise UserError(f"{name} is a goal task; this script evaluates velocity-command runs")
-    policy = load_exported_policy(path)
+    try:
+        policy = load_exported_policy(path)
+    except ValueError as exc:
+        raise UserError(f"{exc}; give a policy written by `stridelab export`") from None
     meta = policy.layout.get("metadata", {})
     if meta.get("robot") != spec["robot"]:
         raise UserError(f"{path} holds a {meta.get('robot')} policy, but {name} trains {spec['robot']}")
@@ -55,6 +58,8 @@ def main() -> int:
     ap.add_argument("--out", default=str(REPO / "benchmarks/results/pure_rl.json"))
     args = ap.parse_args()
     try:
+        if args.episodes < 1:
+            raise UserError(f"--episodes {args.episodes}: give 1 or more")
         pairs = []
         for item in args.policies:
             name, sep, path = item.partition("=")
