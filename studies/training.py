@@ -67,6 +67,10 @@ def _algo_config(algo: str, table: dict, **fixed):
     values.update({k: v for k, v in fixed.items() if v is not None})
     if values.get("vectorization", "sync") not in VECTORIZATIONS:
         raise UserError(f"[{algo}] vectorization = {values['vectorization']!r}: use one of {', '.join(VECTORIZATIONS)}")
+    for key in ("action_l2", "actor_starts"):      # TD3's residual settings: 0 turns each off
+        v = values.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or v < 0):
+            raise UserError(f"[{algo}] {key} = {v!r}: give a number >= 0 (0 turns it off)")
     workers = values.get("workers")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise UserError(f"[{algo}] workers = {workers!r}: give a whole number of worker processes >= 1")

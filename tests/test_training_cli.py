@@ -166,6 +166,8 @@ def test_eval_of_a_missing_checkpoint_is_a_clear_error(tmp_path, capsys):
     ("workers = 0", "[td3] workers = 0: give a whole number of worker processes >= 1"),
     ('workers = "two"', "[td3] workers = 'two'"),
     ('vectorization = "fast"', "[td3] vectorization = 'fast': use one of sync, async, batched"),
+    ("action_l2 = -1", "[td3] action_l2 = -1: give a number >= 0 (0 turns it off)"),
+    ('actor_starts = "soon"', "[td3] actor_starts = 'soon': give a number >= 0"),
 ])
 def test_a_bad_train_config_is_a_clear_error(tmp_path, capsys, table, message):
     path = tmp_path / "c.toml"
