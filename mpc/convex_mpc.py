@@ -67,6 +67,12 @@ class Contact:
     position: np.ndarray
     flat: bool = False
     yaw: float = 0.0
+    # where the foot lands at its next touchdown after the stance `position` describes (world),
+    # for a horizon that outlasts that stance; None: at `position` again. The convex MPC holds
+    # its lever arms at the current CoM and reads only `position`; the nonlinear MPC moves its
+    # lever arms with the predicted CoM, so a foot left at its old place behind a body that has
+    # walked on would ask it to brake (mpc/nonlinear_mpc.py)
+    next_position: np.ndarray | None = None
 
 
 @dataclass

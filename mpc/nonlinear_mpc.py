@@ -152,7 +152,7 @@ class NonlinearMPC(ConvexMPC):
         z0 = np.concatenate((x0[3:6], x0[9:12], R0.T.reshape(-1), w_body))
         I_body = R0.T @ inertia_world @ R0
         I_body_inv = _inv3(I_body)
-        feet = np.array([f.position for f in contacts], dtype=float)
+        feet = feet_per_step(contacts, schedule)
         consts = np.array([self.mass, c.dt, GRAVITY])
         R_refs = rpy_to_rotmat(x_ref[:, 0:3]).transpose(0, 2, 1)
         y_ref = np.zeros((N, 12))
@@ -296,6 +296,23 @@ class NonlinearMPC(ConvexMPC):
         out[:, 9:12] = Z[:, 3:6]
         out[:, 12] = -GRAVITY
         return out
+
+
+def feet_per_step(contacts: list[Contact], schedule: np.ndarray) -> np.ndarray:
+    """(N, n_feet, 3): where each foot pushes from at each step of the horizon. A foot down now
+    pushes from its `position` until it lands again after a lift-off; a foot in the air lands at
+    `position` and pushes from there until its second landing. After that landing the foot is at
+    its `next_position`, where the contact gives one."""
+    N, n_feet = schedule.shape
+    out = np.empty((N, n_feet, 3))
+    out[:] = np.array([f.position for f in contacts], dtype=float)
+    for i, f in enumerate(contacts):
+        if f.next_position is None:
+            continue
+        down = schedule[:, i]
+        landings = np.cumsum(np.r_[False, down[1:] & ~down[:-1]])
+        out[landings >= (1 if down[0] else 2), i] = f.next_position
+    return out
 
 
 def _on_rotations(Z: np.ndarray) -> np.ndarray:

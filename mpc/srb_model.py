@@ -74,7 +74,9 @@ class Structure:
     @property
     def name(self) -> str:
         feet = "".join("f" if f else "p" for f in self.flat)
-        return f"srb_horizon_n{self.horizon}_{feet}_s{self.substeps}"
+        # "_k": the feet's positions are per step (a name of its own, so a cached library built
+        # for one position per foot is never loaded for this signature)
+        return f"srb_horizon_n{self.horizon}_{feet}_s{self.substeps}_k"
 
     def output_size(self) -> int:
         N, nu = self.horizon, self.nu_step
@@ -95,9 +97,11 @@ def require_casadi():
 def build_horizon(s: Structure):
     """The horizon as a CasADi Function:
 
-        (Z_guess (18, N + 1), U (nu_step, N), c (n_feet, N), feet (3, n_feet), I_b (3, 3),
+        (Z_guess (18, N + 1), U (nu_step, N), c (n_feet, N), feet (3, n_feet N), I_b (3, 3),
          I_b^-1 (3, 3), [m, dt, g], R_ref (3, 3 N))  ->  one vector [F, A, B, Y, C], each block
-         per step k column-major: F (18, N), A (18, 18 N), B (18, nu_step N), Y (12, N), C (12, 18 N)."""
+         per step k column-major: F (18, N), A (18, 18 N), B (18, nu_step N), Y (12, N), C (12, 18 N).
+    Step k's feet are columns k n_feet .. (k + 1) n_feet - 1 of `feet`: a foot that lands again
+    within the horizon pushes from its new place."""
     ca = require_casadi()
     n_feet = len(s.flat)
     sizes = s.input_sizes
@@ -156,13 +160,13 @@ def build_horizon(s: Structure):
     Zg = MX.sym("Z_guess", NZ, N + 1)
     U = MX.sym("U", s.nu_step, N)
     cs = MX.sym("c", n_feet, N)
-    feet_m = MX.sym("feet", 3, n_feet)
+    feet_m = MX.sym("feet", 3, n_feet * N)
     Ib_m, Ib_inv_m = MX.sym("Ib", 3, 3), MX.sym("Ib_inv", 3, 3)
     consts_m = MX.sym("consts", 3)
     R_refs = MX.sym("R_ref", 3, 3 * N)
     blocks = [[] for _ in range(5)]
     for k in range(N):
-        out = step(Zg[:, k], U[:, k], cs[:, k], feet_m, Ib_m, Ib_inv_m, consts_m)
+        out = step(Zg[:, k], U[:, k], cs[:, k], feet_m[:, k * n_feet:(k + 1) * n_feet], Ib_m, Ib_inv_m, consts_m)
         out = (*out, *outputs(Zg[:, k + 1], R_refs[:, 3 * k:3 * k + 3]))
         for b, o in zip(blocks, out):
             b.append(ca.vec(o))
@@ -277,7 +281,7 @@ class HorizonModel:
 
     def __call__(self, Z_guess, U, c, feet, Ib, Ib_inv, consts, R_refs):
         """The horizon at a guess; each argument in CasADi's column-major layout, as a C-ordered
-        array (Z_guess: (N + 1, 18), U: (N, nu_step), c: (N, n_feet), feet: (n_feet, 3), Ib and
+        array (Z_guess: (N + 1, 18), U: (N, nu_step), c: (N, n_feet), feet: (N, n_feet, 3), Ib and
         Ib_inv transposed, R_refs: (N, 3, 3) of the references' transposes)."""
         args = (Z_guess, U, c, feet, Ib, Ib_inv, consts, R_refs)
         if self.compiled:
@@ -286,7 +290,7 @@ class HorizonModel:
             s = self.structure
             N, n_feet = s.horizon, len(s.flat)
             flat = np.asarray(self.function(Z_guess.reshape(N + 1, NZ).T, U.reshape(N, -1).T, c.reshape(N, n_feet).T,
-                                            feet.reshape(n_feet, 3).T, Ib.reshape(3, 3).T,
+                                            feet.reshape(N * n_feet, 3).T, Ib.reshape(3, 3).T,
                                             Ib_inv.reshape(3, 3).T, consts,
                                             R_refs.reshape(N, 3, 3).transpose(2, 0, 1).reshape(3, 3 * N))).reshape(-1)
         # each block is stored column-major per step: transposing the trailing axes gives (rows, cols)

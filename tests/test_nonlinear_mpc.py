@@ -83,7 +83,7 @@ def _rigid_body_reference(structure, z0, U, sched, feet, I_body, mass, dt, g=9.8
             if sched[k, i]:
                 f = U[k, o:o + 3]
                 force += f
-                torque += np.cross(feet[i] - p, f)
+                torque += np.cross(feet[k, i] - p, f)
                 if flat[i]:
                     torque += U[k, o + 3:o + 6]
             o += 6 if flat[i] else 3
@@ -103,8 +103,8 @@ def _rigid_body_reference(structure, z0, U, sched, feet, I_body, mass, dt, g=9.8
 
 def test_the_model_integrates_the_full_rotation_dynamics():
     """A tumbling body (3 rad/s about a tilted axis, roll 0.3 and pitch -0.4 rad, a full inertia
-    with products) under forces at four feet, one a flat sole with a moment, on a random contact
-    schedule, integrated by scipy over the 0.25 s horizon. Given scipy's states as its guess, the
+    with products) under forces at four feet that move from step to step, one a flat sole with a
+    moment, on a random contact schedule, integrated by scipy over the 0.25 s horizon. Given scipy's states as its guess, the
     model's step from each (two Runge-Kutta 4 substeps) lands on scipy's next state to 1e-7 m,
     1e-5 (rotation matrix entries) and 1e-4 rad/s; its cost outputs are the guess's; its input
     and state Jacobians match finite differences."""
@@ -113,7 +113,7 @@ def test_the_model_integrates_the_full_rotation_dynamics():
     flat = (False, False, False, True)
     s = Structure(N, flat, 2)
     I_body = np.array([[0.02, 0.001, 0.0], [0.001, 0.05, 0.002], [0.0, 0.002, 0.06]])
-    feet = np.c_[rng.normal(0.0, 0.15, (4, 2)), np.zeros(4)]
+    feet = np.c_[rng.normal(0.0, 0.15, (4, 2)), np.zeros(4)] + rng.normal(0.0, 0.05, (N, 4, 3))
     sched = rng.random((N, 4)) > 0.3
     U = rng.normal(0.0, 2.0, (N, s.nu_step))
     U[:, [2, 5, 8, 11]] += 8.0
@@ -154,10 +154,46 @@ def test_the_compiled_model_is_casadis_own():
     R0 = rpy_to_rotmat(np.array([0.1, 0.2, -0.5]))
     z = np.r_[0.0, 0.0, 0.2, 0.3, 0.0, 0.0, R0.T.reshape(-1), 0.5, -0.2, 1.0]
     args = (z + rng.normal(0.0, 0.01, (11, 18)), rng.normal(3.0, 2.0, (10, 12)),
-            (rng.random((10, 4)) > 0.5).astype(float), FEET, INERTIA.T, np.linalg.inv(INERTIA).T,
+            (rng.random((10, 4)) > 0.5).astype(float), FEET + rng.normal(0.0, 0.02, (10, 4, 3)),
+            INERTIA.T, np.linalg.inv(INERTIA).T,
             np.array([3.0, 0.025, 9.81]), rpy_to_rotmat(rng.normal(0.0, 0.3, (10, 3))).transpose(0, 2, 1))
     for x, y in zip(compiled(*args), own(*args)):
         np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-9)
+
+
+def test_a_foot_pushes_from_its_next_foothold_after_it_lands_again():
+    """feet_per_step: a foot down now is at `position` until it lands again, then at
+    `next_position`; a foot in the air now lands at `position` and moves on only at its second
+    landing; a contact without a next position stays put."""
+    from stridelab.mpc.nonlinear_mpc import feet_per_step
+    down = np.array([[1, 0, 1], [0, 0, 1], [1, 1, 0], [1, 0, 1], [0, 1, 1]], dtype=bool)
+    contacts = [Contact(np.zeros(3), next_position=np.ones(3)), Contact(np.zeros(3), next_position=np.ones(3)),
+                Contact(np.zeros(3))]
+    x = feet_per_step(contacts, down)[:, :, 0]
+    np.testing.assert_array_equal(x, [[0, 0, 0], [0, 0, 0], [1, 0, 0], [1, 0, 0], [1, 1, 0]])
+
+
+def test_a_body_walking_on_over_feet_that_step_with_it_is_not_braked():
+    """A trotting body at 0.3 m/s exactly on its reference: with every foot held at its old place
+    (the lever arms lengthen behind the moving CoM), the nonlinear MPC brakes it; told where
+    each foot lands again (a stride on), it brakes it less than half as hard."""
+    N, dt = 10, 0.025
+    x0, x_ref, _, com = _problem(vx=0.3)
+    x_ref[:, 3] = x0[3] + 0.3 * (np.arange(N) + 1) * dt
+    sched = np.array([[True, False, False, True] if (k // 3) % 2 == 0 else [False, True, True, False]
+                      for k in range(N)])
+    stride = np.array([0.3 * 0.3, 0.0, 0.0])
+
+    def braking(contacts):
+        mpc = NonlinearMPC(3.0)
+        for _ in range(3):                 # settle the shifted guess
+            sol = mpc.solve(x0, x_ref, contacts, sched, com, INERTIA)
+        return -sol.forces[:, 0].sum()
+
+    held = braking([Contact(f) for f in FEET])
+    stepping = braking([Contact(f, next_position=f + stride) for f in FEET])
+    assert held > 0.5                     # newtons, against a 29 N weight
+    assert stepping < 0.5 * held
 
 
 def test_a_failed_solve_falls_back_as_the_convex_mpcs_does():
