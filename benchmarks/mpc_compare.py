@@ -207,8 +207,12 @@ def main() -> int:
                         "pass": s["mpc_solve_ms_p99"] <= TARGET_P99_MS})
     payload["speed"] = speed
     payload["targets"] = targets
+    # one core is this benchmark's; a 1-minute load over 1.5 means something else shared the other
+    busy = max(payload["load_average_before"][0], payload["load_average_after"][0]) > 1.5
     payload["note"] = ("timed on a shared 2-core machine while other processes ran (see the load averages): the "
-                       "solve times and real-time factors are pessimistic; rerun this script on a quiet machine")
+                       "solve times and real-time factors are pessimistic; rerun this script on a quiet machine"
+                       if busy else "timed on one core of a 2-core machine with little else running (see the "
+                       "load averages)")
     for row in targets:
         print(f"  [{'PASS' if row['pass'] else 'MISS'}] {row['target']}: {row['measured']}")
     if "compare" in parts:
