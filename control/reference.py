@@ -91,14 +91,17 @@ class ReferenceConfig:
         # (each re-solve applied the small first one) and the CoM lagged the LIPM's sway
         q_weights=(150.0, 150.0, 250.0, 100.0, 100.0, 500.0, 1.0, 1.0, 5.0, 50.0, 50.0, 1.0)))
     wbc: WBCConfig = field(default_factory=WBCConfig)
-    # The QP's joint-limit rows on a biped: off. The T1 stands and walks on bent knees with flat
-    # soles, which needs more dorsiflexion than the ankle pitch's -0.40 rad stop, and rests on it
-    # (60% of ticks at 0.3 m/s, up to 0.019 rad past it; the stop's reaction is ankle torque the
-    # 20 N m motor lacks). With the rows the QP keeps the ankle off the stop, asks the motor for
-    # that torque instead, and the T1 falls within 2.3 s, stepping or walking (measured; with the
-    # trunk at 0.65 m it walks, 23% slow, 14% of ticks on the stop). A posture that fits the
-    # ankle's range is what turns them on.
-    biped_joint_limit_rows: bool = False
+    # The QP's joint-limit rows on a biped, at every joint but these (names containing one of the
+    # words). The T1 stands and walks on bent knees with flat soles, which needs more dorsiflexion
+    # than the ankle pitch's -0.40 rad stop, and rests on it (60% of ticks at 0.3 m/s, up to
+    # 0.019 rad past it; the stop's reaction is ankle torque the 20 N m motor lacks). With a row
+    # there the QP keeps the ankle off the stop, asks the motor for that torque instead, and the
+    # T1 falls within 2.3 s, stepping or walking (measured; with the trunk at 0.65 m it walks,
+    # 23% slow, 14% of ticks on the stop). The other joints keep theirs: without them a stance
+    # knee, delayed by a 2 ms command latency (a robot's, or a bridge's over DDS), straightened
+    # 0.12 rad past its stop and tripped the deploy runner's joint-limit check at 13 s.
+    biped_joint_limit_rows: bool = True
+    biped_joint_limit_free: tuple = ("ankle_pitch",)
     # A gait's own trunk pitch (its spec's `trunk_pitch`, e.g. the T1's walking lean) is taken at
     # this rate (rad/s) while the biped settles into the gait, and the home pose's given back
     trunk_pitch_rate: float = 0.5
@@ -321,8 +324,8 @@ class ReferenceController(Controller):
         return limits
 
     def _make_wbc(self) -> WholeBodyQP:
-        """The whole-body QP and its tasks (a biped without joint-limit rows unless
-        `biped_joint_limit_rows`)."""
+        """The whole-body QP and its tasks (a biped's joint-limit rows: `biped_joint_limit_rows`,
+        none at the joints `biped_joint_limit_free` names)."""
         cfg = self.config
         self.tasks = [
             BaseOrientationTask(cfg.orientation_kp, cfg.orientation_kd, cfg.base_weight),
@@ -337,6 +340,10 @@ class ReferenceController(Controller):
         wbc_config = cfg.wbc
         if self.biped and not cfg.biped_joint_limit_rows:
             wbc_config = replace(cfg.wbc, joint_limit_horizon=None)
+        elif self.biped and cfg.biped_joint_limit_free:
+            free = tuple(j for j, name in enumerate(self.spec.joint_names)
+                         if any(word in name for word in cfg.biped_joint_limit_free))
+            wbc_config = replace(cfg.wbc, joint_limit_free=free)
         return WholeBodyQP(self.dyn, self.tasks, self.spec.effort, self.mass, wbc_config)
 
     def _limit_cop_by_torque(self, limits, q, data, load_share: float = 1.0) -> None:

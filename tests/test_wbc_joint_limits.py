@@ -75,3 +75,47 @@ def test_a_quadruped_trot_is_unchanged_by_rows_that_never_bind():
             sim.step(controller.act(sim.state(), Command(vx=0.3, gait="trot")))
         final.append(sim.data.qpos.copy())
     np.testing.assert_array_equal(final[0], final[1])
+
+
+def test_a_free_joint_has_no_bound_and_the_others_keep_theirs():
+    """`joint_limit_free`: the named joints' rows bound nothing (INF both ways), every other
+    joint's bounds are the ones without the exemption."""
+    from stridelab.wbc.contacts import INF
+    robot = load_robot("t1")
+    ankle = robot.spec.joint_names.index("L_ankle_pitch")
+    _, dyn, qp = _standing_qp(robot, "python", 0.04)
+    free = WholeBodyQP(dyn, [PostureTask(kp=400.0, kd=40.0, weight=1.0)], np.asarray(robot.spec.effort),
+                       robot.mass, WBCConfig(joint_limit_horizon=0.04, joint_limit_free=(ankle,)))
+    (lo, hi), (flo, fhi) = qp.joint_accel_bounds(), free.joint_accel_bounds()
+    assert flo[ankle] == -INF and fhi[ankle] == INF and np.isfinite(hi[ankle])
+    others = np.arange(len(lo)) != ankle
+    np.testing.assert_array_equal(flo[others], lo[others])
+    np.testing.assert_array_equal(fhi[others], hi[others])
+
+
+def test_a_kicked_t1_keeps_its_knees_off_their_stops_and_rests_its_ankles_on_theirs():
+    """The T1 walking 0.3 m/s, kicked sideways at 0.5 m/s in the gait phase where, without knee
+    rows, the stance knee straightened 0.18 rad past its stop as the robot went down: with the
+    biped's rows (every joint but the ankle pitch) no knee passes its stop by more than 0.01 rad,
+    while an ankle pitch still rests on its stop (the posture the rows leave it)."""
+    from stridelab.control import make_reference_controller
+    from stridelab.studies import CommandSchedule, RunOptions, run_controller
+    robot = load_robot("t1", "retracted")
+    controller = make_reference_controller(robot, "walk")
+    assert controller.wbc.config.joint_limit_free == tuple(
+        j for j, n in enumerate(robot.spec.joint_names) if "ankle_pitch" in n)
+    sim = Simulator(robot)
+    knees = [robot.mj_qpos_adr[robot.spec.joint_names.index(n)] for n in ("L_knee", "R_knee")]
+    ankles = [robot.mj_qpos_adr[robot.spec.joint_names.index(n)] for n in ("L_ankle_pitch", "R_ankle_pitch")]
+    lowest = {"knee": np.inf, "ankle": np.inf}
+
+    def watch(sim, state, command, compute_s):
+        lowest["knee"] = min(lowest["knee"], float(sim.data.qpos[knees].min()))
+        lowest["ankle"] = min(lowest["ankle"], float(sim.data.qpos[ankles].min()))
+
+    run_controller(sim, controller, CommandSchedule.constant_command(Command(vx=0.3, gait="walk")),
+                   RunOptions(seconds=7.0, push_at=5.15, push_vel=(0.0, 0.5), on_tick=watch))
+    knee_stop = sim.model.jnt_range[mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_JOINT, "L_knee"), 0]
+    ankle_stop = sim.model.jnt_range[mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_JOINT, "L_ankle_pitch"), 0]
+    assert lowest["knee"] >= knee_stop - 0.01
+    assert lowest["ankle"] < ankle_stop + 0.005          # on (or at) the ankle pitch's stop

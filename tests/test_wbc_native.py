@@ -78,6 +78,7 @@ def _captured_ticks(name, gait, vx, ticks, biped_joint_limits=False):
     config = ReferenceConfig()
     config.wbc.backend = "python"
     config.biped_joint_limit_rows = biped_joint_limits
+    config.biped_joint_limit_free = ()          # rows at the ankles too: they reach their stops
     controller = ReferenceController(robot, gait, config=config)
     assert type(controller.dyn) is RobotDynamics
     controller.reset(sim.state())

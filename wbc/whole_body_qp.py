@@ -82,9 +82,12 @@ class WBCConfig:
     # Joint limits as acceleration bounds (module docstring) over this horizon (s); None: no
     # joint-limit rows. Where nothing leans on a stop they change nothing (LittleDog's trot, to the
     # bit) or help (its bound: the front knee 0.04 rad past its stop on 1% of ticks instead of
-    # 0.145 rad on 17%). Bipeds have them off (ReferenceConfig.biped_joint_limit_rows).
+    # 0.145 rad on 17%). A biped's ankle pitch has none (ReferenceConfig.biped_joint_limit_free).
     joint_limit_horizon: float | None = 0.04
     joint_limit_margin: float = 0.0   # rad inside the position limits
+    # joints (indices in the spec's order) whose rows bound nothing: a joint the robot is meant to
+    # rest on its mechanical stop (the T1's ankle pitch, ReferenceConfig.biped_joint_limit_free)
+    joint_limit_free: tuple = ()
 
 
 @dataclass
@@ -119,6 +122,7 @@ class WholeBodyQP:
         model = self.dynamics.model
         self._q_lo, self._q_hi = (np.clip(lim[7:], -INF, INF) for lim in (model.lowerPositionLimit, model.upperPositionLimit))
         self._v_max = np.clip(np.asarray(model.velocityLimit[6:], dtype=float), 0.0, INF)
+        self._free = np.asarray(self.config.joint_limit_free, dtype=int)
 
     def reset(self) -> None:
         """Forget the warm starts (DAQP's last solutions, proxqp's solver objects), so a new run
@@ -262,7 +266,10 @@ class WholeBodyQP:
         hi = np.minimum(hi, (self._v_max - dq) / T)
         lo = np.maximum(lo, (-self._v_max - dq) / T)
         # a joint past both (a limit range narrower than the margins): the upper bound decides
-        return np.clip(np.minimum(lo, hi), -INF, INF), np.clip(hi, -INF, INF)
+        lo, hi = np.clip(np.minimum(lo, hi), -INF, INF), np.clip(hi, -INF, INF)
+        if self._free.size:
+            lo[self._free], hi[self._free] = -INF, INF
+        return lo, hi
 
     def solve(self, stance: np.ndarray, references: dict) -> WBCResult:
         """One tick. If the QP is infeasible (usually the torque limits, with stretched legs), it
