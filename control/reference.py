@@ -194,6 +194,12 @@ class ReferenceConfig:
     base_kd: float = 20.0
     orientation_kp: float = 150.0
     orientation_kd: float = 20.0
+    # ... on a biped: critically damped (kd = 2 sqrt(kp)). At the quadrupeds' 150 / 20 the T1's
+    # walk fell to a 2 or 4 ms command latency (a bridge's over DDS, a robot's) in 2 of 4 deploy
+    # runs, pitching forward at 12-15 s; at 300 / 35 it walked all 6 runs up to 6 ms, survives
+    # 0.5 m/s kicks at 4 of 8 gait phases (3 before) and sways less, but walks ~5% slower
+    biped_orientation_kp: float = 300.0
+    biped_orientation_kd: float = 35.0
     swing_kp: float = 600.0
     swing_kd: float = 50.0
     swing_weight: float = 100.0
@@ -328,7 +334,8 @@ class ReferenceController(Controller):
         none at the joints `biped_joint_limit_free` names)."""
         cfg = self.config
         self.tasks = [
-            BaseOrientationTask(cfg.orientation_kp, cfg.orientation_kd, cfg.base_weight),
+            BaseOrientationTask(cfg.biped_orientation_kp if self.biped else cfg.orientation_kp,
+                                cfg.biped_orientation_kd if self.biped else cfg.orientation_kd, cfg.base_weight),
             BasePositionTask(cfg.base_kp, cfg.base_kd, cfg.base_weight),
             SwingFootTask(cfg.swing_kp, cfg.swing_kd, cfg.swing_weight,
                           leg_dofs=[6 + np.array([self.spec.joint_names.index(j) for j in f.joints])

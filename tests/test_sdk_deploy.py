@@ -24,9 +24,9 @@ from stridelab.sdk.deploy import MODE_CUSTOM, MODE_DAMPING, DeployRunner, load_d
 N_MOTOR = 7
 
 
-def lockstep(config, seconds, controller=None, before=None):
+def lockstep(config, seconds, controller=None, before=None, latency=0.0):
     factory = make_channel_factory("inprocess")
-    bridge = Bridge(config.robot, factory, fast=True)
+    bridge = Bridge(config.robot, factory, fast=True, latency=latency)
     runner = DeployRunner(config, factory, controller=controller, clock=lambda: bridge.sim.t)
     if before is not None:
         before(runner)
@@ -496,6 +496,20 @@ def test_t1_walks_after_the_prepare_pose(pose):
     assert runner.controller.inner.scheduler.phase != runner.controller.inner.scheduler.start_phase()  # it steps
     assert truth["distance_m"] > 0.1 and truth["mean_vx"] > 0.05      # walking forward (0.18-0.53 m, 0.11-0.19 m/s)
     check_effort(log)
+
+
+@pytest.mark.parametrize("latency", [0.002, 0.004])
+def test_t1_walks_20_s_behind_a_command_latency(latency):
+    """The arms-retracted T1's deploy config, lock-step against a bridge that applies each LowCmd
+    one or two ticks late (what a wire and a robot's motor bus add): 20 s of custom mode at
+    0.3 m/s without a trip or a fall, and walking on. With the quadrupeds' trunk-attitude gains
+    it pitched forward at 12.4 s (2 ms) and 15.0 s (4 ms)."""
+    config = load_deploy_config("t1_retracted")
+    bridge, runner = lockstep(config, 22.0, latency=latency)
+    truth = bridge.ground_truth()
+    assert runner.safety_trips == [] and not truth["fell"]
+    assert truth["seconds"] == pytest.approx(20.0, abs=0.01)       # the whole custom window
+    assert truth["distance_m"] > 3.0                                # 3.8-4.0 m measured
 
 
 def test_t1_settle_is_not_advanced_by_missed_low_states():
