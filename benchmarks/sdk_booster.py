@@ -78,11 +78,17 @@ def main() -> int:
         result["booster"] = booster(args.config, S, work, "booster")
         if not args.no_dds:
             result["dds"] = dds(args.config, S, work, "dds")
-        result["walk"] = walk(cfg.robot_name, cfg.variant, cfg.gait, cfg.command.vx,
-                              custom_seconds(result["booster"], S), work / "walk.json")
-    result["targets_booster"] = targets(result["booster"], result["walk"])
-    if "dds" in result:
-        result["targets_dds"] = targets(result["dds"], result["walk"])
+        # `walk` runs as long as the deploy's controller did. On the booster wire the bridge's
+        # custom window starts at the SDK's mode change, before the deploy's 2 s prepare ramp
+        # (the robot stands through it), so the window's length would credit `walk` with 2 s of
+        # walking the deploy never had; the dds bridge's window starts after the ramp.
+        for kind in ("booster", "dds"):
+            if kind in result:
+                row = result[kind]
+                seconds = row["deploy_estimator"].get("seconds") or custom_seconds(row, S)
+                result[f"walk_{kind}"] = walk(cfg.robot_name, cfg.variant, cfg.gait, cfg.command.vx,
+                                              round(seconds, 3), work / f"walk_{kind}.json")
+                result[f"targets_{kind}"] = targets(row, result[f"walk_{kind}"])
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2) + "\n")
