@@ -18,7 +18,9 @@ Per robot:
 - `sim`: `stridelab deploy --sim` (the same runner against an in-process bridge, lock-step on
   simulated time), whose log is the "direct" log for `stridelab compare-logs` (`stridelab walk`
   writes no joint log).
-Targets: no fall; |distance_dds - distance_walk| <= 15% of distance_walk.
+Targets: no fall; |distance_dds - distance_walk| <= 15% of distance_walk. `--t1-repeats N` (10)
+then runs the DDS pair N more times per T1 config (rested and retracted) and counts the runs that
+end without a safety trip or a fall (target: all of them).
 
 LittleDog trots at 0.3 m/s (sdk/configs/littledog.yaml); the T1 (arms rested) walks at 0.3 m/s
 (sdk/configs/t1_rested.yaml, gait walk). Each row's gait and speed come from its config; `walk`
@@ -180,6 +182,26 @@ def robot_row(config: str, S: float, work: Path, tag: str, fig: Path, root: Path
     return row
 
 
+def repeats(configs: tuple[str, ...], S: float, n: int, work: Path) -> dict:
+    """`n` DDS runs of each T1 config (bridge + deploy, real time), each on a fresh random domain:
+    how many end without a safety trip and without a fall. One run says little about a walk whose
+    real-time delays decide when it fails; ten say how often it does."""
+    out = {"runs_per_config": n, "seconds": S}
+    for config in configs:
+        runs = []
+        for k in range(n):
+            row = dds(config, S, work, f"repeat_{config}_{k}")
+            runs.append({"safety_trips": [t["reason"] for t in row["safety_trips"] or []],
+                         "fell": row["ground_truth"]["fell"] or bool(row["deploy_estimator"].get("fell")),
+                         "custom_seconds": row["ground_truth"].get("seconds"),
+                         "distance_m": row["ground_truth"].get("distance_m"),
+                         "command_rate_hz": row["command_rate_hz"], "load_before": row["load_before"]})
+            print(f"  {config} run {k + 1}/{n}: trips {runs[-1]['safety_trips']} fell {runs[-1]['fell']} "
+                  f"{runs[-1]['distance_m']:.2f} m, {runs[-1]['command_rate_hz']:.0f} Hz", flush=True)
+        out[config] = {"clean": sum(not r["safety_trips"] and not r["fell"] for r in runs), "of": n, "runs": runs}
+    return out
+
+
 def main() -> int:
     here = Path(__file__).resolve().parent
     p = argparse.ArgumentParser()
@@ -189,6 +211,8 @@ def main() -> int:
     p.add_argument("--t1-figure", default=str(here.parent / "docs" / "sdk_t1_compare.png"))
     p.add_argument("--work", default="/tmp/stridelab_sdk_acceptance")
     p.add_argument("--only", choices=("littledog", "t1"), default=None)
+    p.add_argument("--t1-repeats", type=int, default=10,
+                   help="DDS runs of each T1 config (rested, retracted) counted for trips and falls; 0: none")
     p.add_argument("--nice", type=int, default=0,
                    help="run bridge and deploy at this niceness (negative: raised priority, as a robot's control "
                         "processes run; needs root) when the machine is shared")
@@ -213,11 +237,16 @@ def main() -> int:
         rows.pop("t1_rested_stand", None)
         rows.pop("t1_rested_reference_stand_4s", None)
         rows["t1_rested_walk"] = robot_row("t1_rested", S, work, "t1", Path(args.t1_figure), here.parent)
+        if args.t1_repeats > 0:
+            result["t1_repeats"] = repeats(("t1_rested", "t1_retracted"), S, args.t1_repeats, work)
 
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2) + "\n")
     for name, row in rows.items():
         print(name, json.dumps(row.get("verdict", {k: row.get(k) for k in ("ground_truth", "safety_trips")})))
+    for config, row in result.get("t1_repeats", {}).items():
+        if isinstance(row, dict):
+            print(f"{config}: {row['clean']} of {row['of']} DDS runs without a safety trip or a fall")
     return 0
 
 

@@ -65,6 +65,7 @@ from stridelab.models import Command, JointCommand, UserError, load_robot
 from .channels import DEFAULT_DOMAIN_ID, TOPIC_JOINT_CTRL, TOPIC_LOW_STATE, TRANSPORTS, make_channel_factory
 from .messages import (MODE_CUSTOM, MODE_DAMPING, MODE_PREPARE, MODE_WALKING, LowCmd, LowState,
                        joint_command_from_low_cmd, low_state_from_robot_state)
+from .realtime import freeze_heap
 
 PUBLISH_DT = 0.002  # 500 Hz, the Booster / Unitree low-level rate
 MODE_WORDS = {MODE_DAMPING: "damping", MODE_PREPARE: "prepare", MODE_WALKING: "walking", MODE_CUSTOM: "custom"}
@@ -293,6 +294,7 @@ class Bridge:
         wall0 = time.monotonic()
         deadline = wall0
         slipped = 0.0
+        freeze_heap()        # no 28 ms full collections inside the loop (sdk/realtime.py)
         self.publish_initial()
         while (seconds is None or self.sim.t - start_sim < seconds - 1e-9) and not (stop is not None and stop.is_set()):
             self.tick(clock())

@@ -81,6 +81,7 @@ from stridelab.models import Command, JointCommand, UserError, load_robot
 from .channels import DEFAULT_DOMAIN_ID, TOPIC_JOINT_CTRL, TOPIC_LOW_STATE, TRANSPORTS, make_channel_factory
 from .messages import (MODE_CUSTOM, MODE_DAMPING, MODE_PREPARE, MOTOR_FIELDS, LowCmd, LowState, pack_low_cmd,
                        robot_state_from_low_state)
+from .realtime import freeze_heap
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 CONTROLLERS = ("stand", "reference", "reference_integral", "policy", "residual")
@@ -767,6 +768,7 @@ class DeployRunner:
         if not self.wait_for_state(first_state_timeout, stop):
             self.shutdown()
             return self.summary(0.0)
+        freeze_heap()        # no 45 ms full collections inside the loop (sdk/realtime.py)
         period = self.config.command_dt
         sync = self.config.sync_to_state
         start = self.clock()

@@ -738,3 +738,36 @@ def test_deploy_stops_on_sigint_with_its_json(tmp_path, capsys):
     summary = json.loads(out.read_text())
     assert summary["stopped_by"] == "SIGINT" and summary["safety_trips"] == [] and summary["mode"] == "damping"
     assert "stopped by SIGINT" in capsys.readouterr().err
+
+
+def test_freezing_the_heap_takes_the_full_collections_out_of_the_loop():
+    """freeze_heap (called by Bridge.run and DeployRunner.run once set up): a full collection
+    afterwards walks only what was allocated since, not the process's whole heap (here 400 000
+    live objects: measured 45 ms in a deploy process, 0.4 ms frozen)."""
+    import gc
+    from stridelab.sdk.realtime import freeze_heap
+    heap = [[i] for i in range(400_000)]
+
+    def full_collection_s():
+        t0 = time.perf_counter()
+        gc.collect()
+        return time.perf_counter() - t0
+
+    try:
+        live = min(full_collection_s() for _ in range(3))
+        freeze_heap()
+        frozen = min(full_collection_s() for _ in range(3))
+        assert gc.get_freeze_count() >= len(heap)
+        assert frozen < 0.2 * live
+    finally:
+        gc.unfreeze()
+    del heap
+
+
+def test_the_paced_loops_freeze_the_heap_before_they_start(monkeypatch):
+    import stridelab.sdk.bridge as bridge_module
+    calls = []
+    monkeypatch.setattr(bridge_module, "freeze_heap", lambda: calls.append("bridge"))
+    config = load_deploy_config("littledog")
+    Bridge(config.robot, make_channel_factory("inprocess"), fast=True).run(seconds=0.01)
+    assert calls == ["bridge"]
