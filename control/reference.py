@@ -875,8 +875,11 @@ class ReferenceController(Controller):
         schedule[0] = contact
         positions = np.where(contact[:, None], dyn.foot_pos, self.landing)
         # a foot that lands again within the horizon lands about a stride on (the commanded
-        # velocity over one gait period); only the nonlinear MPC's moving lever arms read it
-        stride = np.r_[v_cmd[:2] * self.scheduler.gait.period, 0.0]
+        # velocity over one gait period), for an MPC whose lever arms move (the nonlinear one)
+        next_positions = [None] * self.n_feet
+        if self.mpc.reads_next_position:
+            next_positions = positions.copy()
+            next_positions[:, :2] += v_cmd[:2] * self.scheduler.gait.period
         # a sole's CoP rows are in its own axes: a foot down has its measured heading, a foot
         # landing the heading the swing task gives it (the sole reference, Rz(yaw_des))
         contacts = []
@@ -885,7 +888,7 @@ class ReferenceController(Controller):
             if dyn.flat[i]:
                 R = dyn.foot_rot[i]
                 yaw = math.atan2(R[1, 0], R[0, 0]) if contact[i] else self.yaw_des
-            contacts.append(Contact(positions[i], flat=dyn.flat[i], yaw=yaw, next_position=positions[i] + stride))
+            contacts.append(Contact(positions[i], flat=dyn.flat[i], yaw=yaw, next_position=next_positions[i]))
         try:
             inertia = dyn.centroidal_inertia()
             sol = self.mpc.solve(x0, x_ref, contacts, schedule, com, inertia)

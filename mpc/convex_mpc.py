@@ -96,6 +96,8 @@ def skew(r: np.ndarray) -> np.ndarray:
 class ConvexMPC:
     mass: float
     config: MPCConfig = field(default_factory=MPCConfig)
+    # does solve() read Contact.next_position? (its lever arms stay at the current CoM: no)
+    reads_next_position = False
 
     def __post_init__(self):
         c = self.config

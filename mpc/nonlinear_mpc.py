@@ -90,6 +90,7 @@ class NonlinearMPC(ConvexMPC):
     """ConvexMPC's interface and contact rows over the nonlinear single rigid body."""
 
     nonlinear: NonlinearMPCConfig = field(default_factory=NonlinearMPCConfig)
+    reads_next_position = True       # its lever arms follow the predicted CoM (feet_per_step)
 
     def __post_init__(self):
         super().__post_init__()

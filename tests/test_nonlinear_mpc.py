@@ -104,10 +104,10 @@ def _rigid_body_reference(structure, z0, U, sched, feet, I_body, mass, dt, g=9.8
 def test_the_model_integrates_the_full_rotation_dynamics():
     """A tumbling body (3 rad/s about a tilted axis, roll 0.3 and pitch -0.4 rad, a full inertia
     with products) under forces at four feet that move from step to step, one a flat sole with a
-    moment, on a random contact schedule, integrated by scipy over the 0.25 s horizon. Given scipy's states as its guess, the
-    model's step from each (two Runge-Kutta 4 substeps) lands on scipy's next state to 1e-7 m,
-    1e-5 (rotation matrix entries) and 1e-4 rad/s; its cost outputs are the guess's; its input
-    and state Jacobians match finite differences."""
+    moment, on a random contact schedule, integrated by scipy over the 0.25 s horizon. Given
+    scipy's states as its guess, the model's step from each (two Runge-Kutta 4 substeps) lands on
+    scipy's next state to 1e-7 m, 1e-5 (rotation matrix entries) and 1e-4 rad/s; its cost
+    outputs are the guess's; its input and state Jacobians match finite differences."""
     rng = np.random.default_rng(3)
     N, dt, mass = 10, 0.025, 3.0
     flat = (False, False, False, True)
