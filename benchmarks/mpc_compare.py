@@ -162,8 +162,14 @@ def main() -> int:
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--only", default="acceptance,compare,t1")
     args = ap.parse_args()
-    seeds = [int(s) for s in args.seeds.split(",")]
+    try:
+        seeds = [int(s) for s in args.seeds.split(",")]
+    except ValueError:
+        ap.error(f"--seeds {args.seeds!r}: give whole numbers separated by commas, e.g. 0,1,2")
     parts = args.only.split(",")
+    unknown = sorted(set(parts) - {"acceptance", "compare", "t1"})
+    if unknown:
+        ap.error(f"--only {args.only!r}: {', '.join(unknown)} is not a part; choose from acceptance, compare, t1")
     pin_to_one_core()
     prebuild()
     import casadi

@@ -217,6 +217,10 @@ def main() -> int:
                    help="run bridge and deploy at this niceness (negative: raised priority, as a robot's control "
                         "processes run; needs root) when the machine is shared")
     args = p.parse_args()
+    if not args.seconds > 0:
+        p.error(f"--seconds {args.seconds}: give a positive number of custom-mode seconds")
+    if args.t1_repeats < 0:
+        p.error(f"--t1-repeats {args.t1_repeats}: give 0 (none) or more")
     if args.nice:
         NICE[:] = ["nice", "-n", str(args.nice)]
     work = Path(args.work)

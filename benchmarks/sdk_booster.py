@@ -24,6 +24,7 @@ from machine import machine_info  # noqa: E402
 from sdk_acceptance import (KEYS, bridge_and_deploy, custom_seconds, dds, load, pick, verdict,  # noqa: E402
                             walk)
 
+from stridelab.models import UserError  # noqa: E402
 from stridelab.sdk.deploy import load_deploy_config  # noqa: E402
 
 
@@ -70,7 +71,12 @@ def main() -> int:
     ap.add_argument("--no-dds", action="store_true", help="skip the dds-transport comparison run")
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "sdk_booster.json"))
     args = ap.parse_args()
-    cfg = load_deploy_config(args.config)
+    if not args.seconds > 0:
+        ap.error(f"--seconds {args.seconds}: give a positive number of custom-mode seconds")
+    try:
+        cfg = load_deploy_config(args.config)
+    except UserError as exc:
+        ap.error(str(exc))
     S = args.seconds
     result = {"benchmark": "sdk_booster", "machine": machine_info(), "config": args.config, "seconds": S}
     with tempfile.TemporaryDirectory() as tmp:
